@@ -1,0 +1,20 @@
+# The two commands of the README: `make demo` and `make test`.
+VENV ?= .venv
+export VENV
+
+.PHONY: setup demo test bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(VENV)/bin/vrc demo
+
+test: setup
+	$(VENV)/bin/python -m pytest -q
+
+bench: setup
+	$(VENV)/bin/vrc bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,1 @@
+"""Analysis: tidy data, repeated-measures ANOVA, skill correlations, figures and report."""

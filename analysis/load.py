@@ -1,0 +1,339 @@
+"""Read the sessions' ``trials.csv`` files and the teams' objective ranks into tidy tables.
+
+Every check that can fail on a user's file raises :class:`analysis.errors.AnalysisError` with the
+file, the line (line 1 is the header, so the first trial is line 2) and what was expected.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import defaults
+from analysis.errors import AnalysisError
+
+
+@dataclass
+class Ranks:
+    """The teams' objective skill.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per team: ``team``, ``rank`` (1 = best), ``skill`` (= number of teams + 1 - rank,
+        so that a larger number means a better team) and whatever else the source gave
+        (games, wins, goals_for, goals_against, points, ...).
+    source : str
+        The file the ranks came from.
+    sequences : pandas.DataFrame or None
+        The stimulus set's sequences (``sequence_id``, ``attacker``, ``defender``, ranks) when the
+        ranks came from a manifest, else None.
+    """
+
+    table: pd.DataFrame
+    source: str
+    sequences: pd.DataFrame | None = None
+
+    def rank_of(self) -> dict[str, int]:
+        return dict(zip(self.table["team"], self.table["rank"].astype(int)))
+
+    def skill_of(self) -> dict[str, float]:
+        return dict(zip(self.table["team"], self.table["skill"].astype(float)))
+
+
+@dataclass
+class TrialData:
+    """All participants' trials after the checks of :func:`load_trials`.
+
+    Attributes
+    ----------
+    trials : pandas.DataFrame
+        Main trials only, one row per trial, with the columns of trials.csv plus ``rank_a``,
+        ``rank_b``, ``skill_a``, ``skill_b``, ``grade_mean`` (mean of the two grades, the paper's
+        dependent variable), ``source_file`` and ``source_line``.
+    n_practice : int
+        Practice rows that were read and left out.
+    files : list of dict
+        ``{"participant", "path", "sha256", "rows"}`` per file read.
+    excluded : dict
+        participant -> reason, for participants left out on request (``--exclude``).
+    notes : list of str
+        Things the report must mention (e.g. a folder name that differs from the participant ID).
+    """
+
+    trials: pd.DataFrame
+    n_practice: int
+    files: list[dict] = field(default_factory=list)
+    excluded: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    """Read a CSV as strings (we validate types ourselves, to name the bad line)."""
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise AnalysisError(f"{path}: the file is empty (expected a header line and rows)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise AnalysisError(f"{path}: not a readable CSV file ({str(exc).strip()})") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    return df
+
+
+# --- ranks --------------------------------------------------------------------------------------
+
+def _finish_ranks(table: pd.DataFrame, source: str) -> pd.DataFrame:
+    if table.empty:
+        raise AnalysisError(f"{source}: no teams listed")
+    dup = table["team"][table["team"].duplicated()]
+    if len(dup):
+        raise AnalysisError(f"{source}: team {dup.iloc[0]!r} is listed twice")
+    ranks = pd.to_numeric(table["rank"], errors="coerce")
+    bad = ranks.isna() | (ranks < 1) | (ranks != np.round(ranks))
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise AnalysisError(f"{source}: team {table['team'].iloc[i]!r} has rank "
+                            f"{table['rank'].iloc[i]!r}; expected a whole number >= 1 (1 = best)")
+    table = table.copy()
+    table["rank"] = ranks.astype(int)
+    table["skill"] = (len(table) + 1 - table["rank"]).astype(float)
+    for col in ("games", "wins", "draws", "losses", "goals_for", "goals_against", "points"):
+        if col in table.columns:
+            table[col] = pd.to_numeric(table[col], errors="coerce")
+    return table.sort_values(["rank", "team"]).reset_index(drop=True)
+
+
+def read_teams_csv(path: str | Path) -> Ranks:
+    """Read ``teams.csv`` (columns ``team, rank``; more columns allowed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise AnalysisError(f"{path}: teams file not found")
+    df = _read_csv(path)
+    missing = [c for c in ("team", "rank") if c not in df.columns]
+    if missing:
+        raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; "
+                            f"expected at least 'team,rank' (rank 1 = best)")
+    df["team"] = df["team"].str.strip()
+    for i, t in enumerate(df["team"]):
+        if not t:
+            raise AnalysisError(f"{path}, line {i + 2}: empty team name")
+    return Ranks(_finish_ranks(df, str(path)), str(path))
+
+
+def read_stimulus_set(stimuli_dir: str | Path) -> Ranks:
+    """Ranks and sequences from a stimulus set's ``manifest.json`` (its ``teams`` list)."""
+    d = Path(stimuli_dir)
+    mpath = d / "manifest.json"
+    if not mpath.is_file():
+        raise AnalysisError(f"{mpath}: not found; --stimuli must name a stimulus set folder "
+                            f"(made by 'vrc stimuli build')")
+    try:
+        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise AnalysisError(f"{mpath}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    teams = manifest.get("teams")
+    if not isinstance(teams, list) or not teams:
+        raise AnalysisError(f"{mpath}: no 'teams' list (expected [{{'team': ..., 'rank': ...}}, ...])")
+    for i, t in enumerate(teams):
+        if not isinstance(t, dict) or "team" not in t or "rank" not in t:
+            raise AnalysisError(f"{mpath}: teams[{i}] lacks 'team' or 'rank'")
+    table = pd.DataFrame(teams)
+    table["team"] = table["team"].astype(str)
+    ranks = _finish_ranks(table, str(mpath))
+    seqs = manifest.get("sequences") or []
+    seq_table = None
+    if seqs:
+        seq_table = pd.DataFrame(seqs)
+        need = ("sequence_id", "attacker", "defender")
+        missing = [c for c in need if c not in seq_table.columns]
+        if missing:
+            raise AnalysisError(f"{mpath}: sequences lack {', '.join(missing)}")
+        seq_table = seq_table.astype({"sequence_id": str, "attacker": str, "defender": str})
+    return Ranks(ranks, str(mpath), seq_table)
+
+
+def read_ranks(teams: str | Path | None = None, stimuli: str | Path | None = None) -> Ranks:
+    """Ranks from exactly one of ``teams`` (teams.csv) or ``stimuli`` (a stimulus set folder)."""
+    if (teams is None) == (stimuli is None):
+        raise AnalysisError("give the teams' ranks with exactly one of --teams teams.csv or --stimuli DIR")
+    return read_teams_csv(teams) if teams is not None else read_stimulus_set(stimuli)
+
+
+# --- trials -------------------------------------------------------------------------------------
+
+def find_trial_files(data_dir: str | Path) -> list[Path]:
+    """``DATA_DIR/<participant>/trials.csv`` for every participant folder (sorted by name)."""
+    d = Path(data_dir)
+    if not d.is_dir():
+        raise AnalysisError(f"{d}: data directory not found")
+    if (d / defaults.TRIALS_FILE).is_file():
+        # One participant's folder given directly.
+        return [d / defaults.TRIALS_FILE]
+    files = sorted(p for p in d.glob(f"*/{defaults.TRIALS_FILE}") if p.is_file())
+    if not files:
+        raise AnalysisError(f"{d}: no participant data found (expected {d}/<participant>/"
+                            f"{defaults.TRIALS_FILE})")
+    return files
+
+
+def _line(i: int) -> int:
+    """File line of data row ``i`` (the header is line 1)."""
+    return int(i) + 2
+
+
+def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int]) -> pd.DataFrame:
+    """Validate one trials.csv; return it with typed columns and ``source_line``."""
+    missing = [c for c in defaults.REQUIRED_COLUMNS if c not in df.columns]
+    if missing:
+        raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; expected at least "
+                            f"{','.join(defaults.REQUIRED_COLUMNS)}")
+    if df.empty:
+        raise AnalysisError(f"{path}: no trials (only a header)")
+    df = df.copy()
+    for col in ("participant", "phase", "sequence_id", "condition", "team_a", "team_b", "choice"):
+        df[col] = df[col].astype(str).str.strip()
+    df["source_file"] = str(path)
+    df["source_line"] = [_line(i) for i in range(len(df))]
+
+    def fail(i: int, msg: str):
+        raise AnalysisError(f"{path}, line {_line(i)}: {msg}")
+
+    ids = df["participant"]
+    for i, v in enumerate(ids):
+        if not v:
+            fail(i, "empty participant")
+        if v != ids.iloc[0]:
+            fail(i, f"participant {v!r} differs from {ids.iloc[0]!r} on line 2 "
+                    f"(one participant per trials.csv)")
+    for i, v in enumerate(df["phase"]):
+        if v not in defaults.PHASES:
+            fail(i, f"phase {v!r}; expected one of {', '.join(defaults.PHASES)}")
+    for i, v in enumerate(df["condition"]):
+        if v not in defaults.CONDITIONS:
+            fail(i, f"unknown condition {v!r}; expected one of {', '.join(defaults.CONDITIONS)}")
+    for col in ("team_a", "team_b"):
+        for i, v in enumerate(df[col]):
+            if v not in rank_of:
+                fail(i, f"{col} {v!r} is not a team of the ranks file "
+                        f"(known: {', '.join(sorted(rank_of))})")
+    same = np.flatnonzero((df["team_a"] == df["team_b"]).to_numpy())
+    if len(same):
+        fail(same[0], f"team_a and team_b are both {df['team_a'].iloc[same[0]]!r}")
+    for i, v in enumerate(df["choice"]):
+        if v not in defaults.CHOICES:
+            fail(i, f"choice {v!r}; expected A or B")
+    for col in ("grade_a", "grade_b"):
+        num = pd.to_numeric(df[col], errors="coerce")
+        for i in np.flatnonzero((num.isna() | (num < defaults.GRADE_MIN) |
+                                 (num > defaults.GRADE_MAX)).to_numpy())[:1]:
+            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a number from "
+                    f"{defaults.GRADE_MIN:g} to {defaults.GRADE_MAX:g}")
+        df[col] = num.astype(float)
+    for col, lo in (("trial", 0), ("reviews", 0)):
+        num = pd.to_numeric(df[col], errors="coerce")
+        for i in np.flatnonzero((num.isna() | (num < lo) | (num != np.round(num))).to_numpy())[:1]:
+            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a whole number >= {lo}")
+        df[col] = num.astype(int)
+    # Duplicated trials: the same trial number twice in a phase, or a main sequence x condition twice.
+    for keys, what in ((["phase", "trial"], "trial number"),
+                       (["sequence_id", "condition"], "sequence and condition")):
+        sub = df if keys[0] == "phase" else df[df["phase"] == "main"]
+        dup = sub.duplicated(keys, keep=False)
+        if dup.any():
+            rows = sub[dup]
+            first = rows.groupby(keys, sort=False).head(2)
+            a, b = first["source_line"].iloc[0], first["source_line"].iloc[1]
+            vals = ", ".join(f"{k} {first[k].iloc[0]}" for k in keys)
+            raise AnalysisError(f"{path}, line {b}: duplicated {what} ({vals}) already on line {a}")
+    return df
+
+
+def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
+    """Read and check every participant's trials.csv under ``data_dir``.
+
+    Parameters
+    ----------
+    data_dir : path
+        Folder with one sub-folder per participant holding ``trials.csv``.
+    ranks : Ranks
+        From :func:`read_ranks`; teams not listed there are an error.
+    exclude : iterable of str
+        Participant IDs to leave out (each must exist in the data).
+
+    Returns
+    -------
+    TrialData
+    """
+    rank_of = ranks.rank_of()
+    skill_of = ranks.skill_of()
+    frames, files, notes = [], [], []
+    seen: dict[str, Path] = {}
+    for path in find_trial_files(data_dir):
+        df = _check_file(path, _read_csv(path), rank_of)
+        pid = df["participant"].iloc[0]
+        if pid in seen:
+            raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
+        seen[pid] = path
+        if path.parent.name != pid and path.parent != Path(data_dir):
+            notes.append(f"folder {path.parent.name!r} holds participant {pid!r} (from the file)")
+        files.append({"participant": pid, "path": str(path), "sha256": _sha256(path), "rows": len(df)})
+        frames.append(df)
+    all_rows = pd.concat(frames, ignore_index=True)
+    exclude = [str(e) for e in exclude]
+    unknown = [e for e in exclude if e not in seen]
+    if unknown:
+        raise AnalysisError(f"--exclude {' '.join(unknown)}: no such participant in {data_dir} "
+                            f"(participants: {', '.join(sorted(seen))})")
+    excluded = {e: "excluded on request (--exclude)" for e in exclude}
+    all_rows = all_rows[~all_rows["participant"].isin(exclude)]
+    n_practice = int((all_rows["phase"] == "practice").sum())
+    trials = all_rows[all_rows["phase"] == "main"].copy()
+    if trials.empty:
+        raise AnalysisError(f"{data_dir}: no main trials left (only practice trials or all excluded)")
+    _check_sequences(trials, ranks)
+    trials["rank_a"] = trials["team_a"].map(rank_of).astype(int)
+    trials["rank_b"] = trials["team_b"].map(rank_of).astype(int)
+    trials["skill_a"] = trials["team_a"].map(skill_of).astype(float)
+    trials["skill_b"] = trials["team_b"].map(skill_of).astype(float)
+    trials["grade_mean"] = (trials["grade_a"] + trials["grade_b"]) / 2.0
+    trials["condition"] = pd.Categorical(trials["condition"], categories=list(defaults.CONDITIONS))
+    trials = trials.sort_values(["participant", "trial"]).reset_index(drop=True)
+    return TrialData(trials, n_practice, files, excluded, notes)
+
+
+def _check_sequences(trials: pd.DataFrame, ranks: Ranks) -> None:
+    """A sequence always shows the same two teams (and the manifest's teams when there is one)."""
+    if ranks.sequences is not None:
+        known = {r.sequence_id: (r.defender, r.attacker) for r in ranks.sequences.itertuples()}
+        for r in trials.itertuples():
+            if r.sequence_id not in known:
+                raise AnalysisError(f"{r.source_file}, line {r.source_line}: sequence "
+                                    f"{r.sequence_id!r} is not in {ranks.source}")
+            if (r.team_a, r.team_b) != known[r.sequence_id]:
+                d, a = known[r.sequence_id]
+                raise AnalysisError(f"{r.source_file}, line {r.source_line}: sequence "
+                                    f"{r.sequence_id} shows team_a {r.team_a!r}, team_b {r.team_b!r}; "
+                                    f"{ranks.source} says defender (A) {d!r}, attacker (B) {a!r}")
+        return
+    first: dict[str, tuple] = {}
+    for r in trials.itertuples():
+        pair = (r.team_a, r.team_b)
+        if r.sequence_id not in first:
+            first[r.sequence_id] = (pair, r.source_file, r.source_line)
+        elif first[r.sequence_id][0] != pair:
+            p0, f0, l0 = first[r.sequence_id]
+            raise AnalysisError(f"{r.source_file}, line {r.source_line}: sequence {r.sequence_id} "
+                                f"shows {pair[0]} vs {pair[1]}, but {f0}, line {l0} has "
+                                f"{p0[0]} vs {p0[1]}")

@@ -1,0 +1,412 @@
+"""The whole analysis of a data directory, written as results.json, report.md, report.html,
+tidy CSV tables and figures (PNG + SVG).
+
+:func:`analyze` is what ``vrc analyze`` runs. The report is built once as a list of blocks
+(heading, paragraph, table, figure, list) and rendered to Markdown and to a self-contained HTML
+page (figures embedded), so the two never disagree.
+"""
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+import math
+import platform
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import defaults, figures
+from analysis.checks import check_completeness
+from analysis.errors import AnalysisError
+from analysis.load import Ranks, load_trials
+from analysis.skill import correlation, grades_long, rank_agreement, rm_correlation, team_condition_means
+from analysis.stats import condition_summary, participant_means, posthoc, rm_anova
+
+RESULTS_FORMAT = "vrc-analysis-results"
+RESULTS_VERSION = 1
+
+
+# --- number formatting (APA style) -----------------------------------------------------------
+
+def fmt_p(p: float) -> str:
+    """APA p: 'p = .041', 'p < .001' (no leading zero)."""
+    if p is None or not np.isfinite(p):
+        return "p = n/a"
+    if p < 0.001:
+        return "p < .001"
+    s = f"{p:.3f}"
+    return "p = " + (s[1:] if s.startswith("0") else s)
+
+
+def fmt_pval(p: float) -> str:
+    """p for a table cell: '.041', '< .001'."""
+    s = fmt_p(p)
+    return s[4:] if s.startswith("p = ") else s[2:]
+
+
+def fmt_unit(x: float, digits: int = 2) -> str:
+    """A statistic bounded by 1 (r, eta squared, epsilon, proportions): no leading zero."""
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    s = f"{x:.{digits}f}"
+    return s.replace("0.", ".", 1) if s.lstrip("-").startswith("0.") else s
+
+
+def pct(x) -> str:
+    """A proportion as a percentage with one decimal ('n/a' if undefined)."""
+    return "n/a" if x is None or not np.isfinite(x) else f"{100 * x:.1f}"
+
+
+def fmt_df(d: float) -> str:
+    return f"{d:.0f}" if abs(d - round(d)) < 1e-9 else f"{d:.2f}"
+
+
+def fmt(x, digits: int = 2) -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "n/a"
+    return f"{x:.{digits}f}"
+
+
+def apa_anova(a: dict) -> str:
+    return (f"F({fmt_df(a['ddof1'])}, {fmt_df(a['ddof2'])}) = {a['F']:.2f}, {fmt_p(a['p_unc'])}; "
+            f"Greenhouse-Geisser ε = {fmt_unit(a['eps_gg'], 3)}, F({fmt_df(a['ddof1_gg'])}, "
+            f"{fmt_df(a['ddof2_gg'])}), {fmt_p(a['p_gg'])}; ηG² = {fmt_unit(a['ges'], 3)}, "
+            f"ηp² = {fmt_unit(a['pes'], 3)}")
+
+
+# --- JSON ----------------------------------------------------------------------------------
+
+def _clean(obj):
+    """JSON-safe: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    return obj
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in ("virtual-robocup", "numpy", "pandas", "scipy", "statsmodels", "pingouin", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+# --- the analysis ---------------------------------------------------------------------------
+
+def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]:
+    """Run every analysis; return (results for results.json, tables for the report/CSVs)."""
+    data = load_trials(data_dir, ranks, exclude)
+    seqs = ranks.sequences["sequence_id"].tolist() if ranks.sequences is not None else None
+    comp = check_completeness(data.trials, seqs)
+    complete = comp.complete
+    left_out = dict(comp.incomplete)
+    notes = list(data.notes)
+    if data.excluded:
+        notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))
+    if left_out:
+        notes.append("left out of the ANOVA for missing trials or cells: "
+                     + "; ".join(f"{p} ({why})" for p, why in left_out.items()))
+    if len(complete) < 2:
+        raise AnalysisError(
+            f"{data_dir}: the ANOVA needs at least 2 participants with complete data (every "
+            f"sequence in every condition); complete: {', '.join(complete) or 'none'}; "
+            + "; ".join(f"{p}: {why}" for p, why in left_out.items()))
+    all_means = participant_means(data.trials)
+    all_means = all_means[all_means["n_trials"] > 0].copy()
+    all_means["included_in_anova"] = all_means["participant"].isin(complete)
+    means = participant_means(data.trials, complete)
+    anova = rm_anova(means)
+    ph = posthoc(means)
+    summ = condition_summary(means)
+    long = grades_long(data.trials)
+    corr = correlation(long)
+    rmc = rm_correlation(long)
+    agree = rank_agreement(data.trials)
+    tc = team_condition_means(data.trials)
+    results = {
+        "format": RESULTS_FORMAT, "format_version": RESULTS_VERSION,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "software": _versions(),
+        "inputs": {"data_dir": str(data_dir), "ranks_source": ranks.source, "files": data.files},
+        "n_participants": len(complete),
+        "n_participants_total": int(data.trials["participant"].nunique()),
+        "participants_anova": complete,
+        "participants_left_out": left_out,
+        "participants_excluded": data.excluded,
+        "n_main_trials": int(len(data.trials)),
+        "n_practice_trials_dropped": data.n_practice,
+        "design": {"conditions": list(defaults.CONDITIONS), "n_cells_expected": len(comp.expected),
+                   "expected_from": comp.expected_source,
+                   "dv": "per participant and level: mean over the level's trials of (grade_a + grade_b) / 2"},
+        "anova": {k: v for k, v in anova.items() if k != "crosscheck"},
+        "anova_crosscheck": anova["crosscheck"],
+        "condition_means": {c: summ[c]["mean"] for c in defaults.CONDITIONS},
+        "condition_summary": summ,
+        "posthoc": ph,
+        "posthoc_method": "paired t-tests, Holm-corrected over the 6 pairs; d_z = mean diff / SD diff",
+        "correlation": corr,
+        "rm_corr": rmc,
+        "higher_ranked_higher_grade": agree["higher_ranked_higher_grade"],
+        "ties": agree["ties"],
+        "choice_agrees_with_rank": agree["choice_agrees_with_rank"],
+        "rank_agreement": agree,
+        "teams": _clean(ranks.table.to_dict(orient="records")),
+        "paper": defaults.PAPER,
+        "notes": notes,
+    }
+    tables = {"trials": data.trials, "means": all_means, "anova_means": means,
+              "team_condition": tc, "long": long, "completeness": comp.table, "ranks": ranks.table}
+    return _clean(results), tables
+
+
+def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=()) -> dict:
+    """Compute everything and write OUT/results.json, report.md, report.html, CSVs, figures/.
+
+    Returns the results dict (as written to results.json).
+    """
+    out = Path(out)
+    results, tables = compute(data_dir, ranks, exclude)
+    out.mkdir(parents=True, exist_ok=True)
+    figdir = out / "figures"
+    figs = {
+        "figure6": figures.figure6(results["condition_summary"], tables["anova_means"], figdir),
+        "grades_by_team": figures.team_condition_figure(tables["team_condition"], figdir),
+        "grade_vs_skill": figures.skill_figure(tables["long"], results["correlation"], figdir),
+    }
+    results["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
+    m = tables["means"][["participant", "condition", "mean_grade", "n_trials", "included_in_anova"]]
+    m.to_csv(out / "condition_means.csv", index=False)
+    keep = [c for c in tables["trials"].columns if c not in ("source_file",)]
+    tables["trials"][keep].to_csv(out / "trials_clean.csv", index=False)
+    pd.DataFrame(results["posthoc"]).to_csv(out / "posthoc.csv", index=False)
+    tables["team_condition"].to_csv(out / "team_condition_means.csv", index=False)
+    results["tables"] = ["condition_means.csv", "trials_clean.csv", "posthoc.csv",
+                         "team_condition_means.csv"]
+    (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n",
+                                      encoding="utf-8")
+    blocks = build_blocks(results, tables)
+    (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
+    (out / "report.html").write_text(render_html(blocks, out), encoding="utf-8")
+    return results
+
+
+# --- report content --------------------------------------------------------------------------
+
+def _standings_table(ranks: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    head = ["rank", "team"]
+    opt = [("games", "games"), ("wins", "W"), ("draws", "D"), ("losses", "L"), ("points", "points")]
+    have = [(c, h) for c, h in opt if c in ranks.columns and ranks[c].notna().all()]
+    goals = "goals_for" in ranks.columns and "goals_against" in ranks.columns and \
+        ranks[["goals_for", "goals_against"]].notna().all().all()
+    head += [h for _, h in have] + (["goals"] if goals else [])
+    rows = []
+    for r in ranks.itertuples():
+        row = [str(r.rank), str(r.team)] + [f"{getattr(r, c):g}" for c, _ in have]
+        if goals:
+            row.append(f"{int(r.goals_for):02d}:{int(r.goals_against):02d}")
+        rows.append(row)
+    return head, rows
+
+
+def build_blocks(res: dict, tables: dict) -> list[tuple]:
+    a = res["anova"]
+    ag = res["rank_agreement"]
+    c = res["correlation"]
+    rc = res["rm_corr"]
+    paper = res["paper"]
+    B: list[tuple] = []
+    B.append(("h1", "Virtual RoboCup: skill ratings and animation detail — statistics report"))
+    B.append(("p", f"Created {res['created']} from {res['inputs']['data_dir']} "
+                   f"(ranks from {res['inputs']['ranks_source']})."))
+    # Sample
+    B.append(("h2", "Sample and data checks"))
+    lines = [f"{res['n_participants_total']} participant(s) with {res['n_main_trials']} main trials "
+             f"read; {res['n_practice_trials_dropped']} practice trials dropped.",
+             f"ANOVA sample: N = {res['n_participants']} participant(s) with complete data "
+             f"({res['design']['n_cells_expected']} sequence × level trials each, design from "
+             f"{res['design']['expected_from']}): {', '.join(res['participants_anova'])}."]
+    for p, why in res["participants_left_out"].items():
+        lines.append(f"Left out of the ANOVA: {p} — {why}. (Its trials still enter the skill analyses.)")
+    for p, why in res["participants_excluded"].items():
+        lines.append(f"Excluded from every analysis: {p} — {why}.")
+    for n in res["notes"]:
+        if not n.startswith(("excluded on request", "left out of the ANOVA")):
+            lines.append("Note: " + n)
+    B.append(("ul", lines))
+    # Standings
+    B.append(("h2", "Teams (the paper's Table 1)"))
+    head, rows = _standings_table(tables["ranks"])
+    B.append(("table", head, rows))
+    B.append(("p", "Objective skill = number of teams + 1 − rank (the best team has the largest value)."))
+    # ANOVA
+    B.append(("h2", "Animation level: repeated-measures ANOVA"))
+    B.append(("p", "Dependent variable: per participant and animation level, the mean over that "
+                   "level's trials of the mean of the two teams' grades (the paper's analysis). "
+                   "One within factor with 4 levels; sphericity checked with Mauchly's test; the "
+                   "Greenhouse-Geisser correction is always reported."))
+    B.append(("p", f"**Result:** {apa_anova(a)}. Mauchly's test: W = {fmt_unit(a['mauchly_W'], 3)}, "
+                   f"χ²({a['mauchly_df']}) = {fmt(a['mauchly_chi2'])}, {fmt_p(a['mauchly_p'])}."))
+    B.append(("table", ["effect", "SS", "df", "MS", "F", "p", "ε (GG)", "df (GG)", "p (GG)", "ηG²", "ηp²"],
+              [["animation level", fmt(a["ss_effect"], 3), fmt_df(a["ddof1"]), fmt(a["ms_effect"], 3),
+                fmt(a["F"]), fmt_pval(a["p_unc"]), fmt_unit(a["eps_gg"], 3),
+                f"{fmt_df(a['ddof1_gg'])}, {fmt_df(a['ddof2_gg'])}", fmt_pval(a["p_gg"]),
+                fmt_unit(a["ges"], 3), fmt_unit(a["pes"], 3)],
+               ["error (participant × level)", fmt(a["ss_error"], 3), fmt_df(a["ddof2"]),
+                fmt(a["ms_error"], 3), "", "", "", "", "", "", ""],
+               ["participants", fmt(a["ss_subjects"], 3), fmt_df(a["ddof2"] / a["ddof1"]), "", "", "",
+                "", "", "", "", ""]]))
+    xc = res["anova_crosscheck"]
+    B.append(("p", f"Cross-check: pingouin F = {a['F']:.10g}, statsmodels AnovaRM F = "
+                   f"{xc['statsmodels_F']:.10g}, own sums of squares F = {xc['own_F']:.10g} "
+                   f"(largest relative difference {xc['max_rel_diff_F']:.1e}). ηG² = generalised eta "
+                   f"squared (Olejnik & Algina 2003), ηp² = partial eta squared."))
+    B.append(("h3", "Condition means (over participants)"))
+    rows = []
+    for i, cn in enumerate(defaults.CONDITIONS):
+        s = res["condition_summary"][cn]
+        rows.append([f"{i + 1} {cn}", defaults.CONDITION_LABELS[cn], str(s["n"]), fmt(s["mean"]),
+                     fmt(s["sd"]), fmt(s["sem"]), f"[{fmt(s['ci_low'])}, {fmt(s['ci_high'])}]"])
+    B.append(("table", ["level", "animation", "n", "mean", "SD", "SEM", "95 % CI"], rows))
+    B.append(("fig", res["figures"]["figure6"][0],
+              "Figure 6 (as in the paper): mean skill grade per animation level, error bars = SEM "
+              "over participants; grey lines = individual participants."))
+    B.append(("h3", "Post-hoc paired comparisons (Holm-corrected)"))
+    rows = []
+    for r in res["posthoc"]:
+        rows.append([f"{r['a']} − {r['b']}", fmt(r["mean_diff"]), f"[{fmt(r['ci_low'])}, {fmt(r['ci_high'])}]",
+                     f"t({fmt_df(r['dof'])}) = {fmt(r['t'])}", fmt_pval(r["p_unc"]), fmt_pval(r["p_holm"]),
+                     fmt(r["d_z"]), fmt(r["hedges_g"]), "yes" if r["significant"] else "no"])
+    B.append(("table", ["pair", "mean diff", "95 % CI", "t", "p", "p (Holm)", "d_z", "Hedges g_av",
+                        f"p_Holm < {defaults.ALPHA}"], rows))
+    B.append(("p", "d_z = mean difference / SD of the differences; Hedges g_av uses the average SD of "
+                   "the two levels (pingouin). CIs of the differences are not adjusted for multiplicity."))
+    # Skill
+    B.append(("h2", "Do observers see the teams' objective skill?"))
+    B.append(("p", f"Every grade paired with its team's skill, as in the paper: r = {fmt_unit(c['r'])}, "
+                   f"95 % CI [{fmt_unit(c['ci_low'])}, {fmt_unit(c['ci_high'])}], {fmt_p(c['p'])}, "
+                   f"n = {c['n']} grades (Spearman ρ = {fmt_unit(c['spearman_rho'])}). These grades "
+                   f"are not independent (two per trial, many per observer), so this p value is "
+                   f"optimistic. The repeated-measures correlation, which respects that grades come "
+                   f"from the same observers: r_rm({rc['dof']}) = {fmt_unit(rc['r'])}, 95 % CI "
+                   f"[{fmt_unit(rc['ci_low'])}, {fmt_unit(rc['ci_high'])}], {fmt_p(rc['p'])}."))
+    B.append(("p", f"In {pct(ag['higher_ranked_higher_grade'])} % of the {ag['n_trials']} main "
+                   f"trials the higher-ranked team got the strictly higher grade (Wilson 95 % CI "
+                   f"{pct(ag['higher_ci95'][0])}–{pct(ag['higher_ci95'][1])} %, treating trials "
+                   f"as independent); ties in {pct(ag['ties'])} % ({ag['n_ties']} trials); the "
+                   f"lower-ranked team higher in {pct(ag['lower_ranked_higher_grade'])} %. Among "
+                   f"untied trials: {pct(ag['higher_among_untied'])} %. The forced choice named "
+                   f"the higher-ranked team in {pct(ag['choice_agrees_with_rank'])} % of the trials; "
+                   f"it agreed with the participant's own grades in "
+                   f"{pct(ag['choice_agrees_with_grades'])} % of the untied trials."
+                   + (f" {ag['n_same_rank_trials']} trials with two equally ranked teams are left out "
+                      f"of these shares." if ag["n_same_rank_trials"] else "")))
+    rows = [[p["participant"], str(p["n"]), pct(p['higher_ranked_higher_grade']),
+             pct(p['ties']), pct(p['choice_agrees_with_rank'])]
+            for p in ag["per_participant"]]
+    B.append(("table", ["participant", "trials", "higher-ranked higher grade %", "ties %",
+                        "choice = higher-ranked %"], rows))
+    B.append(("fig", res["figures"]["grade_vs_skill"][0], "Every grade against its team's objective skill "
+              "(jittered), black = mean per team."))
+    B.append(("fig", res["figures"]["grades_by_team"][0], "Mean grade per team and animation level "
+              "(per participant first, then mean ± SEM over participants)."))
+    # Paper vs ours
+    B.append(("h2", "The paper's published values beside ours"))
+    B.append(("table", ["result", "paper (Hoffmann et al.)", "this data"], [
+        ["observers", str(paper["n_participants"]), f"{res['n_participants']} (ANOVA), "
+                                                      f"{res['n_participants_total']} (skill)"],
+        ["higher-ranked team got the higher grade", f"{pct(paper['higher_ranked_higher_grade'])} %",
+         f"{pct(ag['higher_ranked_higher_grade'])} % (ties {pct(ag['ties'])} %)"],
+        ["correlation of grades with objective skill", f"r = {fmt_unit(paper['correlation_r'])}, "
+                                                        f"p {paper['correlation_p']}",
+         f"r = {fmt_unit(c['r'])}, {fmt_p(c['p'])}"],
+        ["ANOVA, animation level", f"F({paper['anova_ddof1']}, {paper['anova_ddof2']}) = "
+                                   f"{paper['anova_F']:.2f}, p = {fmt_unit(paper['anova_p'], 3)}",
+         f"F({fmt_df(a['ddof1'])}, {fmt_df(a['ddof2'])}) = {a['F']:.2f}, {fmt_p(a['p_unc'])} "
+         f"(GG {fmt_p(a['p_gg'])})"],
+        ["post-hoc", str(paper["posthoc"]),
+         "; ".join(f"{r['a']} vs {r['b']} {fmt_p(r['p_holm'])}" for r in res["posthoc"])],
+    ]))
+    B.append(("h2", "Files"))
+    B.append(("ul", ["results.json — every number of this report (documented in docs/results.md)",
+                     "condition_means.csv — tidy: participant × level means (the ANOVA's data), "
+                     "n_trials, included_in_anova",
+                     "trials_clean.csv — the main trials analysed, with ranks and skill",
+                     "posthoc.csv, team_condition_means.csv",
+                     "figures/ — " + ", ".join(p for v in res["figures"].values() for p in v)]))
+    B.append(("p", "Software: " + ", ".join(f"{k} {v}" for k, v in res["software"].items()) + "."))
+    return B
+
+
+def render_markdown(blocks: list[tuple]) -> str:
+    out = []
+    for b in blocks:
+        kind = b[0]
+        if kind in ("h1", "h2", "h3"):
+            out.append("#" * int(kind[1]) + " " + b[1])
+        elif kind == "p":
+            out.append(b[1])
+        elif kind == "ul":
+            out.append("\n".join(f"- {x}" for x in b[1]))
+        elif kind == "table":
+            head, rows = b[1], b[2]
+            esc = lambda v: str(v).replace("|", "\\|")
+            out.append("\n".join(["| " + " | ".join(esc(h) for h in head) + " |",
+                                  "|" + "|".join("---" for _ in head) + "|"]
+                                 + ["| " + " | ".join(esc(v) for v in r) + " |" for r in rows]))
+        elif kind == "fig":
+            svg = b[1][:-4] + ".svg"
+            out.append(f"![{b[2]}]({b[1]})\n\n*{b[2]}* (SVG: [{svg}]({svg}))")
+    return "\n\n".join(out) + "\n"
+
+
+def _html_inline(s: str) -> str:
+    s = html.escape(s)
+    parts = s.split("**")
+    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def render_html(blocks: list[tuple], out_dir: Path) -> str:
+    body = []
+    for b in blocks:
+        kind = b[0]
+        if kind in ("h1", "h2", "h3"):
+            body.append(f"<{kind}>{html.escape(b[1])}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{_html_inline(b[1])}</p>")
+        elif kind == "ul":
+            body.append("<ul>" + "".join(f"<li>{_html_inline(x)}</li>" for x in b[1]) + "</ul>")
+        elif kind == "table":
+            head, rows = b[1], b[2]
+            body.append("<table><thead><tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in head)
+                        + "</tr></thead><tbody>"
+                        + "".join("<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in r) + "</tr>"
+                                  for r in rows) + "</tbody></table>")
+        elif kind == "fig":
+            data = base64.b64encode((out_dir / b[1]).read_bytes()).decode("ascii")
+            svg = b[1][:-4] + ".svg"
+            body.append(f'<figure><img alt="{html.escape(b[2])}" src="data:image/png;base64,{data}">'
+                        f'<figcaption>{html.escape(b[2])} (<a href="{html.escape(svg)}">SVG</a>)'
+                        f'</figcaption></figure>')
+    style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;padding:0 1em;line-height:1.45}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:0.92em}"
+             "th,td{border:1px solid #bbb;padding:0.25em 0.6em;text-align:left}"
+             "th{background:#eef}figure{margin:1.5em 0}img{max-width:100%}"
+             "figcaption{font-size:0.9em;color:#333}")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>Virtual RoboCup statistics report</title>"
+            f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")

@@ -1,0 +1,193 @@
+"""Simulated observers: sessions in exactly the ``trials.csv`` format, from a documented model.
+
+Observer model (all parameters in :mod:`analysis.defaults`, grade points)::
+
+    latent(i, s, c, team) = GRADE_MEAN + o_i + SKILL_SLOPE * (skill(team) - mean skill)
+                            + E * PATTERN[c] + u_ic + e_isct
+    grade = clip(round(latent), 0, 12)
+
+with o_i ~ N(0, OBSERVER_SD) (observer offset), u_ic ~ N(0, OBSERVER_CONDITION_SD) (observer's
+personal condition deviation: the ANOVA's error term), e ~ N(0, TRIAL_SD) (one grade's noise),
+skill = n_teams + 1 - rank, PATTERN the paper's ordering of the levels scaled to both - none = 1,
+and E the effect (both - none, grade points). The forced choice names the team with the higher
+grade; on a tie the one with the higher latent grade (so choices are always consistent with the
+grades). Reviews ~ Poisson(0.3); response times log-normal.
+
+``effect="paper"`` picks the E whose expected non-centrality at N = 8 equals the paper's
+F(3, 21) = 3.28 (see :func:`paper_effect`).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from itertools import permutations
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import defaults
+from analysis.errors import AnalysisError
+from analysis.load import Ranks
+
+
+@dataclass
+class ObserverModel:
+    """Parameters of the simulated observers (defaults from :mod:`analysis.defaults`)."""
+
+    grade_mean: float = defaults.SIM_GRADE_MEAN
+    observer_sd: float = defaults.SIM_OBSERVER_SD
+    skill_slope: float = defaults.SIM_SKILL_SLOPE
+    observer_condition_sd: float = defaults.SIM_OBSERVER_CONDITION_SD
+    trial_sd: float = defaults.SIM_TRIAL_SD
+    pattern: dict = field(default_factory=lambda: dict(defaults.SIM_CONDITION_PATTERN))
+
+    def pattern_vector(self) -> np.ndarray:
+        p = np.array([self.pattern[c] for c in defaults.CONDITIONS], dtype=float)
+        return p - p.mean()
+
+    def dv_error_var(self, n_sequences: int) -> float:
+        """Variance of one observer's condition mean (of the two teams' mean grade) around its
+        expectation: u_ic plus the averaged trial noise (+ 1/12 for rounding to whole grades)."""
+        return self.observer_condition_sd ** 2 + (self.trial_sd ** 2 + 1.0 / 12.0) / (2.0 * n_sequences)
+
+
+def paper_lambda(bias_corrected: bool = False) -> float:
+    """Non-centrality of the paper's F(3, 21) = 3.28 (N = 8).
+
+    The plug-in estimate is F * df1; the bias-corrected one solves E[F] = df2/(df2-2) (1 + lambda/df1).
+    """
+    F, d1, d2 = float(defaults.PAPER["anova_F"]), int(defaults.PAPER["anova_ddof1"]), int(defaults.PAPER["anova_ddof2"])
+    if bias_corrected:
+        return max(0.0, d1 * (F * (d2 - 2) / d2 - 1.0))
+    return F * d1
+
+
+def paper_effect(model: ObserverModel | None = None, n_sequences: int = defaults.POWER_SEQUENCES,
+                 bias_corrected: bool = False) -> float:
+    """The effect E (both - none, grade points) that gives the paper's non-centrality at N = 8.
+
+    lambda = N * sum(E * pattern)^2 / var(DV error)  =>  E = sqrt(lambda var / (N sum pattern^2)).
+    """
+    model = model or ObserverModel()
+    n = int(defaults.PAPER["n_participants"])
+    lam = paper_lambda(bias_corrected)
+    return math.sqrt(lam * model.dv_error_var(n_sequences) / (n * float((model.pattern_vector() ** 2).sum())))
+
+
+def resolve_effect(effect, model: ObserverModel | None = None) -> float:
+    """A number, or "paper" for :func:`paper_effect`."""
+    if effect is None or (isinstance(effect, str) and effect.strip().lower() == "paper"):
+        return paper_effect(model)
+    try:
+        return float(effect)
+    except (TypeError, ValueError):
+        raise AnalysisError(f"--effect {effect!r}: expected a number (both - none, grade points) "
+                            f"or 'paper'") from None
+
+
+def design(ranks: Ranks) -> pd.DataFrame:
+    """The sequences to show: ``sequence_id, team_a (defender), team_b (attacker)``.
+
+    From the stimulus set's manifest when ranks came from one, else every ordered pair of the
+    teams (12 for 4 teams), named s01, s02, ...
+    """
+    if ranks.sequences is not None and len(ranks.sequences):
+        s = ranks.sequences
+        return pd.DataFrame({"sequence_id": s["sequence_id"].astype(str),
+                             "team_a": s["defender"].astype(str), "team_b": s["attacker"].astype(str)})
+    teams = ranks.table["team"].tolist()
+    if len(teams) < 2:
+        raise AnalysisError(f"{ranks.source}: at least 2 teams are needed to simulate sessions")
+    pairs = [(d, a) for a, d in permutations(teams, 2)]
+    return pd.DataFrame({"sequence_id": [f"s{i + 1:02d}" for i in range(len(pairs))],
+                         "team_a": [p[0] for p in pairs], "team_b": [p[1] for p in pairs]})
+
+
+def latent_grades(rng: np.random.Generator, n_obs: int, skill_a: np.ndarray, skill_b: np.ndarray,
+                  effect: float, model: ObserverModel, size: tuple = ()) -> np.ndarray:
+    """Latent (unrounded) grades, shape ``size + (n_obs, S, 4 conditions, 2 teams)``.
+
+    Vectorised over ``size`` (simulated data sets, for the power analysis).
+    """
+    skill = np.stack([skill_a, skill_b], axis=-1).astype(float)         # (S, 2)
+    skill = skill - skill.mean()
+    S, k = skill.shape[0], len(defaults.CONDITIONS)
+    o = rng.normal(0.0, model.observer_sd, size + (n_obs, 1, 1, 1))
+    u = rng.normal(0.0, model.observer_condition_sd, size + (n_obs, 1, k, 1))
+    e = rng.normal(0.0, model.trial_sd, size + (n_obs, S, k, 2))
+    cond = (effect * model.pattern_vector())[:, None]                   # (k, 1)
+    return model.grade_mean + o + model.skill_slope * skill[:, None, :] + cond + u + e
+
+
+def to_grades(latent: np.ndarray) -> np.ndarray:
+    """Round to whole grades and clip to the scale."""
+    return np.clip(np.rint(latent), defaults.GRADE_MIN, defaults.GRADE_MAX)
+
+
+def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *, effect="paper",
+                      seed: int = defaults.SIM_SEED, model: ObserverModel | None = None,
+                      practice: int = defaults.SIM_PRACTICE_TRIALS, prefix: str = "sim") -> list[Path]:
+    """Write ``DATA_DIR/<participant>/trials.csv`` (+ session.json) for simulated observers.
+
+    Each session: ``practice`` practice trials drawn at random from the 48-trial pool
+    (phase=practice), then the 48 main trials in a random order; trials numbered 1, 2, ...
+    through both phases. Refuses to overwrite an existing participant folder.
+
+    Returns the paths of the written trials.csv files.
+    """
+    if n_participants < 1:
+        raise AnalysisError(f"--participants {n_participants}: expected at least 1")
+    model = model or ObserverModel()
+    eff = resolve_effect(effect, model)
+    des = design(ranks)
+    skill_of, rank_of = ranks.skill_of(), ranks.rank_of()
+    skill_a = des["team_a"].map(skill_of).to_numpy(float)
+    skill_b = des["team_b"].map(skill_of).to_numpy(float)
+    data_dir = Path(data_dir)
+    ids = [f"{prefix}{i + 1:02d}" for i in range(n_participants)]
+    for pid in ids:
+        if (data_dir / pid).exists():
+            raise AnalysisError(f"{data_dir / pid}: already exists; simulate into an empty data "
+                                f"directory (never overwrites)")
+    rng = np.random.default_rng(seed)
+    S, k = len(des), len(defaults.CONDITIONS)
+    lat_main = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
+    lat_prac = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
+    written = []
+    for i, pid in enumerate(ids):
+        rows = []
+        pool = [(s, c) for s in range(S) for c in range(k)]
+        prac = [pool[j] for j in rng.choice(len(pool), size=min(practice, len(pool)), replace=False)]
+        main = [pool[j] for j in rng.permutation(len(pool))]
+        for phase, cells, lat in (("practice", prac, lat_prac[i]), ("main", main, lat_main[i])):
+            for s, c in cells:
+                la, lb = lat[s, c, 0], lat[s, c, 1]
+                ga, gb = to_grades(la), to_grades(lb)
+                choice = "A" if (ga > gb or (ga == gb and la >= lb)) else "B"
+                cond = defaults.CONDITIONS[c]
+                sid = des["sequence_id"].iloc[s]
+                rows.append({
+                    "participant": pid, "session": 1, "trial": len(rows) + 1, "phase": phase,
+                    "sequence_id": sid, "condition": cond,
+                    "team_a": des["team_a"].iloc[s], "team_b": des["team_b"].iloc[s],
+                    "choice": choice, "grade_a": int(ga), "grade_b": int(gb),
+                    "reviews": int(rng.poisson(0.3)),
+                    "rt_choice_s": round(float(rng.lognormal(math.log(2.0), 0.4)), 3),
+                    "rt_grade_a_s": round(float(rng.lognormal(math.log(3.0), 0.4)), 3),
+                    "rt_grade_b_s": round(float(rng.lognormal(math.log(2.5), 0.4)), 3),
+                    "stimulus_file": f"videos/{sid}_{cond}.mp4",
+                    "simulated": 1,
+                })
+        out = data_dir / pid
+        out.mkdir(parents=True)
+        path = out / defaults.TRIALS_FILE
+        pd.DataFrame(rows).to_csv(path, index=False)
+        meta = {"participant": pid, "seed": int(seed), "status": "complete", "simulated": True,
+                "effect_both_minus_none": eff, "model": asdict(model),
+                "ranks_source": ranks.source,
+                "teams": {t: int(r) for t, r in rank_of.items()}}
+        (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        written.append(path)
+    return written

@@ -1,0 +1,1 @@
+"""The PsychoPy session: trials, responses, data files."""

@@ -1,0 +1,199 @@
+"""Who answers: a person (keyboard and mouse of the real window) or a simulated participant.
+
+The simulated participant answers through the same window and widgets as a person: before every
+flip :meth:`SimulatedParticipant.poll` looks at the screen being shown and, when its simulated
+response time has passed, injects key presses, pointer moves and clicks (:mod:`experiment.inject`).
+
+Its answers (the model of ``experiment.defaults``)::
+
+    grade(team) = SIM_GRADE_MEAN + observer offset + SIM_SKILL_SLOPE * (skill - mean skill)
+                  + SIM_CONDITION_EFFECT[condition] + N(0, SIM_TRIAL_SD), rounded, clipped 0..12
+    skill = n_teams + 1 - rank,  choice = the team with the higher grade (a tie: either, at random)
+
+The observer offset comes from the simulate seed; each trial's noise, reviews, devices and response
+times from (simulate seed, trial number), so a resumed session gets the same answers.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from experiment import defaults
+
+
+class HumanResponder:
+    """A real participant: events come from the devices; nothing to do per frame."""
+
+    simulated = False
+
+    def poll(self, display) -> None:
+        pass
+
+
+@dataclass
+class SimulatedModel:
+    """Parameters of the simulated participant's answers (defaults: experiment.defaults)."""
+
+    grade_mean: float = defaults.SIM_GRADE_MEAN
+    observer_sd: float = defaults.SIM_OBSERVER_SD
+    skill_slope: float = defaults.SIM_SKILL_SLOPE
+    condition_effect: dict = field(default_factory=lambda: dict(defaults.SIM_CONDITION_EFFECT))
+    trial_sd: float = defaults.SIM_TRIAL_SD
+    review_p: float = defaults.SIM_REVIEW_P
+    max_reviews: int = defaults.SIM_MAX_REVIEWS
+    mouse_p: float = defaults.SIM_MOUSE_P
+    rt_median_s: float = defaults.SIM_RT_MEDIAN_S
+    rt_log_sd: float = defaults.SIM_RT_LOG_SD
+
+
+@dataclass(frozen=True)
+class TrialAnswers:
+    grade_a: int
+    grade_b: int
+    choice: str
+    reviews: int
+    choice_device: str
+    grade_devices: tuple[str, str]
+
+
+class SimulatedParticipant:
+    """Answers every screen by injecting real events into the window.
+
+    Parameters
+    ----------
+    seed : simulate seed
+    n_teams : number of teams of the stimulus set (centres the skill)
+    speed : response times are divided by this
+    model : SimulatedModel
+    abort_at : trial number during whose clip Esc is pressed and the quit confirmed (tests)
+    """
+
+    simulated = True
+
+    def __init__(self, seed: int, n_teams: int, speed: float = 1.0,
+                 model: SimulatedModel | None = None, abort_at: int | None = None):
+        self.seed = int(seed)
+        self.n_teams = int(n_teams)
+        self.speed = float(speed)
+        self.model = model or SimulatedModel()
+        self.abort_at = abort_at
+        self.offset = float(np.random.default_rng([self.seed, 0]).normal(0, self.model.observer_sd))
+        self._screen_id = None
+        self._queue: deque = deque()
+        self._due = 0.0
+        self._idle_since = None
+        self._rng = np.random.default_rng([self.seed, 1])
+        self._aborted = False
+
+    # --- the model -----------------------------------------------------------------------------
+    def answers(self, trial) -> TrialAnswers:
+        """This participant's answers to one trial (deterministic in seed and trial number)."""
+        m = self.model
+        rng = np.random.default_rng([self.seed, 2, int(trial.trial)])
+        centre = (self.n_teams + 1) / 2
+
+        def grade(rank):
+            skill = self.n_teams + 1 - rank
+            g = (m.grade_mean + self.offset + m.skill_slope * (skill - centre)
+                 + m.condition_effect.get(trial.condition, 0.0) + rng.normal(0, m.trial_sd))
+            return int(np.clip(np.round(g), defaults.GRADE_MIN, defaults.GRADE_MAX))
+
+        ga, gb = grade(trial.rank_a), grade(trial.rank_b)
+        choice = "A" if ga > gb else "B" if gb > ga else ("A" if rng.random() < 0.5 else "B")
+        reviews = 0
+        while reviews < m.max_reviews and rng.random() < m.review_p:
+            reviews += 1
+        dev = lambda: "mouse" if rng.random() < m.mouse_p else "keys"  # noqa: E731
+        return TrialAnswers(ga, gb, choice, reviews, dev(), (dev(), dev()))
+
+    def _rt(self) -> float:
+        m = self.model
+        return float(m.rt_median_s * np.exp(self._rng.normal(0, m.rt_log_sd))) / self.speed
+
+    # --- acting on the window ------------------------------------------------------------------
+    def poll(self, display) -> None:
+        from experiment import inject
+        from psychopy import core
+
+        now = core.getTime()
+        scr = display.screen
+        if scr.id != self._screen_id:
+            self._screen_id = scr.id
+            self._queue = deque(self._plan(display))
+            # Esc during a clip comes at once (clips are short at high --speed)
+            self._due = now + (0.0 if scr.kind == "clip" else self._rt())
+            self._idle_since = None
+        if not self._queue:
+            # The screen ignored our answer (e.g. pressed before it accepted keys): answer again.
+            if self._idle_since is None:
+                self._idle_since = now
+            elif now - self._idle_since > 1.0 / self.speed + 0.25:
+                self._queue = deque(self._plan(display))
+                self._idle_since = None
+            return
+        if now < self._due:
+            return
+        # one action per frame, so that widgets see a press and its release in different frames
+        action, arg, pause = self._queue.popleft()
+        win = display.win
+        if action == "key":
+            inject.key(win, arg)
+        elif action == "text":
+            inject.text(win, arg)
+        elif action == "move":
+            inject.move(win, arg)
+        elif action == "press":
+            inject.press(win)
+        elif action == "release":
+            inject.release(win)
+        self._due = now + pause
+
+    def _plan(self, display) -> list[tuple[str, object, float]]:
+        """The actions for the current screen: (action, argument, pause after it in s)."""
+        scr = display.screen
+        kind, info = scr.kind, scr.info
+        short = 0.05 / self.speed
+        trial = info.get("trial")
+        if kind in ("instructions", "break", "practice_done", "resume", "debrief_intro", "end"):
+            return [("key", "space", short)]
+        if kind == "confirm_quit":
+            return [("key", "y" if self._aborted else "n", short)]
+        if kind == "clip":
+            if (self.abort_at is not None and trial is not None and trial.trial == self.abort_at
+                    and info.get("viewing") == 0 and not self._aborted):
+                self._aborted = True
+                return [("key", "escape", short)]
+            return []
+        if kind == "review":
+            a = self.answers(trial)
+            return [("key", "r" if info["reviews"] < a.reviews else "space", short)]
+        if kind == "choice":
+            a = self.answers(trial)
+            if a.choice_device == "keys":
+                return [("key", a.choice.lower(), short)]
+            pos = info["boxes"][a.choice]
+            return [("move", pos, short), ("press", None, short), ("release", None, short)]
+        if kind in ("grade_a", "grade_b"):
+            a = self.answers(trial)
+            team = info["team"]
+            value = a.grade_a if team == "A" else a.grade_b
+            device = a.grade_devices[0 if team == "A" else 1]
+            if device == "mouse":
+                slider = info["slider"]
+                # window position ('height' units) of that tick
+                pos = np.asarray(slider._ratingToPos(value), float).reshape(-1)[:2]
+                pos = (float(pos[0]), float(pos[1]))
+                acts = [("move", pos, short), ("press", None, short), ("release", None, short)]
+            else:
+                mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
+                acts = [("key", "right", short)]          # the first arrow puts the marker mid-scale
+                step = "right" if value > mid else "left"
+                acts += [("key", step, short)] * abs(value - mid)
+            return acts + [("key", "return", short)]
+        if kind in ("debrief_1", "debrief_2"):
+            answer = defaults.SIM_DEBRIEF[0 if kind == "debrief_1" else 1]
+            chunks = [answer[i:i + 8] for i in range(0, len(answer), 8)]
+            return [("text", c, short) for c in chunks] + [("key", "return", short)]
+        return []

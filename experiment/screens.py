@@ -1,0 +1,354 @@
+"""What the participant sees: text screens, the clip player, the choice and the grade widgets.
+
+Everything runs in one loop of screen flips (:meth:`Display.frame`). Each flip the current
+responder is asked to act (a person needs nothing; the simulated participant injects its key and
+mouse events into the window), then the window's keys are read. Esc on any screen asks for
+confirmation; "yes" raises :class:`Abort`, which the session turns into a clean save-and-quit.
+
+Import this module only where a window is wanted: it imports PsychoPy (with pyglet's shadow
+window switched off, so that importing needs no display).
+"""
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pyglet
+
+pyglet.options["shadow_window"] = False  # before psychopy.visual: no GL context at import time
+
+from psychopy import core, event, visual  # noqa: E402
+from psychopy.visual.movies import MovieStim  # noqa: E402  (visual.MovieStim is a lazy import)
+
+from experiment import defaults  # noqa: E402
+from experiment.errors import SessionError  # noqa: E402
+
+TEXTS_DIR = Path(__file__).resolve().parent / "texts"
+YES_KEYS = ("y", "j")
+NO_KEYS = ("n",)
+
+_BASIC_COLOURS = {"red": (208, 42, 31), "blue": (31, 95, 208), "yellow": (230, 210, 40),
+                  "green": (40, 160, 60), "orange": (240, 140, 20), "purple": (130, 50, 170),
+                  "pink": (240, 130, 180), "cyan": (80, 200, 230), "white": (240, 240, 240),
+                  "black": (20, 20, 20), "grey": (128, 128, 128), "brown": (120, 70, 30)}
+
+
+class Abort(Exception):
+    """The participant or experimenter pressed Esc and confirmed: save and quit."""
+
+
+def load_texts(lang: str, folder: Path | None = None) -> dict:
+    """The on-screen texts of one language: ui.json plus instructions.txt (editable files)."""
+    base = Path(folder) if folder else TEXTS_DIR
+    d = base / lang
+    ui, ins = d / "ui.json", d / "instructions.txt"
+    for p in (ui, ins):
+        if not p.is_file():
+            raise SessionError(f"{p}: missing (texts for language {lang!r}; have "
+                               f"{', '.join(sorted(x.name for x in base.iterdir() if x.is_dir()))})")
+    try:
+        texts = json.loads(ui.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise SessionError(f"{ui}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    texts["instructions"] = ins.read_text(encoding="utf-8").strip()
+    return texts
+
+
+def colour_name(hex_colour: str, texts: dict) -> str:
+    """The nearest basic colour name of '#rrggbb', in the texts' language."""
+    h = hex_colour.lstrip("#")
+    rgb = tuple(int(h[i:i + 2], 16) for i in (0, 2, 4))
+    best = min(_BASIC_COLOURS, key=lambda n: sum((a - b) ** 2 for a, b in zip(rgb, _BASIC_COLOURS[n])))
+    return texts.get("colours", {}).get(best, best)
+
+
+@dataclass
+class Screen:
+    """What is on screen now, for the responder: ``kind`` plus details (trial, widgets)."""
+
+    kind: str
+    id: int
+    onset: float | None = None          # flip time of the first frame
+    info: dict = field(default_factory=dict)
+
+
+class Display:
+    """The window plus the screens of the procedure.
+
+    Parameters
+    ----------
+    win : psychopy.visual.Window (units 'height')
+    texts : dict from :func:`load_texts`
+    responder : object with ``poll(display)`` called before every flip
+    colours : {"A": "#rrggbb", "B": "#rrggbb"}
+    speed : playback and waiting speed factor (1 = real time)
+    """
+
+    def __init__(self, win, texts: dict, responder, colours: dict, speed: float = 1.0):
+        self.win = win
+        self.texts = texts
+        self.responder = responder
+        self.colours = colours
+        self.speed = float(speed)
+        # Flip times (win.flip) and key times (getKeys(timeStamped=True)) are both on
+        # core.getTime(); t0 is the run's start on that clock.
+        self.t0 = core.getTime()
+        self.keys: list[tuple[str, float]] = []
+        self.screen = Screen("start", 0)
+        self._ids = itertools.count(1)
+        self.mouse = event.Mouse(win=win, visible=False)
+        self.movie = None
+        h = defaults.TEXT_HEIGHT
+        self._text = visual.TextStim(win, "", font=defaults.FONT, height=h, wrapWidth=1.3,
+                                     color=defaults.TEXT_COLOUR, units="height")
+        self._hint = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8, pos=(0, -0.42),
+                                     color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
+        self.slider = visual.Slider(win, ticks=list(range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1)),
+                                    labels=[str(v) for v in range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1)],
+                                    granularity=1, size=(1.2, 0.04), pos=(0, -0.05), units="height",
+                                    style="rating", font=defaults.FONT, labelHeight=h * 0.8,
+                                    color=defaults.TEXT_COLOUR, markerColor="Orange")
+        self._anchor_lo = visual.TextStim(win, texts["anchor_low"], font=defaults.FONT, height=h * 0.8,
+                                          pos=(-0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
+        self._anchor_hi = visual.TextStim(win, texts["anchor_high"], font=defaults.FONT, height=h * 0.8,
+                                          pos=(0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
+        self._boxes = {}
+        for team, x in (("A", -0.3), ("B", 0.3)):
+            rect = visual.Rect(win, width=0.42, height=0.26, pos=(x, -0.05), units="height",
+                               fillColor=colours[team], lineColor=defaults.TEXT_COLOUR, lineWidth=3)
+            lab = visual.TextStim(win, texts[f"team_{team.lower()}"] + "\n" + self.role(team),
+                                  font=defaults.FONT, height=h, pos=(x, -0.05), units="height",
+                                  color=(1, 1, 1), wrapWidth=0.4)
+            self._boxes[team] = (rect, lab)
+        self._swatches = {t: visual.Rect(win, width=0.05, height=0.05, units="height",
+                                         fillColor=colours[t], lineColor=(1, 1, 1))
+                          for t in ("A", "B")}
+
+    # --- the loop ------------------------------------------------------------------------------
+    def role(self, team: str) -> str:
+        return self.texts[f"team_{team.lower()}_role"].format(
+            colour=colour_name(self.colours[team], self.texts))
+
+    def begin(self, kind: str, **info) -> Screen:
+        self.screen = Screen(kind, next(self._ids), None, info)
+        event.clearEvents()
+        return self.screen
+
+    def frame(self, *stims, escape: bool = True) -> float:
+        """Draw, let the responder act, flip; read keys into ``self.keys``; handle Esc."""
+        for s in stims:
+            s.draw()
+        self.responder.poll(self)
+        t = self.win.flip()
+        if self.screen.onset is None:
+            self.screen.onset = t
+        self.keys = event.getKeys(timeStamped=True)
+        if escape and any(k == "escape" for k, _ in self.keys):
+            self.keys = [(k, kt) for k, kt in self.keys if k != "escape"]
+            self.confirm_quit()
+        return t
+
+    def wait_s(self, seconds: float) -> float:
+        """Scaled waiting time (``--speed`` shortens fixed waits in tests)."""
+        return seconds / self.speed
+
+    def confirm_quit(self) -> None:
+        """Esc pressed: ask; raise Abort on yes, else return to the interrupted screen."""
+        saved = self.screen
+        playing = self.movie is not None and self.movie.isPlaying
+        if playing:
+            self.movie.pause()
+        self.begin("confirm_quit", interrupted=saved.kind)
+        self._text.text = self.texts["confirm_quit"]
+        while True:
+            self.frame(self._text, escape=False)
+            names = [k for k, _ in self.keys]
+            if any(k in YES_KEYS for k in names):
+                raise Abort()
+            if any(k in NO_KEYS for k in names):
+                break
+        self.screen = saved
+        event.clearEvents()
+        if playing:
+            self.movie.play()
+
+    # --- screens -------------------------------------------------------------------------------
+    def text_screen(self, kind: str, text: str, keys=("space",), min_s: float = 0.5,
+                    swatches: bool = False, **info) -> str:
+        """Show text until one of ``keys`` (accepted after ``min_s`` scaled seconds)."""
+        self.begin(kind, **info)
+        self._text.text = text
+        self._hint.text = ""
+        stims = [self._text]
+        if swatches:
+            for t, y in (("A", 0.08), ("B", 0.02)):
+                self._swatches[t].pos = (-0.72, y)
+            stims += list(self._swatches.values())
+        while True:
+            t = self.frame(*stims)
+            if t - self.screen.onset < self.wait_s(min_s):
+                continue
+            for k, _ in self.keys:
+                if k in keys:
+                    return k
+
+    def ready(self, trial) -> None:
+        self.begin("ready", trial=trial)
+        self._text.text = self.texts["ready"]
+        while True:
+            t = self.frame(self._text)
+            if t - self.screen.onset >= self.wait_s(defaults.READY_S):
+                return
+
+    def load_clip(self, path: Path) -> None:
+        """Open the clip (before the ready screen ends, so its first frame is decoded in time)."""
+        self.unload_clip()
+        w, h = self.win.size
+        aspect = w / h
+        self.movie = _make_movie(self.win, str(path), self.speed, aspect)
+
+    def unload_clip(self) -> None:
+        if self.movie is not None:
+            self.movie.unload()
+            self.movie = None
+
+    def play_clip(self, trial, viewing: int) -> list[tuple[float, float]]:
+        """Play the loaded clip once from the start; return (flip time, pts) of every flip."""
+        mov = self.movie
+        self.begin("clip", trial=trial, viewing=viewing)
+        if viewing > 0:
+            mov.seek(0.0)
+        mov.play()
+        log = []
+        while not mov.isFinished:
+            mov.draw()
+            t = self.frame()
+            log.append((t, float(mov.pts)))
+        return log
+
+    def ask_review(self, trial, reviews: int) -> bool:
+        self.begin("review", trial=trial, reviews=reviews)
+        self._text.text = self.texts["review"]
+        self._hint.text = self.texts["review_hint"]
+        allowed = defaults.MAX_REVIEWS is None or reviews < defaults.MAX_REVIEWS
+        while True:
+            self.frame(self._text, self._hint)
+            for k, _ in self.keys:
+                if k == "r" and allowed:
+                    return True
+                if k in ("space", "return"):
+                    return False
+
+    def ask_choice(self, trial) -> tuple[str, float, str]:
+        """Forced choice A/B by key or click: (choice, rt s, device)."""
+        self.begin("choice", trial=trial, boxes={t: tuple(r.pos) for t, (r, _) in self._boxes.items()})
+        self._text.text = self.texts["choice"]
+        self._text.pos = (0, 0.25)
+        self._hint.text = self.texts["choice_hint"]
+        self.win.mouseVisible = True
+        stims = [self._text, self._hint] + [s for pair in self._boxes.values() for s in pair]
+        try:
+            while True:
+                t = self.frame(*stims)
+                for k, kt in self.keys:
+                    if k in ("a", "b"):
+                        return k.upper(), kt - self.screen.onset, "keys"
+                if self.mouse.getPressed()[0]:
+                    for team, (rect, _) in self._boxes.items():
+                        if rect.contains(self.mouse):
+                            return team, t - self.screen.onset, "mouse"
+        finally:
+            self._text.pos = (0, 0)
+            self.win.mouseVisible = False
+
+    def ask_grade(self, trial, team: str) -> tuple[int, float, str]:
+        """Grade 0..12 for one team by slider (mouse) or arrow keys; Return confirms."""
+        s = self.slider
+        s.reset()
+        self.begin(f"grade_{team.lower()}", trial=trial, team=team, slider=s)
+        self._text.text = self.texts["grade"].format(team=self.texts[f"team_{team.lower()}"],
+                                                     role=self.role(team))
+        self._text.pos = (0, 0.2)
+        self._hint.text = self.texts["grade_hint"]
+        sw = self._swatches[team]
+        sw.pos = (0, 0.3)
+        self.win.mouseVisible = True
+        value, device, last_rating = None, None, None
+        mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
+        try:
+            while True:
+                t = self.frame(self._text, self._hint, sw, s, self._anchor_lo, self._anchor_hi)
+                r = s.getRating()
+                if r is not None and r != last_rating:
+                    value, device, last_rating = int(round(r)), "mouse", r
+                for k, kt in self.keys:
+                    if k in ("left", "right"):
+                        step = -1 if k == "left" else 1
+                        value = mid if value is None else min(max(value + step, defaults.GRADE_MIN),
+                                                              defaults.GRADE_MAX)
+                        device = "keys"
+                        s.markerPos = value
+                    elif k == "return" and value is not None:
+                        return value, kt - self.screen.onset, device
+        finally:
+            self._text.pos = (0, 0)
+            self.win.mouseVisible = False
+
+    def ask_text(self, kind: str, question: str) -> tuple[str, float]:
+        """Free text answer in an editable box; Return finishes. (text, rt s)."""
+        box = visual.TextBox2(self.win, "", font=defaults.FONT, letterHeight=defaults.TEXT_HEIGHT,
+                              size=(1.2, 0.3), pos=(0, -0.08), units="height", editable=True,
+                              color=(1, 1, 1), fillColor=(-0.8, -0.8, -0.8),
+                              borderColor=defaults.TEXT_COLOUR)
+        self.begin(kind, box=box)
+        self._text.text = question
+        self._text.pos = (0, 0.25)
+        self._hint.text = self.texts["debrief_hint"]
+        self.win.currentEditable = box
+        try:
+            while True:
+                self.frame(self._text, self._hint, box)
+                for k, kt in self.keys:
+                    if k == "return":
+                        return box.text.replace("\n", " ").strip(), kt - self.screen.onset
+        finally:
+            self._text.pos = (0, 0)
+            self.win.currentEditable = None
+
+
+def _make_movie(win, path: str, speed: float, aspect: float):
+    """A MovieStim filling the window (aspect kept); plays ``speed`` times faster if asked."""
+    cls = MovieStim if speed == 1.0 else _speed_movie_class()
+    mov = cls(win, path, noAudio=True, autoStart=False, units="height", loop=False)
+    fw, fh = mov.frameSize
+    if fw and fh:
+        if fw / fh >= aspect:
+            mov.size = (aspect, aspect * fh / fw)
+        else:
+            mov.size = (fw / fh, 1.0)
+    if speed != 1.0:
+        mov.speed = speed
+    return mov
+
+
+_SPEED_CLS = None
+
+
+def _speed_movie_class():
+    """MovieStim whose clock runs ``speed`` times faster (only for tests and demos)."""
+    global _SPEED_CLS
+    if _SPEED_CLS is None:
+        class SpeedMovieStim(MovieStim):
+            speed = 1.0
+
+            def _updateMoviePos(self):
+                # MovieStim advances by now - _lastFrameAbsTime; stretch that interval.
+                now = core.getTime()
+                if self._lastFrameAbsTime > 0:
+                    self._lastFrameAbsTime = now - (now - self._lastFrameAbsTime) * self.speed
+                super()._updateMoviePos()
+
+        _SPEED_CLS = SpeedMovieStim
+    return _SPEED_CLS

@@ -1,0 +1,362 @@
+"""One participant's session: the paper's procedure, trial by trial, never losing an answer.
+
+:func:`run_session` checks the stimulus set (every clip's sha256), creates (or, with ``resume``,
+reopens) the participant folder, opens the PsychoPy window and runs: instructions -> practice
+trials -> main trials (breaks every N) -> debrief questions -> end. Every trial's row is on disk
+(fsync) before the next trial starts. Esc -> confirm -> status "aborted", files saved, window
+closed; a later ``resume`` run shows the remaining trials in the same order (an interrupted trial
+again). docs/session.md describes the files.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import re
+import socket
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+
+from experiment import defaults
+from experiment.design import Trial, make_trials
+from experiment.errors import SessionError
+from experiment.stimset import StimulusSet, load_stimulus_set
+from experiment.store import TRIAL_COLUMNS, SessionStore
+
+
+def _utc(ts: float | None = None) -> str:
+    dt = datetime.now(timezone.utc) if ts is None else datetime.fromtimestamp(ts, timezone.utc)
+    return dt.isoformat(timespec="milliseconds")
+
+
+@dataclass
+class SessionConfig:
+    """Options of one run of `vrc session run` (see defaults.py for the meaning of each)."""
+
+    stimuli: Path
+    participant: str
+    data_dir: Path = Path(defaults.DATA_DIR)
+    seed: int = defaults.EXPERIMENT_SEED
+    practice: int = defaults.PRACTICE_TRIALS
+    break_every: int = defaults.BREAK_EVERY
+    fullscreen: bool = defaults.FULLSCREEN
+    window_size: tuple[int, int] = defaults.WINDOW_SIZE
+    screen: int = defaults.SCREEN
+    lang: str = defaults.LANG
+    texts_dir: Path | None = None
+    session: str = defaults.SESSION_LABEL
+    resume: bool = False
+    simulate: bool = False
+    simulate_seed: int = defaults.SIM_SEED
+    simulate_abort_at: int | None = None
+    speed: float = 1.0
+
+
+@dataclass
+class SessionResult:
+    folder: Path
+    status: str                 # complete | aborted
+    run: int
+    trials_this_run: int
+    trials_done: int
+    trials_planned: int
+    lines: list[str] = field(default_factory=list)   # the summary for the experimenter
+
+
+def _software() -> dict:
+    from importlib import metadata
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for dist in ("virtual-robocup", "psychopy", "pyglet", "ffpyplayer", "numpy"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def _check_config(cfg: SessionConfig) -> None:
+    if not re.match(defaults.PARTICIPANT_PATTERN, cfg.participant or ""):
+        raise SessionError(f"--participant {cfg.participant!r}: use letters and digits only "
+                           f"(1-32 characters, e.g. P01); it names the data folder and the "
+                           f"BIDS files")
+    if not cfg.speed > 0:
+        raise SessionError(f"--speed must be > 0, got {cfg.speed}")
+    if cfg.break_every < 0:
+        raise SessionError(f"--break-every must be 0 (no breaks) or more, got {cfg.break_every}")
+    if cfg.speed != 1.0 and not cfg.simulate:
+        raise SessionError("--speed is for simulated sessions only (a participant must see the "
+                           "clips at their native 20 frames per second)")
+
+
+def _open_store(cfg: SessionConfig, sset: StimulusSet) -> tuple[SessionStore, dict, list[Trial], list[str]]:
+    """The participant folder and its session.json (new, or the one to resume)."""
+    store = SessionStore(Path(cfg.data_dir) / cfg.participant)
+    notes: list[str] = []
+    if not cfg.resume:
+        if store.exists():
+            raise SessionError(
+                f"{store.folder}: participant {cfg.participant} already has data; nothing was "
+                f"changed. Continue that session with --resume, or choose another participant ID")
+        trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
+        store.create()
+        info = {
+            "format": "vrc-session", "format_version": 1,
+            "participant": cfg.participant, "session": cfg.session, "task": defaults.TASK,
+            "status": "in_progress", "created_utc": _utc(), "end_utc": None,
+            "experiment_seed": int(cfg.seed), "participant_seed": int(pseed),
+            "seed_rule": "sha256('<experiment_seed>:<participant>')[:8] big-endian -> "
+                         "numpy default_rng: practice = choice(pool, n, replace=False), "
+                         "main = permutation(pool); pool = clips sorted by (sequence_id, condition)",
+            "settings": {"practice": cfg.practice, "break_every": cfg.break_every,
+                         "lang": cfg.lang, "ready_s": defaults.READY_S,
+                         "grade_min": defaults.GRADE_MIN, "grade_max": defaults.GRADE_MAX,
+                         "max_reviews": defaults.MAX_REVIEWS},
+            "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
+                        "created": sset.manifest.get("created"),
+                        "settings": sset.manifest.get("settings", {}),
+                        "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
+            "n_trials": len(trials),
+            "n_practice": sum(t.phase == "practice" for t in trials),
+            "n_main": sum(t.phase == "main" for t in trials),
+            "trial_order": [t.to_dict() for t in trials],
+            "runs": [],
+        }
+        return store, info, trials, notes
+    if not store.exists():
+        raise SessionError(f"{store.folder}: no data for participant {cfg.participant} to resume "
+                           f"(leave out --resume to start a new session)")
+    info = store.read_session()
+    if info.get("status") == "complete":
+        raise SessionError(f"{store.session_path}: the session of {cfg.participant} is already "
+                           f"complete; nothing to resume")
+    if info.get("stimuli", {}).get("manifest_sha256") != sset.manifest_sha256:
+        raise SessionError(f"{Path(cfg.stimuli) / 'manifest.json'}: not the stimulus set this "
+                           f"session started with ({info.get('stimuli', {}).get('folder')}); "
+                           f"resume with that set")
+    if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
+        notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
+                     f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
+    repaired = store.repair()
+    if repaired:
+        notes.append(repaired)
+    trials = [Trial.from_dict(t) for t in info["trial_order"]]
+    return store, info, trials, notes
+
+
+def _open_window(cfg: SessionConfig):
+    import pyglet
+    pyglet.options["shadow_window"] = False
+    from psychopy import logging, visual
+    logging.console.setLevel(logging.ERROR)
+    # checkTiming=False: PsychoPy's start-up refresh check fails without vsync (Xvfb); the frame
+    # rate is measured below and every clip's flips are logged instead.
+    win = visual.Window(size=cfg.window_size, fullscr=cfg.fullscreen, screen=cfg.screen,
+                        units="height", color=defaults.BACKGROUND, colorSpace="rgb",
+                        allowGUI=not cfg.fullscreen, winType="pyglet", checkTiming=False)
+    win.mouseVisible = False
+    rate = win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10, threshold=1)
+    try:
+        from pyglet import gl
+        renderer = gl.gl_info.get_renderer()
+    except Exception:  # informative only
+        renderer = None
+    screen = {"size": [int(v) for v in win.size], "fullscreen": bool(cfg.fullscreen),
+              "screen": cfg.screen, "frame_rate_hz": None if rate is None else round(rate, 3),
+              "renderer": renderer, "display": os.environ.get("DISPLAY")}
+    return win, screen
+
+
+def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run: int):
+    """Show one trial; return its trials.csv row and its frames.csv rows."""
+    from psychopy import core
+    clip = sset.clip(trial.sequence_id, trial.condition)
+    start_utc = _utc()
+    display.load_clip(clip.path)
+    display.ready(trial)
+    frames, first = [], None
+    reviews = 0
+    viewing = 0
+    while True:
+        log = display.play_clip(trial, viewing)
+        t0 = log[0][0] if log else 0.0
+        prev = None
+        for i, (t, pts) in enumerate(log):
+            frames.append({"participant": cfg.participant, "trial": trial.trial, "run": run,
+                           "viewing": viewing, "flip": i, "flip_time_s": f"{t - t0:.6f}",
+                           "pts_s": f"{pts:.6f}", "video_frame": int(round(pts * clip.fps)),
+                           "new_frame": int(pts != prev)})
+            prev = pts
+        if first is None:
+            first = log
+        if not display.ask_review(trial, reviews):
+            break
+        reviews += 1
+        viewing += 1
+    choice, rt_choice, dev_choice = display.ask_choice(trial)
+    grade_a, rt_a, dev_a = display.ask_grade(trial, "A")
+    grade_b, rt_b, dev_b = display.ask_grade(trial, "B")
+    display.unload_clip()
+    shown = len({round(p * clip.fps) for _, p in first}) if first else 0
+    onset = first[0][0] if first else float("nan")
+    row = {
+        "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
+        "phase": trial.phase, "phase_trial": trial.phase_trial,
+        "sequence_id": trial.sequence_id, "condition": trial.condition,
+        "team_a": trial.team_a, "team_b": trial.team_b, "rank_a": trial.rank_a,
+        "rank_b": trial.rank_b, "choice": choice, "grade_a": grade_a, "grade_b": grade_b,
+        "reviews": reviews, "rt_choice_s": f"{rt_choice:.4f}", "rt_grade_a_s": f"{rt_a:.4f}",
+        "rt_grade_b_s": f"{rt_b:.4f}", "device_choice": dev_choice, "device_grade_a": dev_a,
+        "device_grade_b": dev_b, "clip_onset_s": f"{onset - display.t0:.4f}",
+        "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
+        "clip_duration_s": f"{(first[-1][0] - first[0][0]) if first else 0.0:.4f}",
+        "frames_expected": clip.frames, "frames_shown": shown,
+        "frames_dropped": max(clip.frames - shown, 0), "flips": len(first or []),
+        "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
+        "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
+        "simulated": int(cfg.simulate), "speed": cfg.speed,
+    }
+    return row, frames
+
+
+def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
+    """PsychoPy's own ExperimentHandler files (wide csv + pickle) built from trials.csv."""
+    from psychopy import data
+    out = store.folder / defaults.PSYCHOPY_DIR
+    out.mkdir(exist_ok=True)
+    stem = out / f"{info['participant']}_{defaults.TASK}_run{run}"
+    exp = data.ExperimentHandler(name="vrc-skill", version=info["software"].get("virtual-robocup") or "",
+                                 extraInfo={"participant": info["participant"],
+                                            "session": info["session"],
+                                            "participant_seed": info["participant_seed"]},
+                                 savePickle=False, saveWideText=False, autoLog=False,
+                                 dataFileName=str(stem))
+    for row in store.read_trials():
+        for k in TRIAL_COLUMNS:
+            exp.addData(k, row[k])
+        exp.nextEntry()
+    exp.saveAsWideText(str(stem) + ".csv", delim=",", fileCollisionMethod="overwrite")
+    exp.saveAsPickle(str(stem), fileCollisionMethod="overwrite")
+    exp.abort()
+    return stem
+
+
+def run_session(cfg: SessionConfig, log=print) -> SessionResult:
+    """Run (or resume) one participant's session; see the module docstring."""
+    _check_config(cfg)
+    if cfg.texts_dir is None and cfg.lang not in defaults.LANGS:
+        raise SessionError(f"--lang {cfg.lang!r}: texts exist for {', '.join(defaults.LANGS)}")
+    log(f"checking the stimulus set {cfg.stimuli} (sha256 of every clip) ...")
+    sset = load_stimulus_set(cfg.stimuli)
+    log(f"  {len(sset.clips)} clips ok")
+    from experiment.screens import Abort, Display, colour_name, load_texts
+    texts = load_texts(cfg.lang, cfg.texts_dir)
+    store, info, trials, notes = _open_store(cfg, sset)
+    for n in notes:
+        log(f"note: {n}")
+    done = store.completed_trials()
+    remaining = [t for t in trials if t.trial not in done]
+    run = len(info["runs"]) + 1
+    run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
+                "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
+                "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
+                "lang": cfg.lang, "first_trial": remaining[0].trial if remaining else None,
+                "trials_done": 0, "notes": notes}
+    info["runs"].append(run_info)
+    info["status"] = "in_progress"
+    info["software"] = _software()
+    store.write_session(info)
+    log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
+        f"{len(done)} of {len(trials)} trials done before)")
+
+    if cfg.simulate:
+        from experiment.responders import SimulatedParticipant
+        responder = SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed,
+                                         abort_at=cfg.simulate_abort_at)
+    else:
+        from experiment.responders import HumanResponder
+        responder = HumanResponder()
+
+    status, error, this_run = "aborted", None, 0
+    debrief_done = (store.debrief_path.is_file())
+    win = display = None
+    try:
+        from psychopy import logging as plog
+        plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
+        win, screen = _open_window(cfg)
+        info["screen"] = screen
+        run_info["screen"] = screen
+        store.write_session(info)
+        display = Display(win, texts, responder, sset.colours, cfg.speed)
+        n_main = info["n_main"]
+        if run == 1:
+            display.text_screen("instructions", texts["instructions"].format(
+                colour_a=colour_name(sset.colours["A"], texts),
+                colour_b=colour_name(sset.colours["B"], texts),
+                n_practice=info["n_practice"], n_main=n_main), min_s=1.0)
+        elif remaining:
+            display.text_screen("resume", texts["resume"].format(next=remaining[0].trial,
+                                                                 total=len(trials)))
+        for k, trial in enumerate(remaining):
+            if trial.phase == "main" and trial.phase_trial == 1 and info["n_practice"] and k > 0:
+                display.text_screen("practice_done", texts["practice_done"].format(n=n_main))
+            elif (trial.phase == "main" and cfg.break_every and k > 0 and trial.phase_trial > 1
+                  and (trial.phase_trial - 1) % cfg.break_every == 0):
+                display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
+                                                                   total=n_main), min_s=2.0)
+            row, frames = _run_trial(display, trial, sset, cfg, run)
+            store.append_trial(row)       # on disk (fsync) before anything else happens
+            store.append_frames(frames)
+            this_run += 1
+        if not debrief_done:
+            display.text_screen("debrief_intro", texts["debrief_intro"])
+            answers = []
+            for qid in ("debrief_1", "debrief_2"):
+                answer, rt = display.ask_text(qid, texts[qid])
+                answers.append({"id": qid, "question": texts[qid], "answer": answer,
+                                "rt_s": round(rt, 3)})
+            store.write_debrief({"participant": cfg.participant, "session": cfg.session,
+                                 "lang": cfg.lang, "time_utc": _utc(),
+                                 "simulated": cfg.simulate, "answers": answers})
+        display.text_screen("end", texts["end"], min_s=1.0)
+        status = "complete"
+    except Abort:
+        status = "aborted"
+    except BaseException as exc:      # a crash: record it, keep the data, re-raise
+        status, error = "error", f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        if win is not None:
+            import gc
+            display = None       # free the stimuli while their GL context still exists
+            gc.collect()
+            try:
+                win.close()
+            except Exception:
+                pass
+        n_done = len(store.completed_trials())
+        if status == "complete" and n_done < len(trials):
+            status = "aborted"
+        run_info.update(end_utc=_utc(), status=status, trials_done=this_run, error=error)
+        info["status"] = status
+        info["end_utc"] = run_info["end_utc"]
+        info["trials_done"] = n_done
+        store.write_session(info)
+        try:
+            store.write_bids(cfg.participant, cfg.session)
+            _psychopy_output(store, info, run)
+        except Exception as exc:  # derived files: never let them hide the real outcome
+            log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
+
+    lines = [f"session {status}: participant {cfg.participant}, {n_done} of {len(trials)} trials "
+             f"done ({this_run} in this run)",
+             f"data: {store.folder}  (trials.csv, session.json, frames.csv, debrief.json, "
+             f"sub-{cfg.participant}_task-{defaults.TASK}_beh.tsv)"]
+    if status != "complete":
+        lines.append(f"to continue: vrc session run --stimuli {cfg.stimuli} --participant "
+                     f"{cfg.participant} --data {cfg.data_dir} --resume")
+    for line in lines:
+        log(line)
+    return SessionResult(folder=store.folder, status=status, run=run, trials_this_run=this_run,
+                         trials_done=n_done, trials_planned=len(trials), lines=lines)

@@ -1,0 +1,165 @@
+"""Read and verify a stimulus set (``DIR/manifest.json`` of `vrc stimuli build`).
+
+The session refuses to start on a set whose files do not match their manifest: every clip's
+sha256 is recomputed before anything is shown, so a participant never sees a damaged or swapped
+clip. The manifest format is the one of ``stimuli.build`` (format "vrc-stimulus-set", version 1).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from experiment import defaults
+from experiment.errors import SessionError
+
+FORMAT = "vrc-stimulus-set"
+FORMAT_VERSION = 1
+_CLIP_KEYS = ("file", "sequence_id", "condition", "frames", "fps", "width", "height", "sha256")
+_SEQ_KEYS = ("sequence_id", "attacker", "defender", "attacker_rank", "defender_rank")
+
+
+def sha256_file(path: Path) -> str:
+    """Hex sha256 of a file, read in 1 MiB chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class Clip:
+    """One video of the set: a sequence shown under one animation condition."""
+
+    sequence_id: str
+    condition: str
+    path: Path          # absolute
+    file: str           # as in the manifest, relative to the set's folder
+    frames: int
+    fps: float
+    width: int
+    height: int
+    sha256: str
+    team_a: str         # the defending team (always called A on screen)
+    team_b: str         # the attacking team
+    rank_a: int
+    rank_b: int
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return (self.sequence_id, self.condition)
+
+
+@dataclass
+class StimulusSet:
+    """A verified stimulus set."""
+
+    folder: Path
+    manifest: dict
+    manifest_sha256: str
+    clips: list[Clip] = field(default_factory=list)
+
+    @property
+    def n_teams(self) -> int:
+        return len(self.manifest.get("teams", [])) or len(
+            {c.team_a for c in self.clips} | {c.team_b for c in self.clips})
+
+    @property
+    def colours(self) -> dict[str, str]:
+        """Shirt colours of team A (defenders) and B (attackers) as '#rrggbb'."""
+        col = self.manifest.get("settings", {}).get("colours", {})
+        return {"A": str(col.get("A", "#1f5fd0")), "B": str(col.get("B", "#d02a1f"))}
+
+    def clip(self, sequence_id: str, condition: str) -> Clip:
+        for c in self.clips:
+            if c.key == (sequence_id, condition):
+                return c
+        raise SessionError(f"{self.folder / 'manifest.json'}: no clip for sequence "
+                           f"{sequence_id!r}, condition {condition!r}")
+
+
+def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], StimulusSet | None]:
+    folder = Path(folder)
+    mpath = folder / "manifest.json"
+    if not folder.is_dir():
+        return [f"{folder}: not a folder (expected a stimulus set from `vrc stimuli build`)"], None
+    if not mpath.is_file():
+        return [f"{mpath}: missing (expected a stimulus set from `vrc stimuli build`)"], None
+    raw = mpath.read_bytes()
+    try:
+        man = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        return [f"{mpath}: line {exc.lineno}: not valid JSON ({exc.msg})"], None
+    if not isinstance(man, dict) or man.get("format") != FORMAT:
+        return [f"{mpath}: 'format' is {man.get('format') if isinstance(man, dict) else None!r}, "
+                f"expected {FORMAT!r}"], None
+    if man.get("format_version") != FORMAT_VERSION:
+        return [f"{mpath}: format_version {man.get('format_version')!r}, expected "
+                f"{FORMAT_VERSION}"], None
+    problems: list[str] = []
+    seqs = {}
+    for i, s in enumerate(man.get("sequences", [])):
+        miss = [k for k in _SEQ_KEYS if k not in s]
+        if miss:
+            problems.append(f"{mpath}: sequences[{i}] lacks {', '.join(miss)}")
+            continue
+        seqs[s["sequence_id"]] = s
+    if not seqs:
+        problems.append(f"{mpath}: no sequences")
+    clips: list[Clip] = []
+    seen: set[tuple[str, str]] = set()
+    for i, c in enumerate(man.get("clips", [])):
+        miss = [k for k in _CLIP_KEYS if k not in c]
+        if miss:
+            problems.append(f"{mpath}: clips[{i}] lacks {', '.join(miss)}")
+            continue
+        where = f"{mpath}: clips[{i}] ({c['file']})"
+        if c["condition"] not in defaults.CONDITIONS:
+            problems.append(f"{where}: condition {c['condition']!r}, expected one of "
+                            f"{', '.join(defaults.CONDITIONS)}")
+            continue
+        seq = seqs.get(c["sequence_id"])
+        if seq is None:
+            problems.append(f"{where}: sequence_id {c['sequence_id']!r} is not in 'sequences'")
+            continue
+        if (c["sequence_id"], c["condition"]) in seen:
+            problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
+            continue
+        seen.add((c["sequence_id"], c["condition"]))
+        path = (folder / c["file"]).resolve()
+        if not path.is_file():
+            problems.append(f"{where}: file missing ({path})")
+            continue
+        if check_hashes:
+            digest = sha256_file(path)
+            if digest != c["sha256"]:
+                problems.append(f"{where}: sha256 {digest[:12]}... does not match the manifest's "
+                                f"{str(c['sha256'])[:12]}... (file changed or damaged)")
+                continue
+        clips.append(Clip(sequence_id=c["sequence_id"], condition=c["condition"], path=path,
+                          file=c["file"], frames=int(c["frames"]), fps=float(c["fps"]),
+                          width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
+                          team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
+                          rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"])))
+    if not man.get("clips"):
+        problems.append(f"{mpath}: no clips")
+    sset = StimulusSet(folder=folder.resolve(), manifest=man,
+                       manifest_sha256=hashlib.sha256(raw).hexdigest(), clips=clips)
+    return problems, sset
+
+
+def verify_stimulus_set(folder: Path | str, *, check_hashes: bool = True) -> list[str]:
+    """Problems of a stimulus set, one line each (empty list = fine)."""
+    return _problems_and_set(Path(folder), check_hashes)[0]
+
+
+def load_stimulus_set(folder: Path | str, *, check_hashes: bool = True) -> StimulusSet:
+    """Read and verify a stimulus set; raise SessionError listing every problem."""
+    problems, sset = _problems_and_set(Path(folder), check_hashes)
+    if problems:
+        more = f" (and {len(problems) - 5} more)" if len(problems) > 5 else ""
+        raise SessionError("the stimulus set is not usable: " + "; ".join(problems[:5]) + more)
+    assert sset is not None
+    return sset

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# One-time set-up used by `make demo` and `make test`: Debian packages for a
+# headless machine (when root), the virtual environment and the Python packages.
+# Re-running is cheap: the venv is rebuilt only when pyproject.toml changes.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV=${VENV:-.venv}
+PYTHON=${PYTHON:-python3.11}
+command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
+
+# Debian packages a headless machine needs: a virtual X server for PsychoPy
+# windows, EGL + Mesa for offscreen OpenGL, JACK for PsychoPy's ptb keyboard.
+DEB_PACKAGES=(xvfb xauth libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libjack-jackd2-0 libxcb-cursor0 fonts-dejavu-core)
+
+missing=()
+if command -v dpkg-query >/dev/null 2>&1; then
+  for p in "${DEB_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+fi
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "setup: installing Debian packages: ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  else
+    echo "setup: these Debian packages are missing and I am not root, so I cannot install them:" >&2
+    echo "    ${missing[*]}" >&2
+    echo "  install them with:  sudo apt-get install ${missing[*]}" >&2
+    echo "  (continuing: the parts that need them - windows under Xvfb, offscreen OpenGL - will fail)" >&2
+  fi
+fi
+
+stamp="$VENV/.vrc-installed"
+want=$(sha256sum pyproject.toml | cut -c1-16)
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  exit 0
+fi
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "setup: creating virtual environment $VENV"
+  "$PYTHON" -m venv "$VENV"
+fi
+echo "setup: installing Python packages (first time: a few minutes)"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+"$VENV/bin/python" -m pip install -q -e ".[session,test]"
+echo "$want" > "$stamp"

@@ -1,0 +1,1 @@
+"""Stimuli: rcssserver logs -> game model -> attack sequences -> motion -> frames -> video."""

@@ -1,0 +1,245 @@
+"""The articulated body: 15 box segments of a 1.80 m adult and vectorised forward kinematics.
+
+Frame convention (right-handed, z up): a player with heading ``h`` (radians, the log's angle)
+faces ``f = (cos h, sin h, 0)``; his left is ``z x f = (-sin h, cos h, 0)``. Local vectors are
+written (front, left, up).
+
+Joints (22): ``pelvis`` (centre between the hip joints), ``neck`` (neck base, top of the torso),
+``head`` (base of the head), ``head_top``, per side ``shoulder``, ``elbow``, ``wrist``,
+``fingers`` (hand tip), ``hip``, ``knee``, ``ankle``, ``heel`` and ``toe`` (the back and the front
+of the foot at the middle of its height). Segments (15) are boxes from one joint to another:
+torso (pelvis -> neck), neck, head, upper arms, forearms, hands, thighs, shanks and feet
+(heel -> toe). Proportions follow the usual anthropometric fractions of body height (Drillis &
+Contini): hip height 0.53 H, shoulder height 0.81 H, thigh 0.245 H, shank 0.24 H, upper arm
+0.17 H, forearm 0.15 H, hand 0.10 H, foot 0.145 H.
+
+The pose is given as parameters (pelvis position, yaw angles, leg end-effector targets, arm
+angles); legs are solved with closed-form two-bone inverse kinematics (hip, knee, ankle), the
+rest by forward kinematics. All functions work on flat arrays of N = frames x players.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+HEIGHT = 1.80
+
+JOINT_NAMES = (
+    "pelvis", "neck", "head", "head_top",
+    "l_shoulder", "l_elbow", "l_wrist", "l_fingers",
+    "r_shoulder", "r_elbow", "r_wrist", "r_fingers",
+    "l_hip", "l_knee", "l_ankle", "l_heel", "l_toe",
+    "r_hip", "r_knee", "r_ankle", "r_heel", "r_toe",
+)
+J = {name: i for i, name in enumerate(JOINT_NAMES)}
+
+# name, joint a, joint b, width (across the body), depth (the third axis: front-back for upright
+# segments, vertical for the feet)
+SEGMENTS = (
+    ("torso", "pelvis", "neck", 0.36, 0.22),
+    ("neck", "neck", "head", 0.11, 0.11),
+    ("head", "head", "head_top", 0.17, 0.21),
+    ("l_upper_arm", "l_shoulder", "l_elbow", 0.10, 0.10),
+    ("l_forearm", "l_elbow", "l_wrist", 0.085, 0.085),
+    ("l_hand", "l_wrist", "l_fingers", 0.035, 0.09),
+    ("r_upper_arm", "r_shoulder", "r_elbow", 0.10, 0.10),
+    ("r_forearm", "r_elbow", "r_wrist", 0.085, 0.085),
+    ("r_hand", "r_wrist", "r_fingers", 0.035, 0.09),
+    ("l_thigh", "l_hip", "l_knee", 0.15, 0.16),
+    ("l_shank", "l_knee", "l_ankle", 0.11, 0.12),
+    ("l_foot", "l_heel", "l_toe", 0.10, 0.07),
+    ("r_thigh", "r_hip", "r_knee", 0.15, 0.16),
+    ("r_shank", "r_knee", "r_ankle", 0.11, 0.12),
+    ("r_foot", "r_heel", "r_toe", 0.10, 0.07),
+)
+SEGMENT_NAMES = np.array([s[0] for s in SEGMENTS])
+SEGMENT_JOINTS = np.array([[J[s[1]], J[s[2]]] for s in SEGMENTS], dtype=np.int64)
+SEGMENT_SIZE = np.array([[s[3], s[4]] for s in SEGMENTS], dtype=np.float64)
+
+# -- dimensions (metres) -----------------------------------------------------------------------
+THIGH = 0.44
+SHANK = 0.43
+ANKLE_HEIGHT = 0.08            # ankle joint above the ground, foot flat
+PELVIS_HEIGHT = ANKLE_HEIGHT + SHANK + THIGH   # 0.95: hip joints, legs straight
+HIP_HALF_WIDTH = 0.09
+TORSO = 0.57                   # pelvis -> neck base (1.52 m standing)
+SHOULDER_UP = 0.51             # shoulder joints above the pelvis (1.46 m standing)
+SHOULDER_HALF_WIDTH = 0.19
+NECK = 0.06                    # neck base -> head base (1.58 m)
+HEAD = HEIGHT - PELVIS_HEIGHT - TORSO - NECK   # 0.22: head base -> top
+UPPER_ARM = 0.31
+FOREARM = 0.27
+HAND = 0.18
+FOOT_HALF_THICK = 0.035        # heel/toe joints sit at mid-height of the 0.07 m foot box
+HEEL = np.array([-0.06, 0.0, FOOT_HALF_THICK - ANKLE_HEIGHT])   # from the ankle, foot frame
+TOE = np.array([0.20, 0.0, FOOT_HALF_THICK - ANKLE_HEIGHT])
+LEG_REACH = THIGH + SHANK - 1e-4
+
+
+def rest_joints() -> np.ndarray:
+    """(J, 3) joints of the standing rest pose facing +x (feet under the hips, arms hanging)."""
+    p = np.zeros((len(JOINT_NAMES), 3))
+    p[J["pelvis"]] = (0, 0, PELVIS_HEIGHT)
+    p[J["neck"]] = (0, 0, PELVIS_HEIGHT + TORSO)
+    p[J["head"]] = (0, 0, PELVIS_HEIGHT + TORSO + NECK)
+    p[J["head_top"]] = (0, 0, HEIGHT)
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        sh = np.array([0, s * SHOULDER_HALF_WIDTH, PELVIS_HEIGHT + SHOULDER_UP])
+        p[J[f"{side}_shoulder"]] = sh
+        p[J[f"{side}_elbow"]] = sh - (0, 0, UPPER_ARM)
+        p[J[f"{side}_wrist"]] = sh - (0, 0, UPPER_ARM + FOREARM)
+        p[J[f"{side}_fingers"]] = sh - (0, 0, UPPER_ARM + FOREARM + HAND)
+        hip = np.array([0, s * HIP_HALF_WIDTH, PELVIS_HEIGHT])
+        p[J[f"{side}_hip"]] = hip
+        p[J[f"{side}_knee"]] = hip - (0, 0, THIGH)
+        p[J[f"{side}_ankle"]] = hip - (0, 0, THIGH + SHANK)
+        p[J[f"{side}_heel"]] = p[J[f"{side}_ankle"]] + HEEL
+        p[J[f"{side}_toe"]] = p[J[f"{side}_ankle"]] + TOE
+    return p
+
+
+# -- small vectorised rotation helpers -----------------------------------------------------------
+def yaw_pitch(yaw, pitch, v):
+    """World vectors of local ``v`` (..., 3) in a frame turned by ``yaw`` about z after tilting by
+    ``pitch`` about its left axis (positive pitch tips the front down)."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    x = v[..., 0] * cp + v[..., 2] * sp
+    z = -v[..., 0] * sp + v[..., 2] * cp
+    y = v[..., 1]
+    return np.stack([x * cy - y * sy, x * sy + y * cy, z], axis=-1)
+
+
+def rot_yaw_pitch(yaw, pitch):
+    """(N, 3, 3) matrices of :func:`yaw_pitch` (columns: front, left, up)."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    z0 = np.zeros_like(cy)
+    m = np.empty(cy.shape + (3, 3))
+    m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = cy * cp, -sy, cy * sp
+    m[..., 1, 0], m[..., 1, 1], m[..., 1, 2] = sy * cp, cy, sy * sp
+    m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = -sp, z0, cp
+    return m
+
+
+def _unit(v, eps=1e-9):
+    n = np.sqrt((v * v).sum(-1, keepdims=True))
+    return v / np.maximum(n, eps), n[..., 0]
+
+
+def leg_ik(hip, ankle, pole):
+    """Closed-form two-bone IK: knee (N, 3) and the reached ankle (N, 3).
+
+    ``pole`` (N, 3) is the direction the knee points to (the foot's forward direction). An
+    ankle target out of reach is pulled onto the reachable sphere along the hip-ankle line.
+    """
+    u, d = _unit(ankle - hip)
+    d_c = np.clip(d, 0.12, LEG_REACH)
+    ankle_r = hip + u * d_c[:, None]
+    p = pole - (pole * u).sum(-1, keepdims=True) * u
+    p, pn = _unit(p)
+    # leg pointing along the pole (rare: a very high kick): bend towards up instead
+    bad = pn < 1e-4
+    if bad.any():
+        up = np.zeros_like(u[bad]); up[:, 2] = 1.0
+        q = up - (up * u[bad]).sum(-1, keepdims=True) * u[bad]
+        p[bad] = _unit(q)[0]
+    cos_a = np.clip((THIGH ** 2 + d_c ** 2 - SHANK ** 2) / (2 * THIGH * d_c), -1.0, 1.0)
+    sin_a = np.sqrt(1.0 - cos_a ** 2)
+    knee = hip + THIGH * (cos_a[:, None] * u + sin_a[:, None] * p)
+    return knee, ankle_r
+
+
+def foot_lowest_offset(pitch):
+    """Height of the lowest corner of the foot box below the ankle for a foot ``pitch`` (rad)."""
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    xs = np.array([HEEL[0], TOE[0]])
+    zs = np.array([HEEL[2] - FOOT_HALF_THICK, HEEL[2] + FOOT_HALF_THICK])
+    corners = [-x * sp + z * cp for x in xs for z in zs]
+    return np.min(np.stack(corners), axis=0)
+
+
+def pose_joints(pose: dict) -> np.ndarray:
+    """Joints (N, J, 3) of poses given as flat parameter arrays (N = frames x players).
+
+    Keys: ``pelvis`` (N, 3); ``pelvis_yaw``, ``torso_yaw``, ``torso_lean`` (rad); per side
+    (``l_``/``r_``): ``ankle`` (N, 3) target, ``foot_yaw``, ``foot_pitch``, ``shoulder_flex``
+    (forward swing), ``shoulder_abd`` (away from the body), ``elbow`` (flexion), all radians.
+    """
+    pelvis = pose["pelvis"]
+    n = pelvis.shape[0]
+    out = np.empty((n, len(JOINT_NAMES), 3))
+    out[:, J["pelvis"]] = pelvis
+    zero = np.zeros(n)
+    tyaw, lean = pose["torso_yaw"], pose["torso_lean"]
+    out[:, J["neck"]] = pelvis + yaw_pitch(tyaw, lean, np.array([0.0, 0.0, TORSO]))
+    out[:, J["head"]] = out[:, J["neck"]] + yaw_pitch(tyaw, 0.4 * lean, np.array([0.0, 0.0, NECK]))
+    out[:, J["head_top"]] = out[:, J["head"]] + np.array([0.0, 0.0, HEAD])  # head kept upright
+    rt = rot_yaw_pitch(tyaw, lean)
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        sh = pelvis + yaw_pitch(tyaw, lean, np.array([0.0, s * SHOULDER_HALF_WIDTH, SHOULDER_UP]))
+        flex, abd, elb = pose[f"{side}_shoulder_flex"], s * pose[f"{side}_shoulder_abd"], pose[f"{side}_elbow"]
+        # upper arm in the torso frame: hanging (0,0,-1), abducted about front, swung about left
+        ca, sa = np.cos(abd), np.sin(abd)
+        cf, sf = np.cos(flex), np.sin(flex)
+        ua = np.stack([sf * ca, sa, -cf * ca], -1)
+        ce, se = np.cos(flex + elb), np.sin(flex + elb)
+        fa = np.stack([se * ca, sa, -ce * ca], -1)
+        ua_w = np.einsum("nij,nj->ni", rt, ua)
+        fa_w = np.einsum("nij,nj->ni", rt, fa)
+        out[:, J[f"{side}_shoulder"]] = sh
+        out[:, J[f"{side}_elbow"]] = sh + UPPER_ARM * ua_w
+        out[:, J[f"{side}_wrist"]] = out[:, J[f"{side}_elbow"]] + FOREARM * fa_w
+        out[:, J[f"{side}_fingers"]] = out[:, J[f"{side}_wrist"]] + HAND * fa_w
+        hip = pelvis + yaw_pitch(pose["pelvis_yaw"], zero, np.array([0.0, s * HIP_HALF_WIDTH, 0.0]))
+        fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
+        pole = np.stack([np.cos(fyaw), np.sin(fyaw), zero], -1)
+        knee, ankle = leg_ik(hip, pose[f"{side}_ankle"], pole)
+        out[:, J[f"{side}_hip"]] = hip
+        out[:, J[f"{side}_knee"]] = knee
+        out[:, J[f"{side}_ankle"]] = ankle
+        out[:, J[f"{side}_heel"]] = ankle + yaw_pitch(fyaw, fpitch, HEEL)
+        out[:, J[f"{side}_toe"]] = ankle + yaw_pitch(fyaw, fpitch, TOE)
+    return out
+
+
+# -- segment frames (shared by the BVH export, the fidelity checks and the renderer) -------------
+def segment_frames(joints, heading_deg, head_yaw_deg=None):
+    """Box frames of the 15 segments: centre (..., B, 3), axes (..., B, 3, 3), half sizes (B, 3).
+
+    ``axes[..., b, :, 0]`` is the long axis (joint a -> joint b), ``[..., 1]`` the width axis:
+    perpendicular to the long axis and as close as possible to the player's left-right axis
+    given by ``heading_deg`` (by ``head_yaw_deg`` for neck and head when given), ``[..., 2]``
+    the depth axis (long x width). Half sizes: (length / 2, width / 2, depth / 2).
+    """
+    a = joints[..., SEGMENT_JOINTS[:, 0], :]
+    b = joints[..., SEGMENT_JOINTS[:, 1], :]
+    long, length = _unit(b - a)
+    h = np.radians(np.asarray(heading_deg, dtype=np.float64))
+    left = np.stack([-np.sin(h), np.cos(h), np.zeros_like(h)], -1)[..., None, :]
+    left = np.broadcast_to(left, long.shape).copy()
+    if head_yaw_deg is not None:
+        hy = np.radians(np.asarray(head_yaw_deg, dtype=np.float64))
+        hl = np.stack([-np.sin(hy), np.cos(hy), np.zeros_like(hy)], -1)
+        for name in ("neck", "head"):
+            left[..., int(np.flatnonzero(SEGMENT_NAMES == name)[0]), :] = hl
+    w = left - (left * long).sum(-1, keepdims=True) * long
+    w, wn = _unit(w)
+    # a segment along the left-right axis: fall back to the world up axis
+    if (wn < 1e-6).any():
+        up = np.zeros(3); up[2] = 1.0
+        alt = up - (up * long).sum(-1, keepdims=True) * long
+        w = np.where((wn < 1e-6)[..., None], _unit(alt)[0], w)
+    d = np.cross(long, w)
+    axes = np.stack([long, w, d], axis=-1)
+    centre = 0.5 * (a + b)
+    half = np.zeros(length.shape + (3,))
+    half[..., 0] = 0.5 * length
+    half[..., 1] = 0.5 * SEGMENT_SIZE[:, 0]
+    half[..., 2] = 0.5 * SEGMENT_SIZE[:, 1]
+    return centre, axes, half
+
+
+def box_corners(centre, axes, half):
+    """(..., B, 8, 3) corners of the boxes from :func:`segment_frames`."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    scaled = signs[None, :, :] * half[..., None, :]          # (..., B, 8, 3)
+    off = np.einsum("...bij,...bkj->...bki", axes, scaled)
+    return centre[..., None, :] + off

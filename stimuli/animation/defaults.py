@@ -1,0 +1,64 @@
+"""Documented settings of the animation engine (one place; every number that shapes a motion).
+
+Units: metres, seconds, degrees unless a name says otherwise. The frame rate and the kick timing
+are the paper's (sections 2-4); the walking/standing gait, the stride-by-speed scaling and the
+limits are ours ("beyond the paper").
+"""
+from __future__ import annotations
+
+# -- timeline ----------------------------------------------------------------------------------
+FPS = 20                      # animation frames per second: one intermediate frame per cycle
+FRAME_DT = 1.0 / FPS          # seconds between animation frames
+CYCLE_DT = 0.1                # seconds per simulation cycle (rcssserver)
+LOOKAHEAD_CYCLES = 2          # cycles of look-ahead (and look-back) for smoothing: 0.2 s delay
+PREROLL_CYCLES = 10           # cycles animated before the first shown frame (gait phase, kicks)
+POSTROLL_CYCLES = 4           # cycles animated after the last shown frame (kicks, smoothing)
+TELEPORT_M = 2.5              # a jump longer than this within one cycle is a server 'move'
+
+# -- orientation -------------------------------------------------------------------------------
+# Weights of the circular mean of the body direction over the frames k-4 .. k+4 (cycles c-2 .. c+2).
+HEADING_WEIGHTS = (1, 2, 3, 4, 5, 4, 3, 2, 1)
+HEADING_MIN_RESULTANT = 0.25  # below: the direction is ill-defined (pirouettes); keep the last one
+NECK_LIMIT_DEG = 100.0        # the drawn head never turns further than this from the torso
+
+# -- locomotion --------------------------------------------------------------------------------
+RUN_TABLE_LENGTH = 4.10       # the paper's 30 running keyframes move the player 4.10 m
+N_KEYFRAMES = 30              # keyframes per table (a right step, then a left step)
+WALK_TABLE_LENGTH = 1.30      # our walking table: two steps over 1.30 m
+MAX_STEPS_PER_S = 5.0         # human stepping limit: the posture index never advances faster
+STAND_SPEED = (0.25, 0.9)     # m/s: standing below the first, no standing weight above the second
+RUN_SPEED = (2.2, 3.4)        # m/s: walking below the first, running above the second
+TURN_STEP_M = 0.25            # turning on the spot by 1 rad counts like moving this far (steps)
+SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
+
+
+def walk_stride(speed):
+    """Two-step length (m) of the walking gait at ``speed`` m/s (0.7 m .. 1.30 m)."""
+    import numpy as np
+    return np.clip(0.55 + 0.5 * speed, 0.7, WALK_TABLE_LENGTH)
+
+
+def run_stride(speed):
+    """Two-step length (m) of the running gait: 4.10 m (the paper's table) from about 9.6 m/s."""
+    import numpy as np
+    return np.clip(1.6 + 0.26 * speed, 2.0, RUN_TABLE_LENGTH)
+
+
+# -- kicks -------------------------------------------------------------------------------------
+KICK_PREP_FRAMES = 2          # the paper: 2 preparation frames, 1 contact, 1 follow-through
+KICK_FOLLOW_FRAMES = 1
+KICK_RAMP_IN = (0.35, 0.7)    # weights of the 2 frames before the preparation (smooth transition)
+KICK_RAMP_OUT = (0.7, 0.35)   # weights of the 2 frames after the follow-through
+SHIFT_RAMP = (0.15, 0.4, 0.65, 0.9)  # root-shift weights of the 4 frames before the kick window
+MAX_SHIFT_M = 0.5             # the player is moved at most this far to make a kick possible
+MAX_LUNGE_M = 0.35            # the pelvis may lean towards the ball by at most this much more
+KICK_BALL_AHEAD = 0.42        # ideal ball position in front of the kicker at contact (m) ...
+KICK_BALL_SIDE = 0.13         # ... and to the side of the kicking leg (m)
+SUPPORT_SIDE = 0.21           # the supporting foot is planted this far beside the ball
+SUPPORT_BACK = 0.06           # ... and this far behind its centre
+KICK_BODY_TURN_DEG = 60.0     # the body turns towards the kick until at most this far off it
+KICK_FOOT_TURN_DEG = 45.0     # the kicking foot points at most this far away from the body
+KICK_SIDE_BIAS = 0.05         # ball this far or less left of the kick line: the right foot kicks
+
+# -- ground ------------------------------------------------------------------------------------
+ON_GROUND_M = 0.02            # a foot whose lowest point is below this height is on the ground

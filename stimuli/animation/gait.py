@@ -1,0 +1,293 @@
+"""Locomotion: keyframe tables (running as in the paper, walking and standing beyond it).
+
+The running table has 30 keyframes, a right step then a left step, moving the player 4.10 m;
+keyframe ``k`` is annotated with its position gain ``gains[k]`` (m from keyframe 0). A posture
+index in [0, 4.10) advances with the distance covered each frame (scaled to the stride of the
+current speed, so that at full speed the index moves exactly by the distance, as in the paper),
+and the pose is blended between the two nearest keyframes by proximity (inbetweening).
+
+Keyframes are designed from the feet: during its stance a foot's flat position moves backwards
+relative to the root exactly by the position gain, so the stance foot stays planted; it rolls
+over the heel (walking) and the toe (both) by pivoting about those points, which therefore do
+not move either. At run time the stance foot is additionally held where it touched down
+(direction changes, speed changes), and the swing foot absorbs the difference.
+
+Foot index 0 = left, 1 = right (as in ``Motion.kicks``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stimuli.animation import body, defaults as D
+
+KEYS = ("flat_x", "pivot_dx", "ankle_z", "pitch", "contact", "shoulder_flex", "elbow", "abd")
+BODY_KEYS = ("pelvis_z", "lean", "pelvis_twist", "torso_twist")
+
+
+@dataclass(frozen=True)
+class GaitTable:
+    """A cyclic keyframe table. Per keyframe (K): ``gains`` (m); per keyframe and foot (K, 2):
+    ``flat_x`` (flat-foot ankle position ahead of the root, m), ``pivot_dx``/``ankle_z`` (the
+    ankle relative to the flat foot along the foot / its height, m), ``pitch`` (rad, toe down
+    positive), ``contact`` (1 on the ground), ``shoulder_flex``, ``elbow``, ``abd`` (rad, per
+    arm); per keyframe (K): ``pelvis_z``, ``lean``, ``pelvis_twist``, ``torso_twist``;
+    ``lateral`` (2,) the feet's distance from the centre line (left +, right -)."""
+
+    name: str
+    length: float
+    duty: float
+    gains: np.ndarray
+    arrays: dict
+    lateral: np.ndarray
+
+    def at(self, phase: np.ndarray) -> dict:
+        """Blend the two keyframes nearest to ``phase`` in [0, 1) (posture index / length)."""
+        k = self.gains.size
+        x = (phase % 1.0) * k
+        i0 = np.floor(x).astype(np.int64) % k
+        i1 = (i0 + 1) % k
+        a = x - np.floor(x)
+        out = {}
+        for key, arr in self.arrays.items():
+            if arr.ndim == 2:
+                out[key] = arr[i0] * (1 - a)[..., None] + arr[i1] * a[..., None]
+            else:
+                out[key] = arr[i0] * (1 - a) + arr[i1] * a
+        return out
+
+
+def _pivot(offset, pitch):
+    """Ankle relative to the flat foot when the foot pivots about the point ``offset`` (x, z)."""
+    c, s = np.cos(pitch), np.sin(pitch)
+    rx = offset[0] * c + offset[2] * s
+    rz = -offset[0] * s + offset[2] * c
+    return offset[0] - rx, offset[2] - rz
+
+
+def _hermite(x0, x1, m0, m1, u):
+    u2, u3 = u * u, u * u * u
+    return ((2 * u3 - 3 * u2 + 1) * x0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * x1
+            + (u3 - u2) * m1)
+
+
+def _smooth(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def _build(name, length, duty, td_x, heel_pitch, heel_frac, toe_from, toe_pitch, swing_h,
+           swing_tangent, pelvis_mid, pelvis_amp, lean, twist, arm_amp, arm_base, elbow_mid,
+           elbow_amp, lateral, n=D.N_KEYFRAMES):
+    phi = np.arange(n) / n
+    gains = phi * length
+    arr = {k: np.zeros((n, 2)) for k in KEYS}
+    stance_len = duty * length
+    for foot, offset in ((1, 0.0), (0, 0.5)):      # the right foot touches down at keyframe 0
+        psi = (phi - offset) % 1.0
+        for i, p in enumerate(psi):
+            if p < duty:
+                q = p / duty
+                flat = td_x - p * length
+                if q < heel_frac:
+                    pitch = heel_pitch * (1 - _smooth(q / heel_frac))
+                    dx, dz = _pivot(body.HEEL, pitch)
+                elif q > toe_from:
+                    pitch = toe_pitch * _smooth((q - toe_from) / (1 - toe_from))
+                    dx, dz = _pivot(body.TOE, pitch)
+                else:
+                    pitch, dx, dz = 0.0, 0.0, 0.0
+                arr["flat_x"][i, foot], arr["pivot_dx"][i, foot] = flat, dx
+                arr["ankle_z"][i, foot] = body.ANKLE_HEIGHT + dz
+                arr["pitch"][i, foot], arr["contact"][i, foot] = pitch, 1.0
+            else:
+                u = (p - duty) / (1 - duty)
+                lo_dx, lo_dz = _pivot(body.TOE, toe_pitch)
+                td_dx, td_dz = _pivot(body.HEEL, heel_pitch)
+                x0 = td_x - stance_len + lo_dx
+                x1 = td_x + td_dx
+                m = -swing_tangent * length * (1 - duty)
+                arr["flat_x"][i, foot] = _hermite(x0, x1, m, m, u)
+                z0, z1 = body.ANKLE_HEIGHT + lo_dz, body.ANKLE_HEIGHT + td_dz
+                arr["ankle_z"][i, foot] = z0 + (z1 - z0) * u + swing_h * np.sin(np.pi * u ** 0.75)
+                arr["pitch"][i, foot] = toe_pitch + (heel_pitch - toe_pitch) * _smooth(u)
+        # arms swing opposite to the legs: the left arm is forward when the right leg is
+        sign = 1.0 if foot == 0 else -1.0
+        wave = np.cos(2 * np.pi * (phi + 0.03))
+        arr["shoulder_flex"][:, foot] = arm_base + sign * arm_amp * wave
+        arr["elbow"][:, foot] = elbow_mid + sign * elbow_amp * wave
+        arr["abd"][:, foot] = np.radians(8.0)
+    mid_stance = duty / 2
+    arr["pelvis_z"] = pelvis_mid + pelvis_amp * np.cos(4 * np.pi * (phi - mid_stance))
+    arr["lean"] = np.full(n, lean)
+    arr["pelvis_twist"] = twist * np.cos(2 * np.pi * phi)
+    arr["torso_twist"] = -0.5 * twist * np.cos(2 * np.pi * phi)
+    return GaitTable(name, length, duty, gains, arr, np.array([lateral, -lateral]))
+
+
+RUN_TABLE = _build(
+    "run", D.RUN_TABLE_LENGTH, duty=0.19, td_x=0.26, heel_pitch=np.radians(-4.0), heel_frac=0.1,
+    toe_from=0.45, toe_pitch=np.radians(40.0), swing_h=0.42, swing_tangent=0.35,
+    pelvis_mid=0.905, pelvis_amp=-0.025, lean=np.radians(12.0), twist=np.radians(7.0),
+    arm_amp=np.radians(38.0), arm_base=np.radians(8.0), elbow_mid=np.radians(95.0),
+    elbow_amp=np.radians(12.0), lateral=0.07)
+
+WALK_TABLE = _build(
+    "walk", D.WALK_TABLE_LENGTH, duty=0.62, td_x=0.30, heel_pitch=np.radians(-12.0),
+    heel_frac=0.15, toe_from=0.6, toe_pitch=np.radians(30.0), swing_h=0.09, swing_tangent=0.2,
+    pelvis_mid=0.915, pelvis_amp=0.012, lean=np.radians(3.0), twist=np.radians(5.0),
+    arm_amp=np.radians(17.0), arm_base=np.radians(2.0), elbow_mid=np.radians(20.0),
+    elbow_amp=np.radians(8.0), lateral=0.10)
+
+# Standing: both feet flat beside each other, arms hanging (also the neutral pose).
+STAND = {
+    "flat_x": np.array([0.02, -0.02]), "pivot_dx": np.zeros(2),
+    "ankle_z": np.full(2, body.ANKLE_HEIGHT), "pitch": np.zeros(2), "contact": np.ones(2),
+    "shoulder_flex": np.radians([4.0, 4.0]), "elbow": np.radians([12.0, 12.0]),
+    "abd": np.radians([7.0, 7.0]), "pelvis_z": body.PELVIS_HEIGHT - 0.01, "lean": np.radians(1.5),
+    "pelvis_twist": 0.0, "torso_twist": 0.0,
+}
+STAND_LATERAL = np.array([0.12, -0.12])
+TOE_OUT = np.radians(np.array([6.0, -6.0]))   # feet turned slightly outwards
+
+
+def posture_advance(dist, stride):
+    """Advance of the phase (posture index / table length) per frame, capped at 5 steps/s."""
+    cap = D.MAX_STEPS_PER_S * D.FRAME_DT / 2.0   # two steps per gait cycle
+    return np.minimum(dist / np.maximum(stride, 1e-3), cap)
+
+
+def _smoothstep(x, lo, hi):
+    return _smooth((x - lo) / (hi - lo))
+
+
+def _blend(a, b, w):
+    """a*(1-w) + b*w for dicts of arrays; ``w`` (F, P) broadcast over a foot axis."""
+    out = {}
+    for k in a:
+        va, vb = a[k], b[k]
+        ww = w[..., None] if np.ndim(va) > w.ndim or np.ndim(vb) > w.ndim else w
+        out[k] = va * (1 - ww) + vb * ww
+    return out
+
+
+def gait_params(speed, dist, turn, travel_rel, phase0):
+    """Blend standing, walking and running keyframes by speed for every frame and player.
+
+    ``speed`` (F, P) m/s smoothed; ``dist`` (F, P) m covered since the previous frame;
+    ``turn`` (F, P) |heading change| (rad) since the previous frame; ``travel_rel`` (F, P) the
+    direction of travel relative to the body (rad); ``phase0`` (P,) start phase.
+    Returns (params dict, phase (F, P), stride (F, P)).
+    """
+    side = 1.0 - (1.0 - D.SIDEWAYS_STRIDE) * np.abs(np.sin(travel_rel))
+    w_run = _smoothstep(speed, *D.RUN_SPEED)
+    speed_eff = speed + D.TURN_STEP_M * turn / D.FRAME_DT
+    w_stand = 1.0 - _smoothstep(speed_eff, *D.STAND_SPEED)
+    sw, sr = D.walk_stride(speed) * side, D.run_stride(speed) * side
+    stride = sw * (1 - w_run) + sr * w_run
+    adv = posture_advance(dist + D.TURN_STEP_M * turn, stride)
+    adv[0] = 0.0
+    phase = (phase0[None, :] + np.cumsum(adv, axis=0)) % 1.0
+    walk, run = WALK_TABLE.at(phase), RUN_TABLE.at(phase)
+    walk["flat_x"] = walk["flat_x"] * (sw / WALK_TABLE.length)[..., None]
+    run["flat_x"] = run["flat_x"] * (sr / RUN_TABLE.length)[..., None]
+    # a slow run lifts the heels less than a sprint
+    lift = np.sqrt(np.clip(sr / RUN_TABLE.length, 0, 1))[..., None]
+    run["ankle_z"] = body.ANKLE_HEIGHT + (run["ankle_z"] - body.ANKLE_HEIGHT) * lift
+    for t, dct in ((WALK_TABLE, walk), (RUN_TABLE, run)):
+        dct["lateral"] = np.broadcast_to(t.lateral, dct["flat_x"].shape)
+    p = _blend(walk, run, w_run)
+    # stance as long as the blended duty factor says (the right foot touches down at phase 0)
+    duty = WALK_TABLE.duty * (1 - w_run) + RUN_TABLE.duty * w_run
+    local = np.stack([(phase - 0.5) % 1.0, phase], -1)
+    contact = local < duty[..., None]
+    stand = {k: np.broadcast_to(np.asarray(v, float), p[k].shape) for k, v in STAND.items()}
+    stand["lateral"] = np.broadcast_to(STAND_LATERAL, p["lateral"].shape)
+    p = _blend(p, stand, w_stand)
+    p["contact"] = contact.astype(float)
+    return p, phase, stride
+
+
+def neutral_params(shape):
+    """The fixed neutral pose (conditions 'none' and 'kick'): standing, relative to the root."""
+    p = {k: np.broadcast_to(np.asarray(v, float), shape + np.shape(v)).copy()
+         for k, v in STAND.items()}
+    p["lateral"] = np.broadcast_to(STAND_LATERAL, shape + (2,)).copy()
+    return p
+
+
+def _ffill_index(mask):
+    """For each frame the index of the latest frame (<= it) where ``mask`` holds, else -1."""
+    f = mask.shape[0]
+    idx = np.where(mask, np.arange(f)[:, None], -1)
+    return np.maximum.accumulate(idx, axis=0)
+
+
+def _bfill_index(mask):
+    """For each frame the index of the next frame (>= it) where ``mask`` holds, else F."""
+    f = mask.shape[0]
+    idx = np.where(mask, np.arange(f)[:, None], f)
+    return np.minimum.accumulate(idx[::-1], axis=0)[::-1]
+
+
+def world_pose(p, root, heading, travel, hold=True):
+    """World pose parameters (dict of (F, P[, 3]) arrays) from blended gait parameters.
+
+    The flat foot moves along the direction of ``travel`` (rad), sideways offsets follow the body
+    ``heading`` (rad). With ``hold`` the stance foot stays exactly where it touched down.
+    """
+    f, n = heading.shape
+    ut = np.stack([np.cos(travel), np.sin(travel)], -1)
+    left = np.stack([-np.sin(heading), np.cos(heading)], -1)
+    out = {
+        "pelvis": np.concatenate([root, p["pelvis_z"][..., None]], -1),
+        "pelvis_yaw": heading + p["pelvis_twist"],
+        "torso_yaw": heading + p["torso_twist"],
+        "torso_lean": p["lean"].copy(),
+    }
+    cols = np.arange(n)[None, :]
+    for foot, side in ((0, "l"), (1, "r")):
+        fyaw = heading + TOE_OUT[foot]
+        flat = root + p["flat_x"][..., foot, None] * ut + p["lateral"][..., foot, None] * left
+        contact = p["contact"][..., foot] > 0.5
+        if hold:
+            start = _ffill_index(contact & ~np.vstack([np.zeros((1, n), bool), contact[:-1]]))
+            held = contact & (start >= 0)
+            s = np.where(held, start, 0)
+            flat = np.where(held[..., None], flat[s, cols], flat)
+            fyaw = np.where(held, fyaw[s, cols], fyaw)
+        uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
+        ankle = np.concatenate([flat + p["pivot_dx"][..., foot, None] * uf,
+                                p["ankle_z"][..., foot, None]], -1)
+        if hold:
+            # the swing foot takes the held foot's offset from the table along, fading to zero
+            table = np.concatenate([root + p["flat_x"][..., foot, None] * ut
+                                    + p["lateral"][..., foot, None] * left
+                                    + p["pivot_dx"][..., foot, None] * uf,
+                                    p["ankle_z"][..., foot, None]], -1)
+            err = ankle - table
+            last = _ffill_index(contact)
+            nxt = _bfill_index(contact)
+            swing = ~contact & (last >= 0)
+            lst = np.where(swing, last, 0)
+            span = np.where(nxt < f, nxt - lst, 8)
+            u = np.clip((np.arange(f)[:, None] - lst) / np.maximum(span, 1), 0, 1)
+            fade = np.where(swing, 1.0 - _smooth(u), 0.0)
+            ankle = np.where(swing[..., None], table + err[lst, cols] * fade[..., None], ankle)
+        out[f"{side}_ankle"] = ankle
+        out[f"{side}_foot_yaw"] = fyaw
+        out[f"{side}_foot_pitch"] = p["pitch"][..., foot].copy()
+        out[f"{side}_shoulder_flex"] = p["shoulder_flex"][..., foot].copy()
+        out[f"{side}_elbow"] = p["elbow"][..., foot].copy()
+        out[f"{side}_shoulder_abd"] = p["abd"][..., foot].copy()
+        out[f"{side}_contact"] = contact
+    return out
+
+
+def keep_above_ground(pose):
+    """Raise ankle targets so that no corner of a foot box is below the ground."""
+    for side in ("l", "r"):
+        low = body.foot_lowest_offset(pose[f"{side}_foot_pitch"])
+        a = pose[f"{side}_ankle"]
+        a[..., 2] = np.maximum(a[..., 2], -low)

@@ -1,0 +1,214 @@
+"""The selector: one attack window for every ordered (attacker, defender) pair of teams.
+
+Given the games of a competition, every window of every game is scored
+(:func:`stimuli.attacks.windows.score_windows`). For each ordered pair the candidates are the
+windows of the games where the two met, with the attacker attacking; they are ranked by
+
+1. ending in a goal by the attacker (goal windows first),
+2. score (higher first),
+3. log file name, then start cycle (earlier first), so ties are broken the same way each time.
+
+Pairs are then served one at a time: first the pairs that have a goal window (two goal windows
+never overlap: a window holds no goal before its last cycle), then the others, the most
+constrained first (fewest candidates, then the lowest best score, then the team names). Each
+takes its best candidate that does not overlap a window already taken in the same game. The result only
+depends on the logs and the settings: the same input gives the same selection.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from stimuli.attacks import defaults
+from stimuli.attacks.defaults import AttackSettings
+from stimuli.attacks.windows import check_cycles, score_windows
+from stimuli.errors import StimuliError
+from stimuli.game import Game
+
+#: Columns of :attr:`Selection.table`, in order (docs/selection.md explains each).
+SELECTION_COLUMNS = [
+    "sequence_id", "log", "start_cycle", "end_cycle", "attacker", "defender", "attacker_side",
+    "ends_in_goal", "goal_cycle", "ball_progress_m", "score", "attacker_rank", "defender_rank",
+    "counter_progress_m", "depth_m", "retreat_m", "territory_m", "penalty_entries", "shots",
+    "kicks_attacker", "kicks_defender", "kick_share", "nearest_share", "stoppage_cycles",
+]
+
+
+@dataclass
+class Selection:
+    """The chosen sequences, the team standings they were ranked with, and the warnings.
+
+    Attributes
+    ----------
+    table
+        One row per sequence, columns :data:`SELECTION_COLUMNS`, ordered by attacker rank,
+        then defender rank (``sequence_id`` s01, s02, ... in that order).
+    standings
+        :func:`stimuli.standings.standings` of the same games.
+    warnings
+        One readable line per ordered pair without a usable window (and similar problems).
+    cycles
+        The window length in simulation cycles.
+    settings
+        The :class:`AttackSettings` used.
+    """
+
+    table: pd.DataFrame
+    standings: pd.DataFrame
+    warnings: list = field(default_factory=list)
+    cycles: int = defaults.CYCLES
+    settings: AttackSettings = field(default_factory=AttackSettings)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dict: settings, standings, sequences, warnings."""
+        return {
+            "cycles": self.cycles,
+            "settings": self.settings.as_dict(),
+            "standings": _records(self.standings),
+            "sequences": _records(self.table),
+            "warnings": list(self.warnings),
+        }
+
+    def write_csv(self, path) -> Path:
+        path = Path(path)
+        if path.parent and not path.parent.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+        self.table.to_csv(path, index=False)
+        return path
+
+
+def _records(df: pd.DataFrame) -> list[dict]:
+    out = []
+    for row in df.to_dict(orient="records"):
+        out.append({k: (v.item() if isinstance(v, np.generic) else v) for k, v in row.items()})
+    return out
+
+
+def _as_games(games) -> list[Game]:
+    from stimuli.rcg import read_game  # late: the reader is only needed for paths
+
+    out = []
+    for g in games:
+        out.append(g if isinstance(g, Game) else read_game(g))
+    if not out:
+        raise StimuliError("no games given: expected at least one game log")
+    return out
+
+
+def _named(game: Game) -> bool:
+    names = tuple(game.team_names or ())
+    return len(names) == 2 and all(names) and names[0] != names[1]
+
+
+def _overlaps(a_start: int, a_end: int, taken: list[tuple[int, int]]) -> bool:
+    return any(a_start < e and s < a_end for s, e in taken)
+
+
+def select_sequences(games, cycles: int = defaults.CYCLES,
+                     settings: AttackSettings | None = None) -> Selection:
+    """Pick the best attack window for every ordered pair of teams in ``games``.
+
+    Parameters
+    ----------
+    games
+        :class:`stimuli.game.Game` objects or paths of game logs (read with
+        :func:`stimuli.rcg.read_game`).
+    cycles
+        Window length in simulation cycles (200 = 20 s).
+    settings
+        Weights and thresholds (:class:`AttackSettings` defaults when None).
+
+    Returns
+    -------
+    Selection
+        ``n (n - 1)`` rows for ``n`` teams when every pair has a usable window; a missing pair
+        gives a warning instead of a row.
+    """
+    from stimuli.standings import standings as _standings
+
+    s = settings or AttackSettings()
+    n = check_cycles(cycles)
+    games = _as_games(games)
+    logs = [Path(str(g.path)).name for g in games]
+    dup = sorted({x for x in logs if logs.count(x) > 1})
+    if dup:
+        raise StimuliError(f"the same log file name is given twice: {', '.join(dup)}; "
+                           "expected each game once (sequences are identified by the file name)")
+    table = _standings(games)
+    rank = dict(zip(table["team"], table["rank"]))
+    teams = sorted(rank, key=lambda t: (rank[t], t))
+    warnings: list[str] = []
+
+    scored = []
+    for g in games:
+        if not _named(g):
+            warnings.append(f"{Path(str(g.path)).name}: the log names no teams; skipped")
+            continue
+        w = score_windows(g, n, s)
+        if not len(w):
+            warnings.append(f"{Path(str(g.path)).name}: shorter than {n} cycles; no window")
+            continue
+        scored.append(w[w["candidate"]])
+    cands = (pd.concat(scored, ignore_index=True) if scored
+             else pd.DataFrame(columns=["attacker", "defender"]))
+
+    pairs = [(a, d) for a in teams for d in teams if a != d]
+    met = {(a, d) for g in games if _named(g)
+           for a, d in (tuple(g.team_names), tuple(g.team_names)[::-1])}
+    per_pair = {}
+    for (a, d), grp in cands.groupby(["attacker", "defender"], sort=True):
+        per_pair[(a, d)] = grp.sort_values(
+            ["ends_in_goal", "score", "log", "start_cycle"],
+            ascending=[False, False, True, True], kind="mergesort")
+
+    def constraint(pair):
+        grp = per_pair[pair]
+        has_goal = bool(grp["ends_in_goal"].iloc[0])
+        return (not has_goal, len(grp), float(grp["score"].iloc[0]), pair)
+
+    todo = sorted((p for p in pairs if p in per_pair), key=constraint)
+    for a, d in pairs:
+        if (a, d) in per_pair:
+            continue
+        if (a, d) not in met:
+            warnings.append(f"{a} -> {d}: the two teams never met in these games; no sequence")
+        else:
+            warnings.append(f"{a} -> {d}: no window of {n} cycles of continuous play in which "
+                            f"{a} moves the ball >= {s.min_progress_m:g} m toward {d}'s goal; "
+                            "no sequence")
+
+    taken: dict[str, list[tuple[int, int]]] = {}
+    chosen = []
+    for pair in todo:
+        grp = per_pair[pair]
+        pick = None
+        for row in grp.itertuples(index=False):
+            if not _overlaps(row.start_cycle, row.end_cycle, taken.get(row.log, [])):
+                pick = row
+                break
+        if pick is None:
+            warnings.append(f"{pair[0]} -> {pair[1]}: every usable window overlaps a sequence "
+                            "already chosen for another pair; no sequence")
+            continue
+        taken.setdefault(pick.log, []).append((pick.start_cycle, pick.end_cycle))
+        chosen.append(pick._asdict())
+
+    out = pd.DataFrame(chosen)
+    if len(out):
+        out["attacker_rank"] = out["attacker"].map(rank).astype(int)
+        out["defender_rank"] = out["defender"].map(rank).astype(int)
+        out = out.sort_values(["attacker_rank", "defender_rank", "attacker", "defender"],
+                              kind="mergesort").reset_index(drop=True)
+        width = max(2, len(str(len(out))))
+        out["sequence_id"] = [f"s{i + 1:0{width}d}" for i in range(len(out))]
+        out["ends_in_goal"] = out["ends_in_goal"].astype(bool)
+        for col in ("start_cycle", "end_cycle", "goal_cycle", "penalty_entries", "shots",
+                    "kicks_attacker", "kicks_defender", "stoppage_cycles"):
+            out[col] = out[col].astype(int)
+        out = out[SELECTION_COLUMNS]
+    else:
+        out = pd.DataFrame({c: pd.Series(dtype=object) for c in SELECTION_COLUMNS})
+    return Selection(table=out, standings=table, warnings=warnings, cycles=n, settings=s)

@@ -1,0 +1,235 @@
+"""Offscreen renderer: motion + camera -> frames (RGBA bytes, top row first).
+
+Per frame, on one moderngl (EGL) context:
+
+1. scene, into a 4x multisampled image: the ground (procedural pitch with analytically
+   antialiased markings), the shadows (every box and the ball flattened along the sun, in
+   one instanced draw), all boxes of players and goals in ONE instanced draw, the ball, the
+   sky (only where nothing else is), the nets (blended). The projection is flipped
+   vertically, so the image in memory is top row first, as video encoders want it;
+2. resolve: a shader averages the samples (much cheaper than a blit on llvmpipe);
+3. read-back into one of two pixel buffers: frame k is fetched while frame k+1 renders.
+
+Frames are RGBA (alpha always 255): reading 4 bytes a pixel is a plain copy, 3 is a
+conversion. :func:`rgb` drops the alpha where RGB is needed.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from stimuli.errors import StimuliError
+from stimuli.render import camera as cam
+from stimuli.render import defaults as D
+from stimuli.render import scene
+from stimuli.render.gl import context
+
+ANTIALIAS = {"msaa4": 4, "msaa2": 2, "none": 0}
+FLIP_Y = np.diag([1.0, -1.0, 1.0, 1.0])
+
+
+def _f4(m: np.ndarray) -> bytes:
+    """A 4x4 matrix as column-major float32 bytes (what GLSL's mat4 expects)."""
+    return np.asarray(m, dtype="f4").T.tobytes()
+
+
+def rgb(frame: bytes, width: int, height: int) -> np.ndarray:
+    """An RGBA frame as an (height, width, 3) uint8 array."""
+    return np.frombuffer(frame, np.uint8).reshape(height, width, 4)[:, :, :3]
+
+
+class Renderer:
+    """Renders frames at one resolution; reuse it for many clips (context setup is paid once).
+
+    Parameters
+    ----------
+    width, height : image size in pixels (16 ... 8192).
+    antialias : 'msaa4' (default), 'msaa2' or 'none'.
+    goal_width : metres between the posts (rcssserver: server_param goal_width, 14.02).
+    max_boxes : capacity of the instance buffer (22 players x 15 segments + goals fits).
+    """
+
+    def __init__(self, width: int = D.RESOLUTION[0], height: int = D.RESOLUTION[1], *,
+                 antialias: str = D.ANTIALIAS, goal_width: float = D.GOAL_WIDTH,
+                 max_boxes: int = 512):
+        width, height = int(width), int(height)
+        if width < 16 or height < 16 or width > 8192 or height > 8192:
+            raise StimuliError(f"resolution {width}x{height}: width and height must be "
+                               "between 16 and 8192 pixels")
+        if antialias not in ANTIALIAS:
+            raise StimuliError(f"antialias {antialias!r}: expected one of {', '.join(ANTIALIAS)}")
+        self.width, self.height, self.antialias = width, height, antialias
+        self.aspect = width / height
+        self.goal_width = float(goal_width)
+        self.max_boxes = int(max_boxes)
+        ctx = self.ctx = context()
+        samples = min(ANTIALIAS[antialias], ctx.max_samples)
+        self.samples = samples if samples > 1 else 0
+        self.sun = np.asarray(D.SUN_DIRECTION, dtype=np.float64)
+        self.sun /= np.linalg.norm(self.sun)
+        self.static_boxes = scene.goal_boxes(self.goal_width)
+
+        # programs
+        self.p_box = ctx.program(vertex_shader=scene.BOX_VS, fragment_shader=scene.LIT_FS)
+        self.p_ball = ctx.program(vertex_shader=scene.BALL_VS, fragment_shader=scene.LIT_FS)
+        self.p_sbox = ctx.program(vertex_shader=scene.SHADOW_BOX_VS,
+                                  fragment_shader=scene.SHADOW_FS)
+        self.p_sball = ctx.program(vertex_shader=scene.SHADOW_BALL_VS,
+                                   fragment_shader=scene.SHADOW_FS)
+        self.p_ground = ctx.program(vertex_shader=scene.GROUND_VS,
+                                    fragment_shader=scene.ground_fs(self.goal_width))
+        self.p_net = ctx.program(vertex_shader=scene.NET_VS, fragment_shader=scene.NET_FS)
+        self.p_sky = ctx.program(vertex_shader=scene.SKY_VS, fragment_shader=scene.SKY_FS)
+        self.p_resolve = ctx.program(vertex_shader=scene.RESOLVE_VS,
+                                     fragment_shader=scene.resolve_fs(self.samples))
+        for p in (self.p_box, self.p_ball):
+            p["u_sun"].value = tuple(self.sun)
+            p["u_ambient"].value = D.AMBIENT
+        for p in (self.p_sbox, self.p_sball):
+            p["u_sun"].value = tuple(self.sun)
+            p["u_strength"].value = D.SHADOW_STRENGTH
+        self.p_resolve["u_image"].value = 0
+
+        # geometry
+        cube = ctx.buffer(scene.unit_cube().tobytes())
+        sphere_mesh = scene.uv_sphere()
+        sphere = ctx.buffer(sphere_mesh.tobytes())
+        self.n_sphere = len(sphere_mesh)
+        self.inst = ctx.buffer(reserve=self.max_boxes * scene.INSTANCE_FLOATS * 4, dynamic=True)
+        names = ("i_centre", "i_ax", "i_ay", "i_az", "i_colour")
+        self.vao_box = ctx.vertex_array(self.p_box, [(cube, "3f 3f", "in_pos", "in_normal"),
+                                                     (self.inst, "3f 3f 3f 3f 3f/i", *names)])
+        self.vao_sbox = ctx.vertex_array(self.p_sbox, [(cube, "3f 12x", "in_pos"),
+                                                       (self.inst, "3f 3f 3f 3f 12x/i",
+                                                        *names[:4])])
+        self.vao_ball = ctx.vertex_array(self.p_ball, [(sphere, "3f 3f", "in_pos", "in_normal")])
+        self.vao_sball = ctx.vertex_array(self.p_sball, [(sphere, "3f 12x", "in_pos")])
+        self.vao_ground = ctx.vertex_array(
+            self.p_ground, [(ctx.buffer(scene.ground_quad().tobytes()), "3f", "in_pos")])
+        nets = scene.net_quads(self.goal_width)
+        self.vao_net = ctx.vertex_array(self.p_net, [(ctx.buffer(nets.tobytes()), "3f 2f",
+                                                      "in_pos", "in_uv")])
+        self.vao_sky = ctx.vertex_array(self.p_sky, [])
+        self.vao_resolve = ctx.vertex_array(self.p_resolve, [])
+
+        # render targets
+        size = (width, height)
+        self.scene_tex = ctx.texture(size, 4, samples=self.samples)
+        self.fbo_scene = ctx.framebuffer(
+            color_attachments=[self.scene_tex],
+            depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
+        self.fbo_out = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)])
+        self.frame_bytes = width * height * 4
+        self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
+
+    def describe(self) -> dict:
+        """Settings that change the frames (for the manifest)."""
+        return {"antialias": self.antialias, "samples": self.samples,
+                "goal_width": self.goal_width, "sun_direction": [float(v) for v in self.sun],
+                "ambient": D.AMBIENT, "shadow_strength": D.SHADOW_STRENGTH,
+                "ball_min_radius": D.BALL_MIN_RADIUS}
+
+    # -----------------------------------------------------------------------------------
+    def _draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
+        """Render one frame into ``fbo_out`` (GPU side; nothing is read back here)."""
+        ctx = self.ctx
+        allboxes = np.concatenate([self.static_boxes, np.asarray(boxes, dtype="f4")])
+        n = len(allboxes)
+        if n > self.max_boxes:
+            raise StimuliError(f"{n} boxes in a frame: more than the renderer's {self.max_boxes}")
+        self.inst.write(np.ascontiguousarray(allboxes).tobytes())
+        ball4 = tuple(float(v) for v in ball)
+        vp = _f4(FLIP_Y @ viewproj)
+
+        self.fbo_scene.use()
+        self.fbo_scene.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.front_face = "cw"              # the flipped projection mirrors the winding
+        ctx.depth_func = "<="
+        self.p_ground["u_viewproj"].write(vp)
+        self.p_ground["u_eye"].value = tuple(float(v) for v in eye)
+        self.vao_ground.render()
+        # shadows: '<' so that overlapping shadows darken once (see scene.SHADOW_FS)
+        ctx.enable(ctx.BLEND)
+        ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+        ctx.depth_func = "<"
+        self.p_sbox["u_viewproj"].write(vp)
+        self.vao_sbox.render(instances=n)
+        self.p_sball["u_viewproj"].write(vp)
+        self.p_sball["u_ball"].value = ball4
+        self.vao_sball.render(vertices=self.n_sphere)
+        ctx.disable(ctx.BLEND)
+        ctx.depth_func = "<="
+        ctx.enable(ctx.CULL_FACE)
+        self.p_box["u_viewproj"].write(vp)
+        self.vao_box.render(instances=n)
+        self.p_ball["u_viewproj"].write(vp)
+        self.p_ball["u_ball"].value = ball4
+        self.vao_ball.render(vertices=self.n_sphere)
+        ctx.disable(ctx.CULL_FACE)
+        self.p_sky["u_inv_viewproj"].write(_f4(np.linalg.inv(FLIP_Y @ viewproj)))
+        self.vao_sky.render(vertices=3)
+        ctx.enable(ctx.BLEND)
+        ctx.depth_mask = False
+        self.p_net["u_viewproj"].write(vp)
+        self.vao_net.render()
+        ctx.depth_mask = True
+        ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
+        # resolve the samples into the image that is read back
+        self.fbo_out.use()
+        self.scene_tex.use(0)
+        self.vao_resolve.render(vertices=3)
+
+    def render(self, viewproj, eye, boxes, ball) -> bytes:
+        """One frame, synchronously: RGBA bytes, top row first."""
+        self._draw(viewproj, eye, boxes, ball)
+        return self.fbo_out.read(components=4, alignment=1)
+
+    # -----------------------------------------------------------------------------------
+    def frames(self, motion, camera: str | cam.CameraPath = D.CAMERA, defender_side: str = "l",
+               colours: dict | None = None, frames=None) -> Iterator[bytes]:
+        """Every frame of a clip as RGBA bytes, streamed (two frames in flight).
+
+        Parameters
+        ----------
+        motion : :class:`stimuli.motion.Motion` (log coordinates).
+        camera : a camera specification (see :mod:`stimuli.render.camera`) or a path.
+        defender_side : 'l' or 'r': the defending team, shown as team A.
+        colours : {'A': hex, 'B': hex}; default :data:`defaults.TEAM_COLOURS`.
+        frames : which frame indices (default all).
+        """
+        boxes, ball = clip_geometry(motion, defender_side, colours)
+        path = camera if isinstance(camera, cam.CameraPath) else cam.camera_path(
+            camera, motion, defender_side, self.aspect)
+        ks = range(len(ball)) if frames is None else frames
+        pending = None
+        for i, k in enumerate(ks):
+            self._draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
+            pbo = self.pbos[i % 2]
+            self.fbo_out.read_into(pbo, components=4, alignment=1)
+            if pending is not None:
+                yield pending.read()
+            pending = pbo
+        if pending is not None:
+            yield pending.read()
+
+
+def clip_geometry(motion, defender_side: str = "l", colours: dict | None = None):
+    """Per-frame player boxes (F, P*B, 15) and ball (F, 4: world centre, radius) of a clip."""
+    colours = {**D.TEAM_COLOURS, **(colours or {})}
+    if defender_side not in ("l", "r"):
+        raise StimuliError(f"defending side must be 'l' or 'r', not {defender_side!r}")
+    players = [str(p) for p in motion.players]
+    names = [str(n) for n in motion.segment_names]
+    per_team = {t: scene.segment_colours(names, colours[t]) for t in ("A", "B")}
+    pc = np.array([per_team["A" if p[0] == defender_side else "B"] for p in players]) \
+        if players else np.zeros((0, len(names), 3))
+    seg_j = np.asarray(motion.segment_joints, dtype=np.int64)
+    boxes = scene.player_boxes(motion.joints, motion.heading, seg_j, motion.segment_size, pc)
+    ball_w = scene.to_world(np.asarray(motion.ball, dtype=np.float64))
+    r_log = float(motion.ball_radius)
+    r = max(r_log, D.BALL_MIN_RADIUS)
+    ball_w[:, 2] += r - r_log                      # a bigger ball still rests on the ground
+    ball = np.concatenate([ball_w, np.full((len(ball_w), 1), r)], axis=1)
+    return boxes, ball

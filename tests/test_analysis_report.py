@@ -1,0 +1,107 @@
+"""The whole `vrc analyze` run: results.json keys, report.md/.html, CSVs, figures."""
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from analysis import defaults
+from analysis.report import apa_anova, fmt_p, fmt_pval, fmt_unit
+from vrc.cli import main
+
+TEAMS = "team,rank,goals_for,goals_against\nSopra1,1,34,0\nSopra3,2,14,10\nSopra4,3,3,10\nKrislet,4,0,31\n"
+REQUIRED = ["n_participants", "anova", "condition_means", "posthoc", "correlation", "rm_corr",
+            "higher_ranked_higher_grade", "ties", "choice_agrees_with_rank"]
+ANOVA = ["F", "ddof1", "ddof2", "p_unc", "eps_gg", "ddof1_gg", "ddof2_gg", "p_gg", "ges", "pes",
+         "mauchly_W", "mauchly_p"]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rep")
+    (d / "teams.csv").write_text(TEAMS)
+    assert main(["simulate", str(d / "data"), "-n", "9", "--teams", str(d / "teams.csv"), "--seed", "4"]) == 0
+    # one participant loses a trial: it must be named and left out of the ANOVA
+    p = d / "data" / "sim04" / "trials.csv"
+    t = pd.read_csv(p)
+    t.drop(index=t.index[t["phase"] == "main"][7]).to_csv(p, index=False)
+    assert main(["analyze", str(d / "data"), "--teams", str(d / "teams.csv"), "--out", str(d / "out"),
+                 "--exclude", "sim09"]) == 0
+    return d / "out"
+
+
+def test_results_json(report):
+    r = json.loads((report / "results.json").read_text())
+    for k in REQUIRED:
+        assert k in r, k
+    for k in ANOVA:
+        assert isinstance(r["anova"][k], float), k
+    assert r["n_participants"] == 7 and r["n_participants_total"] == 8
+    assert list(r["participants_left_out"]) == ["sim04"] and "47 of 48" in r["participants_left_out"]["sim04"]
+    assert list(r["participants_excluded"]) == ["sim09"]
+    assert set(r["condition_means"]) == set(defaults.CONDITIONS)
+    assert len(r["posthoc"]) == 6 and all(x["p_holm"] >= x["p_unc"] for x in r["posthoc"])
+    assert r["anova"]["ddof1_gg"] == pytest.approx(r["anova"]["eps_gg"] * 3)
+    assert 0 < r["ties"] < 1 and 0.5 < r["higher_ranked_higher_grade"] < 1
+    assert r["correlation"]["n"] == 2 * r["n_main_trials"] == 2 * (8 * 48 - 1)
+    assert r["rm_corr"]["dof"] == r["correlation"]["n"] - 8 - 1
+    assert r["paper"]["anova_F"] == 3.28
+    assert r["anova_crosscheck"]["max_rel_diff_F"] < 1e-10
+
+
+def test_tidy_csv(report):
+    m = pd.read_csv(report / "condition_means.csv")
+    assert list(m.columns) == ["participant", "condition", "mean_grade", "n_trials", "included_in_anova"]
+    assert len(m) == 8 * 4
+    assert not m.loc[m["participant"] == "sim04", "included_in_anova"].any()
+    r = json.loads((report / "results.json").read_text())
+    inc = m[m["included_in_anova"]].groupby("condition")["mean_grade"].mean()
+    for c in defaults.CONDITIONS:
+        assert inc[c] == pytest.approx(r["condition_means"][c])
+
+
+def test_report_md_and_html(report):
+    r = json.loads((report / "results.json").read_text())
+    md = (report / "report.md").read_text()
+    html = (report / "report.html").read_text()
+    sentence = apa_anova(r["anova"])
+    for text in (md, html):
+        assert "Greenhouse-Geisser ε" in text and "ηG²" in text and "ηp²" in text
+        assert "75.1 %" in text and "r = .51" in text and "F(3, 21) = 3.28, p = .041" in text
+        assert "sim04" in text and "Sopra1" in text and "34:00" in text   # standings like Table 1
+    assert sentence in md
+    assert html.count("data:image/png;base64,") == 3
+    for stem in ("figure6", "grades_by_team", "grade_vs_skill"):
+        assert (report / "figures" / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
+        assert b"<svg" in (report / "figures" / f"{stem}.svg").read_bytes()[:1000]
+        assert f"figures/{stem}.png" in md
+
+
+def test_cli_user_errors_are_one_line(tmp_path, capsys):
+    (tmp_path / "teams.csv").write_text(TEAMS)
+    assert main(["simulate", str(tmp_path / "d"), "-n", "2", "--teams", str(tmp_path / "teams.csv")]) == 0
+    p = tmp_path / "d" / "sim01" / "trials.csv"
+    t = pd.read_csv(p)
+    t.loc[15, "grade_a"] = 14
+    t.to_csv(p, index=False)
+    capsys.readouterr()
+    rc = main(["analyze", str(tmp_path / "d"), "--teams", str(tmp_path / "teams.csv"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and f"{p}, line 17: grade_a = '14'" in err
+    # a single complete participant cannot make an ANOVA: a clear error, not a traceback
+    t.loc[15, "grade_a"] = 4
+    t.to_csv(p, index=False)
+    rc = main(["analyze", str(tmp_path / "d"), "--teams", str(tmp_path / "teams.csv"), "--out",
+               str(tmp_path / "o"), "--exclude", "sim02"])
+    assert rc == 2 and "at least 2 participants" in capsys.readouterr().err
+
+
+def test_apa_formatting():
+    assert fmt_p(0.0412) == "p = .041" and fmt_p(0.0004) == "p < .001" and fmt_p(0.5) == "p = .500"
+    assert fmt_pval(0.0004) == "< .001" and fmt_pval(0.041) == ".041"
+    assert fmt_unit(0.514) == ".51" and fmt_unit(-0.514) == "-.51" and fmt_unit(1.0) == "1.00"
+    s = apa_anova({"ddof1": 3.0, "ddof2": 21.0, "F": 3.28, "p_unc": 0.041, "eps_gg": 0.7123,
+                   "ddof1_gg": 2.1369, "ddof2_gg": 14.958, "p_gg": 0.0612, "ges": 0.0512, "pes": 0.319})
+    assert s == ("F(3, 21) = 3.28, p = .041; Greenhouse-Geisser ε = .712, F(2.14, 14.96), p = .061; "
+                 "ηG² = .051, ηp² = .319")

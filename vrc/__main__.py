@@ -1,0 +1,3 @@
+from vrc.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,44 @@
+"""``vrc analyze``: the statistics report of a data directory."""
+from __future__ import annotations
+
+NAME = "analyze"
+HELP = "statistics report (ANOVA, post-hoc tests, skill correlations, figures) of session data"
+DESCRIPTION = """\
+Reads DATA_DIR/<participant>/trials.csv of every participant (practice trials dropped), checks the
+data, and writes OUT/results.json, OUT/report.md, OUT/report.html, tidy CSV tables and figures
+(PNG + SVG): the repeated-measures ANOVA over the 4 animation levels (with Mauchly's test and the
+Greenhouse-Geisser correction, eta squared), Holm-corrected post-hoc tests, the correlation of
+grades with the teams' objective skill (also as a repeated-measures correlation) and the share of
+trials in which the higher-ranked team got the higher grade, beside the paper's published values.
+The teams' ranks come from --teams teams.csv (columns team, rank; 1 = best) or from a stimulus
+set (--stimuli DIR, its manifest.json). Participants with missing trials are named and left out
+of the ANOVA. See docs/results.md for every key of results.json."""
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("data_dir", metavar="DATA_DIR", help="folder with one sub-folder per participant")
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--teams", metavar="CSV", help="teams.csv with columns team, rank (1 = best)")
+    src.add_argument("--stimuli", metavar="DIR", help="stimulus set folder (ranks and sequences "
+                                                      "from its manifest.json)")
+    parser.add_argument("--out", required=True, metavar="OUT", help="folder for the report")
+    parser.add_argument("--exclude", nargs="+", default=[], metavar="ID",
+                        help="participant IDs to leave out of every analysis (named in the report)")
+
+
+def run(args) -> int:
+    from analysis.load import read_ranks
+    from analysis.report import analyze, apa_anova, fmt_p
+
+    ranks = read_ranks(teams=args.teams, stimuli=args.stimuli)
+    res = analyze(args.data_dir, ranks, args.out, exclude=args.exclude)
+    a = res["anova"]
+    print(f"N = {res['n_participants']} (of {res['n_participants_total']}); animation level: {apa_anova(a)}")
+    for p, why in res["participants_left_out"].items():
+        print(f"left out of the ANOVA: {p}: {why}")
+    c = res["correlation"]
+    print(f"grades vs skill: r = {c['r']:.3f}, {fmt_p(c['p'])}, n = {c['n']}; rm_corr r = "
+          f"{res['rm_corr']['r']:.3f}; higher-ranked team higher grade "
+          f"{100 * res['higher_ranked_higher_grade']:.1f} % (ties {100 * res['ties']:.1f} %)")
+    print(f"report: {args.out}/report.html, {args.out}/report.md, {args.out}/results.json")
+    return 0

@@ -1,0 +1,83 @@
+"""`vrc session run`: one participant's PsychoPy session (or a simulated one)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from experiment import defaults
+
+GROUP = "session"
+NAME = "run"
+HELP = "run the experiment with one participant (or a simulated participant)"
+DESCRIPTION = """\
+Run the paper's procedure with one participant: instructions, about 10 practice trials, the
+main trials (every clip of the stimulus set once, in a random order reproducible from --seed and
+the participant ID), then the debrief questions. Every trial is saved to
+DATA/<participant>/trials.csv the moment it ends. Esc asks for confirmation, then saves and quits;
+continue later with --resume. docs/session.md describes every file.
+
+examples:
+  vrc session run --stimuli out/stimuli --participant P01
+  vrc session run --stimuli out/stimuli --participant P01 --resume
+  vrc session run --stimuli out/stimuli --participant SIM1 --simulate --windowed --speed 8
+"""
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        return w, h
+    except ValueError:
+        import argparse
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1280x720, got {text!r}")
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--stimuli", required=True, type=Path, metavar="DIR",
+                   help="stimulus set folder (made by `vrc stimuli build`)")
+    p.add_argument("--participant", required=True, metavar="ID",
+                   help="participant ID, letters and digits (e.g. P01)")
+    p.add_argument("--data", type=Path, default=Path(defaults.DATA_DIR), metavar="DIR",
+                   help=f"data directory (default {defaults.DATA_DIR})")
+    p.add_argument("--seed", type=int, default=defaults.EXPERIMENT_SEED,
+                   help=f"experiment seed; the trial order comes from it and the participant ID "
+                        f"(default {defaults.EXPERIMENT_SEED})")
+    p.add_argument("--practice", type=int, default=defaults.PRACTICE_TRIALS, metavar="N",
+                   help=f"practice trials (default {defaults.PRACTICE_TRIALS})")
+    p.add_argument("--break-every", type=int, default=defaults.BREAK_EVERY, metavar="N",
+                   help=f"a break after every N main trials, 0 = none (default {defaults.BREAK_EVERY})")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fullscreen", dest="fullscreen", action="store_true", default=defaults.FULLSCREEN,
+                   help="full screen (default)")
+    g.add_argument("--windowed", dest="fullscreen", action="store_false", help="a window instead")
+    p.add_argument("--window-size", type=_size, default=defaults.WINDOW_SIZE, metavar="WxH",
+                   help="window size when windowed (default %dx%d)" % defaults.WINDOW_SIZE)
+    p.add_argument("--screen", type=int, default=defaults.SCREEN, help="screen number (default 0)")
+    p.add_argument("--lang", default=defaults.LANG, choices=defaults.LANGS,
+                   help=f"language of the texts (default {defaults.LANG})")
+    p.add_argument("--texts", type=Path, default=None, metavar="DIR",
+                   help="folder with your own texts (DIR/<lang>/ui.json, instructions.txt; "
+                        "copy experiment/texts/ to start)")
+    p.add_argument("--session", default=defaults.SESSION_LABEL, help="session label (default 1)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue this participant's unfinished session (same order)")
+    p.add_argument("--simulate", action="store_true",
+                   help="a simulated participant answers through the window (tests, demos)")
+    p.add_argument("--simulate-seed", type=int, default=defaults.SIM_SEED, metavar="S",
+                   help="seed of the simulated participant's answers")
+    p.add_argument("--simulate-abort-at", type=int, default=None, metavar="TRIAL",
+                   help="the simulated participant presses Esc (and confirms) in this trial")
+    p.add_argument("--speed", type=float, default=1.0, metavar="F",
+                   help="play clips and waits F times faster (simulated sessions only)")
+
+
+def run(args) -> int:
+    from experiment.session import SessionConfig, run_session
+    cfg = SessionConfig(stimuli=args.stimuli, participant=args.participant, data_dir=args.data,
+                        seed=args.seed, practice=args.practice, break_every=args.break_every,
+                        fullscreen=args.fullscreen, window_size=args.window_size,
+                        screen=args.screen, lang=args.lang, texts_dir=args.texts,
+                        session=args.session, resume=args.resume, simulate=args.simulate,
+                        simulate_seed=args.simulate_seed,
+                        simulate_abort_at=args.simulate_abort_at, speed=args.speed)
+    result = run_session(cfg)
+    return 0 if result.status == "complete" else 3
