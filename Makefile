@@ -14,7 +14,7 @@ test: setup
 	$(VENV)/bin/python -m pytest -q
 
 bench: setup
-	$(VENV)/bin/vrc bench
+	$(VENV)/bin/vrc bench all
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -167,11 +167,24 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
         "rank_agreement": agree,
         "teams": _clean(ranks.table.to_dict(orient="records")),
         "paper": defaults.PAPER,
+        "power_paper_effect": _power_note(),
         "notes": notes,
     }
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
               "team_condition": tc, "long": long, "completeness": comp.table, "ranks": ranks.table}
     return _clean(results), tables
+
+
+def _power_note() -> dict:
+    """Analytic N for 80 % power of the paper's effect (see analysis.power; `vrc power` simulates)."""
+    from analysis.power import paper_summary
+
+    ps = paper_summary()
+    return {"target": defaults.POWER_TARGET, "alpha": defaults.ALPHA,
+            "n_plug_in": ps["plug_in"]["n_for_target"], "n_bias_corrected": ps["bias_corrected"]["n_for_target"],
+            "power_at_8_plug_in": ps["plug_in"]["power_at_8"],
+            "method": "non-central F, lambda(N) = lambda_paper * N / 8, lambda_paper = F * df1 (plug-in) "
+                      "or df1 * (F (df2 - 2) / df2 - 1) (bias-corrected); sphericity assumed"}
 
 
 def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=()) -> dict:
@@ -341,6 +354,15 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
         ["post-hoc", str(paper["posthoc"]),
          "; ".join(f"{r['a']} vs {r['b']} {fmt_p(r['p_holm'])}" for r in res["posthoc"])],
     ]))
+    pw = res["power_paper_effect"]
+    B.append(("h2", "Planning: power for the paper's effect"))
+    B.append(("p", f"Taking the paper's F(3, 21) = 3.28 (N = 8) as the true effect, the ANOVA has "
+                   f"{pct(pw['power_at_8_plug_in'])} % power at N = 8 and needs N = {pw['n_plug_in']} "
+                   f"observers for {pct(pw['target'])} % power (α = {pw['alpha']}); with the "
+                   f"bias-corrected estimate of that effect (a significant result from a small sample "
+                   f"overstates its effect) N = {pw['n_bias_corrected']}. Analytic (non-central F, "
+                   f"sphericity assumed); `vrc power` gives the simulated curve, also for the "
+                   f"Greenhouse-Geisser-corrected test."))
     B.append(("h2", "Files"))
     B.append(("ul", ["results.json — every number of this report (documented in docs/results.md)",
                      "condition_means.csv — tidy: participant × level means (the ANOVA's data), "

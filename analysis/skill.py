@@ -59,9 +59,13 @@ def rm_correlation(long: pd.DataFrame) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = pg.rm_corr(data=long, x="skill", y="grade", subject="participant")
-    ci = res["CI95"].iloc[0] if "CI95" in res.columns else res.iloc[0].get("CI95%")
-    return {"r": float(res["r"].iloc[0]), "p": float(res["pval"].iloc[0]),
-            "dof": int(res["dof"].iloc[0]), "ci_low": float(ci[0]), "ci_high": float(ci[1])}
+    r, dof = float(res["r"].iloc[0]), int(res["dof"].iloc[0])
+    # pingouin rounds its CI to 2 decimals; recompute it unrounded the same way (Fisher z with
+    # n = dof + 2, as pingouin and R's rmcorr do).
+    half = 1.959963984540054 / math.sqrt(dof - 1) if dof > 1 else math.inf
+    z = math.atanh(max(min(r, 1 - 1e-15), -1 + 1e-15))
+    return {"r": r, "p": float(res["pval"].iloc[0]), "dof": dof,
+            "ci_low": math.tanh(z - half), "ci_high": math.tanh(z + half)}
 
 
 def _wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:

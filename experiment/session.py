@@ -138,6 +138,10 @@ def _open_store(cfg: SessionConfig, sset: StimulusSet) -> tuple[SessionStore, di
     if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
         notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
                      f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
+    for r in info.get("runs", []):
+        if r.get("status") == "in_progress":     # that run never closed: crash, kill, power cut
+            r["status"] = "killed"
+            notes.append(f"run {r['run']} ended without closing (crash, kill or power cut)")
     repaired = store.repair()
     if repaired:
         notes.append(repaired)
@@ -349,10 +353,10 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         except Exception as exc:  # derived files: never let them hide the real outcome
             log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
 
+    files = [p.name for p in sorted(store.folder.iterdir()) if p.is_file()]
     lines = [f"session {status}: participant {cfg.participant}, {n_done} of {len(trials)} trials "
              f"done ({this_run} in this run)",
-             f"data: {store.folder}  (trials.csv, session.json, frames.csv, debrief.json, "
-             f"sub-{cfg.participant}_task-{defaults.TASK}_beh.tsv)"]
+             f"data: {store.folder}  ({', '.join(files)})"]
     if status != "complete":
         lines.append(f"to continue: vrc session run --stimuli {cfg.stimuli} --participant "
                      f"{cfg.participant} --data {cfg.data_dir} --resume")

@@ -9,7 +9,8 @@ replace the body of :func:`make_stimulus_set` by::
                        resolution=resolution, jobs=1, progress=False)
     return Path(out_dir)
 
-(the real set has 12 sequences x 4 conditions = 48 clips, like the one below).
+(the real set has 12 sequences x 4 conditions = 48 clips, like the default below; tests that
+ask for ``n_sequences`` < 12 would then take the first sequences of the real set instead).
 """
 from __future__ import annotations
 
@@ -57,8 +58,11 @@ def _write_clip(path: Path, frames: int, size: tuple[int, int], seed: int) -> st
 
 
 def make_stimulus_set(out_dir: Path | str, *, frames: int = 20,
-                      resolution: tuple[int, int] = (320, 180)) -> Path:
-    """12 sequences (every ordered pair of 4 teams) x 4 conditions, ``frames`` frames each."""
+                      resolution: tuple[int, int] = (320, 180), n_sequences: int = 12) -> Path:
+    """``n_sequences`` (12 = every ordered pair of 4 teams) x 4 conditions, ``frames`` frames each.
+
+    Fewer sequences make smaller sets for quick tests (the real builder always makes 12).
+    """
     out = Path(out_dir)
     (out / "videos").mkdir(parents=True, exist_ok=True)
     rank = {t: i + 1 for i, t in enumerate(TEAMS)}
@@ -66,7 +70,8 @@ def make_stimulus_set(out_dir: Path | str, *, frames: int = 20,
               "goals_for": 10 - 3 * i, "goals_against": 2 * i, "points": 3 * (3 - i)}
              for i, t in enumerate(TEAMS)]
     sequences, clips = [], []
-    for n, (att, dfd) in enumerate(permutations(TEAMS, 2), start=1):
+    pairs = list(permutations(TEAMS, 2))[:n_sequences]
+    for n, (att, dfd) in enumerate(pairs, start=1):
         sid = f"s{n:02d}"
         sequences.append({"sequence_id": sid, "log": f"g{(n - 1) // 2 + 1:02d}.rcg.gz",
                           "start_cycle": 100 * n, "end_cycle": 100 * n + frames // 2,

@@ -105,3 +105,58 @@ def test_apa_formatting():
                    "ddof1_gg": 2.1369, "ddof2_gg": 14.958, "p_gg": 0.0612, "ges": 0.0512, "pes": 0.319})
     assert s == ("F(3, 21) = 3.28, p = .041; Greenhouse-Geisser ε = .712, F(2.14, 14.96), p = .061; "
                  "ηG² = .051, ηp² = .319")
+
+
+def test_power_note(report):
+    from analysis.power import analytic_power
+    from analysis.simulate import ObserverModel, paper_effect
+
+    pw = json.loads((report / "results.json").read_text())["power_paper_effect"]
+    m, n = ObserverModel(), pw["n_plug_in"]
+    e = paper_effect(m)
+    assert analytic_power(n - 1, e, m, 12) < 0.8 <= analytic_power(n, e, m, 12)
+    assert pw["n_bias_corrected"] > n
+    assert f"needs N = {n} observers" in (report / "report.md").read_text()
+
+
+def _stimulus_set(d):
+    d.mkdir()
+    names = ["Sopra1", "Sopra3", "Sopra4", "Krislet"]
+    teams = [{"team": t, "rank": i + 1, "games": 3, "wins": 3 - i, "draws": 0, "losses": i,
+              "goals_for": 10 - 3 * i, "goals_against": 2 * i, "points": 3 * (3 - i)} for i, t in enumerate(names)]
+    seqs, k = [], 0
+    for att in names:
+        for dfd in names:
+            if att != dfd:
+                k += 1
+                seqs.append({"sequence_id": f"s{k:02d}", "log": "g01.rcg.gz", "start_cycle": 100 * k,
+                             "end_cycle": 100 * k + 200, "attacker": att, "defender": dfd,
+                             "attacker_side": "l", "attacker_rank": names.index(att) + 1,
+                             "defender_rank": names.index(dfd) + 1, "ends_in_goal": k % 2 == 0,
+                             "goal_cycle": -1, "ball_progress_m": 30.0})
+    (d / "manifest.json").write_text(json.dumps({"format": "vrc-stimulus-set", "format_version": 1,
+                                                 "teams": teams, "sequences": seqs, "clips": []}))
+    return d
+
+
+def test_analyze_with_stimulus_set_uses_its_design(tmp_path, capsys):
+    s = _stimulus_set(tmp_path / "set")
+    assert main(["simulate", str(tmp_path / "d"), "-n", "4", "--stimuli", str(s)]) == 0
+    for p in (tmp_path / "d").glob("*/trials.csv"):      # nobody saw s03
+        t = pd.read_csv(p)
+        t[t["sequence_id"] != "s03"].to_csv(p, index=False)
+    # without the manifest the design is what was seen: everyone is complete (44 trials)
+    (tmp_path / "teams.csv").write_text("team,rank\nSopra1,1\nSopra3,2\nSopra4,3\nKrislet,4\n")
+    assert main(["analyze", str(tmp_path / "d"), "--teams", str(tmp_path / "teams.csv"), "--out", str(tmp_path / "o1")]) == 0
+    r = json.loads((tmp_path / "o1" / "results.json").read_text())
+    assert r["n_participants"] == 4 and r["design"]["n_cells_expected"] == 44
+    # with the manifest every participant lacks s03: no complete participant, a clear error
+    capsys.readouterr()
+    assert main(["analyze", str(tmp_path / "d"), "--stimuli", str(s), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert "at least 2 participants" in err and "missing s03/none" in err
+    # a complete data set with the manifest: standings with W/D/L, points and goals
+    assert main(["simulate", str(tmp_path / "d2"), "-n", "3", "--stimuli", str(s)]) == 0
+    assert main(["analyze", str(tmp_path / "d2"), "--stimuli", str(s), "--out", str(tmp_path / "o3")]) == 0
+    md = (tmp_path / "o3" / "report.md").read_text()
+    assert "| rank | team | games | W | D | L | points | goals |" in md and "| 1 | Sopra1 | 3 | 3 | 0 | 0 | 9 | 10:00 |" in md

@@ -73,3 +73,13 @@ def test_degenerate_correlation_is_nan_not_a_crash():
     t = _trials([("p1", 1, "X", "Y", 1, 2, 5, 5, "A"), ("p1", 2, "Y", "X", 2, 1, 5, 5, "B")])
     c = correlation(grades_long(t))
     assert math.isnan(c["r"])
+
+
+def test_rm_corr_ci_unrounded_matches_pingouin_and_rmcorr():
+    import pingouin as pg
+
+    df = pg.read_dataset("rm_corr").rename(columns={"pH": "skill", "PacO2": "grade", "Subject": "participant"})
+    rc = rm_correlation(df)
+    # the values of R's rmcorr quoted in pingouin's documentation
+    assert rc["r"] == pytest.approx(-0.50677, abs=1e-5) and rc["dof"] == 38
+    assert round(rc["ci_low"], 2) == -0.71 and round(rc["ci_high"], 2) == -0.23

@@ -238,3 +238,14 @@ def test_cli_select(tmp_path, data_logs, capsys):
     assert "never met" in err
     assert main(["stimuli", "select", logs[0], "--cycles", "3"]) == 2
     assert "cycles" in capsys.readouterr().err
+
+
+def test_paths_are_read(games, data_logs):
+    paths = [Path(g.path) for g in games[:2]]
+    from_paths = select_sequences(paths, cycles=CYCLES)
+    from_games = select_sequences(games[:2], cycles=CYCLES)
+    pd.testing.assert_frame_equal(from_paths.table, from_games.table)
+    with pytest.raises(StimuliError, match="twice"):
+        select_sequences([games[0], games[0]])
+    with pytest.raises(StimuliError, match="no games"):
+        select_sequences([])

@@ -76,21 +76,26 @@ def travel(root, heading, dt=D.FRAME_DT, window=D.HEADING_WEIGHTS, teleport=D.TE
     d[1:] = dist
     v = np.zeros(root.shape)
     v[1:] = step
-    w = np.asarray(window, float)
-    w = w / w.sum()
-    h = w.size // 2
-    f = root.shape[0]
-    dp = np.concatenate([np.repeat(d[1:2], h + 1, 0)[:h], d, np.repeat(d[-1:], h, 0)]) if f > 1 else d
-    vp = np.concatenate([np.repeat(v[1:2], h + 1, 0)[:h], v, np.repeat(v[-1:], h, 0)]) if f > 1 else v
-    if f > 1:
-        sm_d = sum(wi * dp[i:i + f] for i, wi in enumerate(w))
-        sm_v = sum(wi * vp[i:i + f] for i, wi in enumerate(w))
-    else:
-        sm_d, sm_v = d, v
+    if root.shape[0] > 1:            # the first frame has no predecessor: copy the second
+        d[0], v[0] = d[1], v[1]
+    sm_d, sm_v = _window_mean(d, window), _window_mean(v, window)
     speed = sm_d / dt
     vmag = np.hypot(sm_v[..., 0], sm_v[..., 1]) / dt
     direction = np.where(vmag > 0.2, np.arctan2(sm_v[..., 1], sm_v[..., 0]), heading)
     return speed, d, direction
+
+
+def _window_mean(x, weights):
+    """Weighted centred moving average along axis 0, ends padded with the edge values."""
+    w = np.asarray(weights, float)
+    w = w / w.sum()
+    h = w.size // 2
+    f = x.shape[0]
+    xp = np.concatenate([np.repeat(x[:1], h, 0), x, np.repeat(x[-1:], h, 0)])
+    out = np.zeros_like(x)
+    for i, wi in enumerate(w):
+        out += wi * xp[i:i + f]
+    return out
 
 
 def head_limits(head_yaw, body_yaw, limit_deg=D.NECK_LIMIT_DEG):

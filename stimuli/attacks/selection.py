@@ -11,8 +11,8 @@ windows of the games where the two met, with the attacker attacking; they are ra
 Pairs are then served one at a time: first the pairs that have a goal window (two goal windows
 never overlap: a window holds no goal before its last cycle), then the others, the most
 constrained first (fewest candidates, then the lowest best score, then the team names). Each
-takes its best candidate that does not overlap a window already taken in the same game. The result only
-depends on the logs and the settings: the same input gives the same selection.
+takes its best candidate that does not overlap a window already taken in the same game. The
+result only depends on the logs and the settings: the same input gives the same selection.
 """
 from __future__ import annotations
 

@@ -290,13 +290,13 @@ def _scan(data: bytes, version: int, path: str, lenient: bool) -> _Scan:
             else:
                 size = 0
                 problem = f"unknown record mode {mode}; expected 0..9 ({', '.join(MODE_NAMES)})"
-            what = f"a {MODE_NAMES[mode]} record" if 0 <= mode < len(MODE_NAMES) else "a record"
+            what = (f"a {MODE_NAMES[mode]} record of {2 + size} bytes"
+                    if 0 <= mode < len(MODE_NAMES) else "a record")
         end = off + 2 + size
         if not problem and end > n:
             if not lenient:
                 raise LogError(path, f"record at byte {off}: the file ends after {n - off} "
-                               f"byte(s); expected {what} of {2 + size} bytes (the log is "
-                               "truncated)")
+                               f"byte(s); expected {what} (the log is truncated)")
             sc.skipped += 1
             break
         if not problem and mode == SHOW_MODE:
@@ -545,37 +545,26 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
     rec = _read_shows(data, offsets, dtype)
     skipped = sc.skipped
 
-    keep = _check_times(rec["time"], offsets, path, lenient)
-    if not keep.all():
-        skipped += int((~keep).sum())
-        # the non-show records refer to frame indices: renumber them
-        new_index = np.concatenate(([0], np.cumsum(keep)))
-        sc.others = [(int(new_index[i]), m, o, s) for i, m, o, s in sc.others]
-        rec, offsets = rec[keep], offsets[keep]
-
     F = rec.shape[0]
     frames = empty_frames(F)
     if version == 2:
-        bad = _fill_v2(rec, frames, offsets, path, lenient)
-        if bad.size:    # lenient only: damaged frames are dropped
-            skipped += int(bad.size)
-            keep = np.ones(F, bool)
-            keep[bad] = False
-            new_index = np.concatenate(([0], np.cumsum(keep)))
-            sc.others = [(int(new_index[i]), m, o, s) for i, m, o, s in sc.others]
-            frames = {k: v[keep] for k, v in frames.items()}
-            rec = rec[keep]
-            F = rec.shape[0]
+        bad = np.zeros(F, bool)
+        bad[_fill_v2(rec, frames, offsets, path, lenient)] = True
     else:
         _fill_v3(rec, frames)
-    bad, notes = _implausible(frames)
-    if bad.any():
-        if not lenient:
-            i = int(np.flatnonzero(bad)[0])
-            raise LogError(path, f"show record at byte {int(offsets[i]) - 2} (time "
-                           f"{frames['time'][i]}): {notes[0]} (damaged record?)")
-        skipped += int(bad.sum())
-        keep = ~bad
+        bad = np.zeros(F, bool)
+    implausible, notes = _implausible(frames)
+    if implausible.any() and not lenient:
+        i = int(np.flatnonzero(implausible)[0])
+        raise LogError(path, f"show record at byte {int(offsets[i]) - 2} (time "
+                       f"{frames['time'][i]}): {notes[0]} (damaged record?)")
+    keep = ~(bad | implausible)
+    # lenient: of the frames left, keep the longest stretch whose times never go back
+    kept = np.flatnonzero(keep)
+    keep[kept[~_check_times(frames["time"][kept], offsets[kept], path, lenient)]] = False
+    if not keep.all():
+        skipped += int((~keep).sum())
+        # the non-show records refer to frame indices: renumber them
         new_index = np.concatenate(([0], np.cumsum(keep)))
         sc.others = [(int(new_index[i]), m, o, s) for i, m, o, s in sc.others]
         frames = {k: v[keep] for k, v in frames.items()}
@@ -601,6 +590,8 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
         return int(times[i - 1]) if i > 0 else 0
 
     for i, mode, off, size in sc.others:
+        if i and mode in (PARAM_MODE, PPARAM_MODE, PT_MODE):
+            continue    # the server writes parameters only in the header; later ones are misread
         if mode == MSG_MODE:
             board = (data[off] << 8) | data[off + 1]
             text = _cstr(data[off + 4:off + size])

@@ -7,6 +7,7 @@ records with named fields (``stime`` is the stoppage step where the clock stands
 from __future__ import annotations
 
 import json
+import operator
 
 import numpy as np
 
@@ -14,6 +15,20 @@ from stimuli.errors import LogError
 from stimuli.game import COUNTER_NAMES, PLAYMODE_INDEX, empty_frames
 
 _CHUNK = 500  # frames converted at a time: bounds the memory of Python lists
+_BASE_KEYS = ["side", "unum", "type", "state", "x", "y", "vx", "vy", "body", "neck", "vq", "vw",
+              "stamina", "effort", "recovery", "capacity"] + COUNTER_NAMES
+_N_BASE = len(_BASE_KEYS)
+_GET = operator.itemgetter(*_BASE_KEYS)
+_DEFAULTS = {"type": 0, "state": 0, "vx": float("nan"), "vy": float("nan"), "body": float("nan"),
+             "neck": float("nan"), "vq": "", "vw": float("nan"), "stamina": float("nan"),
+             "effort": float("nan"), "recovery": float("nan"), "capacity": float("nan")}
+
+
+def _get_slow(p: dict) -> tuple:
+    """A player record missing some fields (older servers): defaults for the absent ones."""
+    if "side" not in p or "unum" not in p or "x" not in p or "y" not in p:
+        raise KeyError("side, unum, x and y")
+    return tuple(p.get(k, _DEFAULTS.get(k, -1)) for k in _BASE_KEYS)
 
 
 def _records(lines: list[str], path: str, lenient: bool):
@@ -100,12 +115,11 @@ def parse_json(lines: list[str], path: str, *, lenient: bool = False) -> dict:
     if n:
         f["score"][:] = np.array(scores, np.int16)
     nan = float("nan")
-    keys = ["x", "y", "vx", "vy", "body", "neck", "vw", "stamina", "effort", "recovery", "capacity",
-            "px", "py", "fdist", "fdir"]
     keep = np.ones(n, bool)
     for c0 in range(0, n, _CHUNK):
-        # rows of numbers per (frame, player) for a chunk of frames, converted in one go
-        idx, slots, ints, nums = [], [], [], []
+        # one tuple per (frame, player), taken from the dicts by itemgetter in C, converted
+        # to arrays a chunk at a time
+        idx, rows, extras = [], [], []
         for i in range(c0, min(n, c0 + _CHUNK)):
             lineno = numbers[i]
             try:
@@ -120,45 +134,63 @@ def parse_json(lines: list[str], path: str, *, lenient: bool = False) -> dict:
                     continue
                 raise LogError(path, f"garbled JSON show record ({getattr(exc, 'msg', exc)})",
                                line=lineno, column=getattr(exc, "colno", None)) from None
-            n_before = len(idx)
+            n_before = len(rows)
             try:
                 f["time"][i] = int(show["time"])
                 b = show["ball"]
                 f["ball"][i] = (b["x"], b["y"], b.get("vx", nan), b.get("vy", nan))
-                for p in show["players"]:
-                    unum = int(p["unum"])
-                    side = p["side"]
-                    if not 1 <= unum <= 11 or side not in ("l", "r"):
-                        raise ValueError(f"player {side} {unum}: expected side l|r and number 1..11")
-                    vq = p.get("vq")
-                    fside, fu = p.get("fside"), int(p.get("fnum", p.get("funum", 0)) or 0)
-                    idx.append(i)
-                    slots.append((0 if side == "l" else 11) + unum - 1)
-                    ints.append([int(p.get("type", 0)), int(p.get("state", 0)),
-                                 1 if vq == "h" else 0 if vq == "l" else -1,
-                                 ((0 if fside == "l" else 11) + fu - 1) if fside and 1 <= fu <= 11 else -1]
-                                + [int(p.get(k, -1)) for k in COUNTER_NAMES])
-                    nums.append([float(p.get(k, nan)) for k in keys])
+                players = show["players"]
+                for p in players:
+                    try:
+                        rows.append(_GET(p))
+                    except KeyError:
+                        rows.append(_get_slow(p))
+                    if len(p) > _N_BASE:
+                        extras.append((len(rows) - 1, p))
+                idx.extend([i] * len(players))
             except (KeyError, TypeError, ValueError, AttributeError) as exc:
                 if lenient:
                     keep[i] = False
                     raw["skipped"] += 1
-                    del idx[n_before:], slots[n_before:], ints[n_before:], nums[n_before:]
+                    del rows[n_before:]
+                    extras = [e for e in extras if e[0] < n_before]
                     continue
                 raise LogError(path, f"bad show record: {exc}; expected time, ball {{x, y, vx, vy}} "
                                "and players [{side, unum, x, y, ...}]", line=lineno) from None
-        if not idx:
+        if not rows:
             continue
-        fr, sl = np.array(idx), np.array(slots)
-        iv = np.array(ints, np.int64)
-        nv = np.array(nums, np.float32)
-        f["ptype"][fr, sl], f["state"][fr, sl] = iv[:, 0], iv[:, 1]
-        f["view_quality"][fr, sl], f["focus_target"][fr, sl] = iv[:, 2], iv[:, 3]
-        f["counters"][fr, sl] = iv[:, 4:]
-        f["pos"][fr, sl], f["vel"][fr, sl] = nv[:, 0:2], nv[:, 2:4]
-        f["body"][fr, sl], f["neck"][fr, sl], f["view_width"][fr, sl] = nv[:, 4], nv[:, 5], nv[:, 6]
-        f["stamina"][fr, sl] = nv[:, 7:11]
-        f["point"][fr, sl], f["focus_point"][fr, sl] = nv[:, 11:13], nv[:, 13:15]
+        try:
+            cols = list(zip(*rows))
+            side = np.array(cols[0])
+            unum = np.array(cols[1], np.int64)
+            bad = ~np.isin(side, ["l", "r"]) | (unum < 1) | (unum > 11)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"player {side[k]} {unum[k]}: expected side l|r and number 1..11")
+            fr = np.array(idx)
+            sl = (side == "r") * 11 + unum - 1
+            f["ptype"][fr, sl] = np.array(cols[2], np.int16)
+            f["state"][fr, sl] = np.array(cols[3], np.int64)
+            num = np.array(cols[4:10] + cols[11:16], np.float32)
+            f["pos"][fr, sl], f["vel"][fr, sl] = num[0:2].T, num[2:4].T
+            f["body"][fr, sl], f["neck"][fr, sl] = num[4], num[5]
+            f["view_width"][fr, sl] = num[6]
+            f["stamina"][fr, sl] = num[7:11].T
+            vq = np.array(cols[10])
+            f["view_quality"][fr, sl] = np.where(vq == "h", 1, np.where(vq == "l", 0, -1))
+            f["counters"][fr, sl] = np.array(cols[16:], np.int64).T
+        except (TypeError, ValueError) as exc:
+            raise LogError(path, f"bad player record in the show records of lines "
+                           f"{numbers[c0]}..{numbers[min(n, c0 + _CHUNK) - 1]}: {exc}") from None
+        for k, p in extras:  # optional fields: pointing arm, focus point, attention target
+            fi, si = fr[k], sl[k]
+            if "px" in p:
+                f["point"][fi, si] = (p["px"], p.get("py", nan))
+            if "fdist" in p:
+                f["focus_point"][fi, si] = (p["fdist"], p.get("fdir", nan))
+            fu = int(p.get("fnum", 0) or 0)
+            if p.get("fside") in ("l", "r") and 1 <= fu <= 11:
+                f["focus_target"][fi, si] = (0 if p["fside"] == "l" else 11) + fu - 1
     if not keep.all():
         f = {k: v[keep] for k, v in f.items()}
     raw["frames"] = f

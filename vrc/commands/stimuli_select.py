@@ -10,7 +10,8 @@ play in the given games, for both attacking sides, and picks for every ordered p
 (attacker, defender) the best window from the games where the two met: windows that end with
 a goal by the attacker first, never two overlapping windows. Writes one row per sequence
 (columns: docs/selection.md) and prints the table and the teams' standings. A pair without a
-usable window (e.g. the teams never met) is reported as a warning.
+usable window (e.g. the teams never met) is reported as a warning and the exit status is 1
+(0 when every ordered pair of teams got a sequence).
 
 Example:
   vrc stimuli select data/logs/*.rcg.gz --out selection.csv --plot plots/"""

@@ -1,0 +1,23 @@
+"""The experiment's four animation conditions (paper, section 5).
+
+``none``: no running or kicking animation, a fixed neutral pose that glides and turns;
+``run``: running (walking, standing) only; ``kick``: kicking only, the neutral pose otherwise;
+``both``: full animation. Root positions (kick shifts included) and the ball are the same in
+all four; the body direction too, except while a kick animation turns the body towards the kick.
+"""
+from __future__ import annotations
+
+from stimuli.errors import StimuliError
+
+CONDITIONS = ("none", "run", "kick", "both")
+_FLAGS = {"none": (False, False), "run": (True, False), "kick": (False, True),
+          "both": (True, True)}
+
+
+def condition_flags(condition: str) -> tuple[bool, bool]:
+    """(running animation on, kicking animation on) for a condition name."""
+    try:
+        return _FLAGS[condition]
+    except KeyError:
+        raise StimuliError(f"unknown animation condition {condition!r}; expected one of "
+                           f"{', '.join(CONDITIONS)}") from None

@@ -1,0 +1,276 @@
+"""Kicks: from the log's successful kicks to a 4-frame kicking motion that touches the ball.
+
+rcssserver moves the ball in the very cycle ``t`` that reports a kick, so the contact is drawn in
+the intermediate frame just before ``t`` (paper, section 2). For every kick:
+
+1. the ball's animated path is made to agree: at the contact frame the ball is where its
+   pre-kick motion brings it (``pos(t-1) + vel(t-1) / 2``); afterwards it moves with the kick
+   (to ``pos(t)``). This is done for every logged kick and in every condition, so the ball is
+   the same in all four conditions;
+2. the kick direction is the ball's motion after the contact;
+3. the kicking foot is the one on the ball's side of the kick line through the player, so the
+   legs never cross (ties: the right foot);
+4. the player is shifted (at most 0.5 m, same in all conditions) towards the spot from which
+   that foot can kick in that direction, the rest is a lean of the pelvis (at most 0.35 m);
+   the supporting foot is planted beside the ball, whichever foot was on the ground before;
+5. closed-form inverse kinematics (hip, knee, ankle; :func:`stimuli.animation.body.leg_ik`)
+   for 2 preparation frames (back-swing, down-swing), the contact frame (toe on the ball's
+   surface) and the follow-through; consecutive kicks of one player (hyper-kicks) are merged
+   into one kick whose follow-through lasts until the last of them; the kick pose is blended in
+   and out over 2 frames on each side, and running is suppressed meanwhile.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stimuli.animation import body, defaults as D
+from stimuli.animation.heading import wrap
+from stimuli.animation.timeline import Timeline
+
+
+@dataclass
+class KickEvents:
+    """Animated (merged) kicks, one entry per array row (E of them).
+
+    ``frame`` contact frame (extended timeline), ``player`` index, ``foot`` (0 left, 1 right),
+    ``cycle`` log cycle of the (first) kick, ``merged`` number of kicks merged, ``end`` last
+    follow-through frame, ``ball`` (E, 2) ball centre at contact, ``direction`` (E,) rad,
+    ``shift`` (E, 2) root shift, ``lunge`` (E, 2) pelvis offset at contact.
+    """
+
+    frame: np.ndarray
+    player: np.ndarray
+    foot: np.ndarray
+    cycle: np.ndarray
+    merged: np.ndarray
+    end: np.ndarray
+    ball: np.ndarray
+    direction: np.ndarray
+    shift: np.ndarray
+    lunge: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.frame.size)
+
+
+def _clip_norm(v, limit):
+    n = np.hypot(v[..., 0], v[..., 1])
+    return v * np.minimum(1.0, limit / np.maximum(n, 1e-12))[..., None]
+
+
+def ball_frames(tl: Timeline, kicks: np.ndarray, radius: float) -> np.ndarray:
+    """(Fe, 3) ball centre per extended frame: log position at cycles, linear in between, and
+    the pre-kick motion at every kick's contact frame."""
+    from stimuli.animation.timeline import lerp_frames
+    xy = lerp_frames(tl.ball[:, :2])
+    c0 = tl.cycles[0]
+    t = np.unique(kicks["time"].astype(np.int64)) if kicks.size else np.zeros(0, np.int64)
+    t = t[(t - 1 >= c0) & (t <= tl.cycles[-1])]
+    if t.size:
+        i = t - 1 - c0                                  # cycle index of t - 1
+        v = tl.ball[i, 2:4]
+        ok = np.isfinite(v).all(axis=1)
+        pre = tl.ball[i, :2] + 0.5 * np.where(ok[:, None], v, 0.0)
+        mid = 0.5 * (tl.ball[i, :2] + tl.ball[i + 1, :2])
+        xy[2 * i + 1] = np.where(ok[:, None], pre, mid)
+    return np.concatenate([xy, np.full((xy.shape[0], 1), radius)], axis=1)
+
+
+def find_kicks(tl: Timeline, kicks: np.ndarray, ball: np.ndarray, root: np.ndarray,
+               heading: np.ndarray) -> KickEvents:
+    """Merge consecutive kicks per player and choose foot, direction, shift for each."""
+    slot_index = {int(s): i for i, s in enumerate(tl.slots)}
+    c0, c_last = int(tl.cycles[0]), int(tl.cycles[-1])
+    rows = [(slot_index[int(k["slot"])], int(k["time"])) for k in kicks
+            if int(k["slot"]) in slot_index and c0 + 1 <= int(k["time"]) <= c_last]
+    rows = sorted(set(rows))
+    ev = []                       # (player, first time, last time)
+    for p, t in rows:
+        if ev and ev[-1][0] == p and t - ev[-1][2] <= 1:
+            ev[-1][2] = t
+            ev[-1][3] += 1
+        else:
+            ev.append([p, t, t, 1])
+    if not ev:
+        z = np.zeros(0, np.int64)
+        return KickEvents(z, z, z, z, z, z, np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)),
+                          np.zeros((0, 2)))
+    e = np.array(ev, dtype=np.int64)
+    player, t_first, t_last, merged = e[:, 0], e[:, 1], e[:, 2], e[:, 3]
+    frame = 2 * (t_first - c0) - 1
+    end = 2 * (t_last - c0) - 1 + D.KICK_FOLLOW_FRAMES
+    fe = ball.shape[0]
+    bc = ball[frame, :2]
+    after = ball[np.minimum(frame + 1, fe - 1), :2] - bc
+    # the velocity after the kick where the ball hardly moved in the half cycle (stopping kicks)
+    vel = tl.ball[np.minimum(t_first - c0, tl.cycles.size - 1), 2:4]
+    vel = np.where(np.isfinite(vel), vel, 0.0)
+    use_v = np.hypot(after[:, 0], after[:, 1]) < 0.03
+    after = np.where(use_v[:, None], vel, after)
+    h = heading[frame, player]
+    tiny = np.hypot(after[:, 0], after[:, 1]) < 1e-4
+    direction = np.where(tiny, h, np.arctan2(after[:, 1], after[:, 0]))
+    u = np.stack([np.cos(direction), np.sin(direction)], -1)
+    n = np.stack([-u[:, 1], u[:, 0]], -1)
+    rc = root[frame, player]
+    lat = ((bc - rc) * n).sum(-1)
+    foot = np.where(lat > D.KICK_SIDE_BIAS, 0, 1)
+    sgn = np.where(foot == 0, 1.0, -1.0)
+    ideal = bc - D.KICK_BALL_AHEAD * u - (sgn * D.KICK_BALL_SIDE)[:, None] * n
+    shift = _clip_norm(ideal - rc, D.MAX_SHIFT_M)
+    lunge = np.zeros_like(shift)            # set by root_shift once the shifts are combined
+    return KickEvents(frame, player, foot, t_first, merged, end, bc, direction, shift, lunge)
+
+
+def _window(ev: KickEvents, before, after_ramp):
+    """(E, W) frame indices and weights: ramp before the contact frame's window start
+    (frame - 2), 1 up to ``end``, ramp after; ``before``/``after_ramp`` are weight tuples."""
+    nb, na = len(before), len(after_ramp)
+    length = ev.end - ev.frame + D.KICK_PREP_FRAMES + 1
+    w_max = int(length.max()) + nb + na
+    j = np.arange(w_max)[None, :]
+    start = ev.frame - D.KICK_PREP_FRAMES - nb
+    frames = start[:, None] + j
+    w = np.zeros(frames.shape)
+    w[:, :nb] = np.asarray(before)
+    core = (j >= nb) & (j < nb + length[:, None])
+    w[core] = 1.0
+    k = j - nb - length[:, None]
+    ramp = np.asarray(after_ramp)
+    for i in range(na):
+        w[k == i] = ramp[i]
+    w[k >= na] = 0.0
+    return frames, w
+
+
+def root_shift(ev: KickEvents, root_log: np.ndarray) -> np.ndarray:
+    """(Fe, P, 2) smooth root offsets of all kicks (0 outside kick windows); fills ``lunge``."""
+    fe, p = root_log.shape[:2]
+    shift = np.zeros((fe, p, 2))
+    if ev.size == 0:
+        return shift
+    frames, w = _window(ev, D.SHIFT_RAMP, D.SHIFT_RAMP[::-1])
+    ok = (frames >= 0) & (frames < fe) & (w > 0)
+    pl = np.broadcast_to(ev.player[:, None], frames.shape)
+    sw = np.zeros((fe, p))
+    sws = np.zeros((fe, p, 2))
+    np.add.at(sw, (frames[ok], pl[ok]), w[ok])
+    np.add.at(sws, (frames[ok], pl[ok]), (w[..., None] * ev.shift[:, None, :])[ok])
+    shift = sws / np.maximum(sw, 1.0)[..., None]
+    # what the shift could not do, the pelvis does (measured from the combined shift)
+    u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
+    n = np.stack([-u[:, 1], u[:, 0]], -1)
+    sgn = np.where(ev.foot == 0, 1.0, -1.0)
+    ideal = ev.ball - D.KICK_BALL_AHEAD * u - (sgn * D.KICK_BALL_SIDE)[:, None] * n
+    actual = root_log[ev.frame, ev.player] + shift[ev.frame, ev.player]
+    ev.lunge[:] = _clip_norm(ideal - actual, D.MAX_LUNGE_M)
+    return shift
+
+
+# toe target of the kicking foot relative to the contact point (along the kick, height, pitch)
+_BACK = (-0.45, 0.30, np.radians(60.0))
+_DOWN = (-0.22, 0.14, np.radians(35.0))
+_CONTACT_PITCH = np.radians(20.0)
+_FOLLOW = (0.35, 0.32, np.radians(5.0))
+_FOLLOW_LONG = (0.45, 0.40, np.radians(0.0))
+
+
+def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float):
+    """Toe targets (E, W, 3) and pitch (E, W) of the kicking foot at window offsets ``rel``."""
+    a = np.zeros(rel.shape)
+    z = np.zeros(rel.shape)
+    pitch = np.zeros(rel.shape)
+    last = (ev.end - ev.frame)[:, None]
+    for cond, (aa, zz, pp) in (((rel <= -2), _BACK), ((rel == -1), _DOWN)):
+        a[cond], z[cond], pitch[cond] = aa, zz, pp
+    c = rel == 0
+    a[c], z[c], pitch[c] = 0.0, radius, _CONTACT_PITCH
+    f = rel >= 1
+    # follow-through: from the short to the long pose over the merged kicks' extra frames
+    s = np.clip((np.minimum(rel, last) - 1) / 2.0, 0.0, 1.0)
+    for i, key in enumerate((a, z, pitch)):
+        val = _FOLLOW[i] + (_FOLLOW_LONG[i] - _FOLLOW[i]) * s
+        key[f] = val[f]
+    u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)[:, None, :]
+    toe_c = ev.ball[:, None, :] - radius * u
+    toe = np.concatenate([toe_c + a[..., None] * u, z[..., None]], -1)
+    return toe, pitch
+
+
+def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, radius: float) -> np.ndarray:
+    """Blend the kicks into ``pose`` (dict of (Fe, P[, 3]) arrays, modified in place).
+
+    Returns the kick weight (Fe, P) in [0, 1] (1 while a kick's own frames are shown).
+    """
+    fe, p = heading.shape
+    weight = np.zeros((fe, p))
+    if ev.size == 0:
+        return weight
+    frames, w = _window(ev, D.KICK_RAMP_IN, D.KICK_RAMP_OUT)
+    rel = frames - ev.frame[:, None]
+    valid = (frames >= 0) & (frames < fe) & (w > 0)
+    fcl = np.clip(frames, 0, fe - 1)
+    pl = np.broadcast_to(ev.player[:, None], frames.shape)
+    toe, kpitch = _kick_targets(ev, rel, radius)
+    u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
+    n = np.stack([-u[:, 1], u[:, 0]], -1)
+    sgn = np.where(ev.foot == 0, 1.0, -1.0)
+    h_c = heading[ev.frame, ev.player]
+    lim = np.radians(D.KICK_BODY_TURN_DEG)
+    body_yaw = ev.direction + np.clip(wrap(h_c - ev.direction), -lim, lim)
+    flim = np.radians(D.KICK_FOOT_TURN_DEG)
+    foot_yaw = body_yaw + np.clip(wrap(ev.direction - body_yaw), -flim, flim)
+    kick_ankle = toe - body.yaw_pitch(foot_yaw[:, None], kpitch, body.TOE)
+    support = ev.ball - D.SUPPORT_BACK * u - (sgn * D.SUPPORT_SIDE)[:, None] * n
+    support = np.concatenate([support, np.full((ev.size, 1), body.ANKLE_HEIGHT)], -1)
+    pelvis_z = np.where(rel == 0, 0.87, np.where(rel < 0, 0.89, 0.90))
+    lean = np.radians(np.where(rel < 0, 9.0, np.where(rel == 0, 4.0, -2.0)))
+    # order: two layers so that overlapping windows of one player blend one after the other
+    rank = np.zeros(ev.size, np.int64)
+    order = np.lexsort((ev.frame, ev.player))
+    same = np.r_[False, ev.player[order][1:] == ev.player[order][:-1]]
+    run_start = np.maximum.accumulate(np.where(~same, np.arange(ev.size), 0))
+    rank[order] = (np.arange(ev.size) - run_start) % 2
+    for layer in (0, 1):
+        sel = (rank == layer)[:, None] & valid
+        if not sel.any():
+            continue
+        fi, pi = fcl[sel], pl[sel]
+        ei = np.broadcast_to(np.arange(ev.size)[:, None], frames.shape)[sel]
+        ww = w[sel]
+        weight[fi, pi] = np.maximum(weight[fi, pi], ww)
+
+        def mix(key, target, angle=False):
+            base = pose[key][fi, pi]
+            if angle:
+                pose[key][fi, pi] = base + ww * wrap(target - base)
+            elif base.ndim == 2:
+                pose[key][fi, pi] = base + ww[:, None] * (target - base)
+            else:
+                pose[key][fi, pi] = base + ww * (target - base)
+
+        by = body_yaw[ei]
+        mix("pelvis_yaw", by, angle=True)
+        mix("torso_yaw", by, angle=True)
+        mix("torso_lean", lean[sel])
+        root_xy = pose["pelvis"][fi, pi, :2]      # the pelvis sits on the (shifted) root here
+        mix("pelvis", np.concatenate([root_xy + ev.lunge[ei], pelvis_z[sel][:, None]], -1))
+        if "heading" in pose:
+            mix("heading", by, angle=True)
+        kf = ev.foot[ei]
+        for foot, side in ((0, "l"), (1, "r")):
+            kicking = kf == foot
+            tgt_ankle = np.where(kicking[:, None], kick_ankle[sel], support[ei])
+            tgt_yaw = np.where(kicking, foot_yaw[ei], by)
+            tgt_pitch = np.where(kicking, kpitch[sel], 0.0)
+            mix(f"{side}_ankle", tgt_ankle)
+            mix(f"{side}_foot_yaw", tgt_yaw, angle=True)
+            mix(f"{side}_foot_pitch", tgt_pitch)
+            # arms out for balance: the kicking side's arm back, the other one forward and out
+            mix(f"{side}_shoulder_flex", np.where(kicking, np.radians(-25.0), np.radians(30.0)))
+            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(25.0), np.radians(40.0)))
+            mix(f"{side}_elbow", np.full(kf.shape, np.radians(40.0)))
+    return weight

@@ -1,0 +1,70 @@
+"""experiment.screens in-process: clip playback frame counts and injected events on widgets."""
+from __future__ import annotations
+
+import pytest
+
+from stimset_fixture import make_stimulus_set
+
+pytestmark = [pytest.mark.xvfb]
+
+
+@pytest.fixture(scope="module")
+def clip40(tmp_path_factory):
+    d = make_stimulus_set(tmp_path_factory.mktemp("c40") / "stim", frames=40, n_sequences=1)
+    return d / "videos" / "s01_both.mp4"
+
+
+@pytest.fixture()
+def window(xdisplay):
+    import pyglet
+    pyglet.options["shadow_window"] = False
+    from psychopy import visual
+    win = visual.Window((480, 270), units="height", checkTiming=False, winType="pyglet")
+    yield win
+    win.close()
+
+
+def test_clip_frames_shown_and_replay(window, clip40):
+    from experiment import defaults
+    from experiment.responders import HumanResponder
+    from experiment.screens import Display, load_texts
+    disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
+    disp.load_clip(clip40)
+    for viewing in (0, 1):                      # first viewing, then a review via seek(0)+play
+        log = disp.play_clip(None, viewing)
+        shown = {round(p * 20) for _, p in log}
+        assert len(shown) >= defaults.MIN_FRAME_SHARE * 40, sorted(shown)
+        assert max(shown) >= 38
+        dur = log[-1][0] - log[0][0]
+        assert 1.7 < dur < 2.6, dur            # native 20 frames per second: 2 s
+    disp.unload_clip()
+    disp2 = Display(window, load_texts("de"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"},
+                    speed=4.0)
+    disp2.load_clip(clip40)
+    log = disp2.play_clip(None, 0)
+    assert log[-1][0] - log[0][0] < 1.0        # --speed 4 plays it in about 0.5 s
+    disp2.unload_clip()
+
+
+def test_injected_events_reach_slider_and_keys(window):
+    from psychopy import event
+    from experiment import inject
+    from experiment.responders import HumanResponder
+    from experiment.screens import Display, load_texts
+    disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
+    s = disp.slider
+    s.reset()
+    import numpy as np
+    pos = np.asarray(s._ratingToPos(9), float).reshape(-1)
+    inject.move(window, pos)
+    for act in (inject.press, inject.release):
+        act(window)
+        for _ in range(2):
+            s.draw()
+            window.flip()
+    assert s.getRating() == 9
+    event.clearEvents()
+    inject.key(window, "b")
+    inject.key(window, "return")
+    window.flip()
+    assert event.getKeys() == ["b", "return"]

@@ -1,0 +1,213 @@
+"""experiment.session through `vrc session run`: real PsychoPy windows under Xvfb, a real (tiny)
+stimulus set, the simulated participant injecting key and mouse events into the window.
+
+Every session runs in its own process (``python -m vrc``), as an experimenter would run it, so
+the SIGKILL test kills a real session.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiment import defaults
+from experiment.design import Trial, make_trials
+from experiment.responders import SimulatedParticipant
+from experiment.stimset import load_stimulus_set
+from experiment.store import FRAME_COLUMNS, TRIAL_COLUMNS
+from stimset_fixture import make_stimulus_set
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEED = "20"
+pytestmark = [pytest.mark.xvfb]
+
+
+@pytest.fixture(scope="module")
+def full_set(tmp_path_factory):
+    """12 sequences x 4 conditions, 20 frames (1 s) per clip."""
+    return make_stimulus_set(tmp_path_factory.mktemp("full") / "stim", frames=20)
+
+
+@pytest.fixture(scope="module")
+def small_set(tmp_path_factory):
+    """2 sequences x 4 conditions: quick sessions for Esc and refusal tests."""
+    return make_stimulus_set(tmp_path_factory.mktemp("small") / "stim", frames=20, n_sequences=2)
+
+
+def _cmd(stim, data, participant, *extra):
+    return [sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(stim),
+            "--participant", participant, "--data", str(data), "--windowed",
+            "--window-size", "480x270", "--simulate", "--speed", SPEED, *extra]
+
+
+def _run(*args, timeout=400):
+    return subprocess.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+def _rows(folder):
+    with open(folder / "trials.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _check_rows_against_model(rows, sset, sim_seed=defaults.SIM_SEED):
+    """Every row holds exactly what the simulated participant meant to enter through the UI."""
+    sim = SimulatedParticipant(sim_seed, sset.n_teams)
+    by_key = {c.key: c for c in sset.clips}
+    for r in rows:
+        clip = by_key[(r["sequence_id"], r["condition"])]
+        t = Trial(trial=int(r["trial"]), phase=r["phase"], phase_trial=int(r["phase_trial"]),
+                  sequence_id=r["sequence_id"], condition=r["condition"], file=clip.file,
+                  sha256=clip.sha256, frames=clip.frames, team_a=clip.team_a, team_b=clip.team_b,
+                  rank_a=clip.rank_a, rank_b=clip.rank_b)
+        a = sim.answers(t)
+        got = (r["choice"], int(r["grade_a"]), int(r["grade_b"]), int(r["reviews"]))
+        assert got == (a.choice, a.grade_a, a.grade_b, a.reviews), f"trial {r['trial']}"
+        assert (r["device_choice"], r["device_grade_a"], r["device_grade_b"]) == (
+            a.choice_device, *a.grade_devices)
+        assert (r["team_a"], r["team_b"]) == (clip.team_a, clip.team_b)
+        assert r["stimulus_sha256"] == clip.sha256 and r["stimulus_file"] == clip.file
+        assert int(r["frames_expected"]) == clip.frames
+        assert 0 < int(r["frames_shown"]) <= clip.frames
+
+
+def test_full_session(full_set, tmp_path, xdisplay):
+    res = _run(full_set, tmp_path, "SIM1")
+    assert res.returncode == 0, res.stderr[-3000:]
+    folder = tmp_path / "SIM1"
+    assert "session complete" in res.stdout and str(folder) in res.stdout
+    rows = _rows(folder)
+    sset = load_stimulus_set(full_set)
+    assert [int(r["trial"]) for r in rows] == list(range(1, 59))
+    assert Counter(r["phase"] for r in rows) == {"practice": 10, "main": 48}
+    main = [(r["sequence_id"], r["condition"]) for r in rows if r["phase"] == "main"]
+    assert sorted(main) == sorted(c.key for c in sset.clips)
+    _check_rows_against_model(rows, sset)
+    # both input paths were used: slider clicks (mouse) and arrow keys
+    devices = Counter(r["device_grade_a"] for r in rows) + Counter(r["device_grade_b"] for r in rows)
+    assert devices["mouse"] > 10 and devices["keys"] > 10
+    assert sum(int(r["reviews"]) for r in rows) > 0
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "complete" and info["trials_done"] == 58
+    expected, seed = make_trials(sset, "SIM1", defaults.EXPERIMENT_SEED, 10)
+    assert info["participant_seed"] == seed
+    assert [Trial.from_dict(t) for t in info["trial_order"]] == expected
+    assert [(r["sequence_id"], r["condition"]) for r in rows] == [
+        (t.sequence_id, t.condition) for t in expected]
+    assert info["screen"]["size"] == [480, 270] and info["software"]["psychopy"] == "2026.2.5"
+    deb = json.loads((folder / "debrief.json").read_text())
+    assert [a["answer"] for a in deb["answers"]] == list(defaults.SIM_DEBRIEF)  # typed in TextBox2
+    with open(folder / "frames.csv", newline="") as fh:
+        frames = list(csv.DictReader(fh))
+    assert list(frames[0]) == list(FRAME_COLUMNS)
+    first = [f for f in frames if f["viewing"] == "0"]
+    assert {int(f["trial"]) for f in first} == set(range(1, 59))
+    for r in rows[:5]:
+        n = len([f for f in first if f["trial"] == r["trial"]])
+        assert n == int(r["flips"])
+    with open(folder / "sub-SIM1_task-skill_beh.tsv") as fh:
+        tsv = list(csv.DictReader(fh, delimiter="\t"))
+    assert len(tsv) == 58 and list(tsv[0]) == list(TRIAL_COLUMNS)
+    side = json.loads((folder / "sub-SIM1_task-skill_beh.json").read_text())
+    assert all("Description" in side[c] for c in TRIAL_COLUMNS)
+    with open(folder / "psychopy" / "SIM1_skill_run1.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 58
+
+
+def test_sigkill_and_resume(full_set, tmp_path, xdisplay):
+    rng = np.random.default_rng()
+    kill_after = int(rng.integers(2, 49))          # a random trial of the 50
+    folder = tmp_path / "K1"
+    proc = subprocess.Popen(_cmd(full_set, tmp_path, "K1", "--practice", "2"), cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    try:
+        while time.time() < deadline:
+            if (folder / "trials.csv").exists() and len(_rows(folder)) >= kill_after:
+                break
+            assert proc.poll() is None, proc.stderr.read()[-3000:]
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    before = (folder / "trials.csv").read_bytes()
+    n_before = len(_rows(folder))
+    assert n_before >= kill_after, f"killed after trial {kill_after}"
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "in_progress"
+    # without --resume the folder is refused
+    again = _run(full_set, tmp_path, "K1", "--practice", "2")
+    assert again.returncode == 2 and "--resume" in again.stderr
+    res = _run(full_set, tmp_path, "K1", "--practice", "2", "--resume")
+    assert res.returncode == 0, res.stderr[-3000:]
+    after = (folder / "trials.csv").read_bytes()
+    assert after.startswith(before[: before.rfind(b"\n") + 1]), "rows of the killed run changed"
+    rows = _rows(folder)
+    assert sorted(int(r["trial"]) for r in rows) == list(range(1, 51)), f"kill after {kill_after}"
+    assert {r["run"] for r in rows[:n_before]} == {"1"} and {r["run"] for r in rows[n_before:]} == {"2"}
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "complete"
+    assert [r["status"] for r in info["runs"]] == ["killed", "complete"]
+    assert info["runs"][1]["first_trial"] == n_before + 1
+    _check_rows_against_model(rows, load_stimulus_set(full_set))
+
+
+def test_escape_confirm_saves_and_quits(small_set, tmp_path, xdisplay):
+    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--simulate-abort-at", "4")
+    assert res.returncode == 3, res.stderr[-3000:]
+    assert "session aborted" in res.stdout and "--resume" in res.stdout
+    folder = tmp_path / "E1"
+    assert [r["trial"] for r in _rows(folder)] == ["1", "2", "3"]
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "aborted" and info["runs"][0]["status"] == "aborted"
+    assert not (folder / "debrief.json").exists()
+    assert len(list(csv.reader(open(folder / "sub-E1_task-skill_beh.tsv")))) == 4
+    # resumed: the interrupted trial 4 is shown again; every trial exactly once
+    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--resume")
+    assert res.returncode == 0, res.stderr[-3000:]
+    rows = _rows(folder)
+    assert [int(r["trial"]) for r in rows] == list(range(1, 10))
+    assert [r["run"] for r in rows] == ["1"] * 3 + ["2"] * 6
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "complete" and [r["status"] for r in info["runs"]] == ["aborted", "complete"]
+    # a complete session cannot be resumed
+    res = _run(small_set, tmp_path, "E1", "--resume")
+    assert res.returncode == 2 and "already complete" in res.stderr
+
+
+def _tree_digest(folder: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted(folder.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(folder)).encode() + p.read_bytes())
+    return h.hexdigest()
+
+
+def test_refusals(small_set, tmp_path, xdisplay):
+    res = _run(small_set, tmp_path, "R1", "--practice", "0", "--simulate-abort-at", "2")
+    assert res.returncode == 3, res.stderr[-3000:]
+    digest = _tree_digest(tmp_path / "R1")
+    res = _run(small_set, tmp_path, "R1", "--practice", "0")
+    assert res.returncode == 2 and "already has data" in res.stderr and "Traceback" not in res.stderr
+    assert _tree_digest(tmp_path / "R1") == digest
+    res = _run(small_set, tmp_path, "NEW", "--resume")
+    assert res.returncode == 2 and "no data" in res.stderr and not (tmp_path / "NEW").exists()
+    res = _run(small_set, tmp_path, "bad/id")
+    assert res.returncode == 2 and "letters and digits" in res.stderr
+    # a damaged clip stops the session before any window or folder
+    import shutil
+    bad = tmp_path / "badset"
+    shutil.copytree(small_set, bad)
+    with open(bad / "videos" / "s01_run.mp4", "ab") as fh:
+        fh.write(b"x")
+    res = _run(bad, tmp_path, "R2")
+    assert res.returncode == 2 and "s01_run.mp4" in res.stderr and not (tmp_path / "R2").exists()

@@ -1,0 +1,73 @@
+"""experiment.store: durable appends, no overwriting, crash repair, BIDS output."""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from experiment.errors import SessionError
+from experiment.store import TRIAL_COLUMNS, SessionStore, bids_sidecar, write_json_atomic
+
+
+def _row(trial, **kw):
+    row = {c: "" for c in TRIAL_COLUMNS}
+    row.update(participant="P01", session="1", trial=trial, phase="main", choice="A",
+               grade_a=7, grade_b=5, reviews=0, team_a="Sopra1, the best", team_b='Kris"let')
+    row.update(kw)
+    return row
+
+
+def test_create_refuses_existing(tmp_path):
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    st.append_trial(_row(1))
+    before = st.trials_path.read_bytes()
+    with pytest.raises(SessionError, match="already has data"):
+        SessionStore(tmp_path / "P01").create()
+    assert st.trials_path.read_bytes() == before
+
+
+def test_append_and_read_back(tmp_path):
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    for t in (1, 2, 3):
+        st.append_trial(_row(t))
+    rows = st.read_trials()
+    assert [r["trial"] for r in rows] == ["1", "2", "3"]
+    assert rows[0]["team_a"] == "Sopra1, the best" and rows[0]["team_b"] == 'Kris"let'
+    assert st.completed_trials() == {1, 2, 3}
+    with pytest.raises(ValueError):
+        st.append_trial({"trial": 4})
+
+
+def test_repair_cuts_partial_row(tmp_path):
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    st.append_trial(_row(1))
+    with open(st.trials_path, "ab") as fh:      # what a kill in the middle of a write leaves
+        fh.write(b"P01,1,2,main,3,s0")
+    assert st.completed_trials() == {1}
+    note = st.repair()
+    assert "trials.csv" in note
+    assert st.trials_path.read_bytes().endswith(b"\n")
+    assert (tmp_path / "P01" / "trials.csv.partial").read_bytes() == b"P01,1,2,main,3,s0\n"
+    st.append_trial(_row(2))
+    assert st.completed_trials() == {1, 2}
+    assert st.repair() is None
+
+
+def test_json_atomic_and_bids(tmp_path):
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    st.append_trial(_row(1, rt_choice_s="1.5"))
+    write_json_atomic(st.session_path, {"a": 1})
+    write_json_atomic(st.session_path, {"a": 2})
+    assert json.loads(st.session_path.read_text()) == {"a": 2}
+    assert not list((tmp_path / "P01").glob("*.tmp"))
+    tsv = st.write_bids("P01", "1")
+    assert tsv.name == "sub-P01_task-skill_beh.tsv"
+    rows = list(csv.DictReader(open(tsv), delimiter="\t"))
+    assert rows[0]["grade_a"] == "7" and rows[0]["clip_onset_s"] == "n/a"
+    side = json.loads(tsv.with_suffix(".json").read_text())
+    assert side == bids_sidecar("1") and all(c in side for c in TRIAL_COLUMNS)

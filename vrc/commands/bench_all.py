@@ -1,0 +1,24 @@
+"""``vrc bench all``: every benchmark with its defaults, one after another."""
+import pkgutil
+
+import vrc.commands as _commands
+
+GROUP = "bench"
+NAME = "all"
+HELP = "run every benchmark (read, select, animation, render, ...) with default settings"
+
+
+def add_arguments(p):
+    pass
+
+
+def run(args) -> int:
+    from vrc.cli import main
+
+    names = sorted(i.name[len("bench_"):] for i in pkgutil.iter_modules(_commands.__path__)
+                   if i.name.startswith("bench_") and i.name != "bench_all")
+    worst = 0
+    for name in names:
+        print(f"\n== vrc bench {name} ==", flush=True)
+        worst = max(worst, main(["bench", name]))
+    return worst
