@@ -26,6 +26,19 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
     "team_a", "team_b", "choice", "grade_a", "grade_b", "reviews",
 )
 
+#: The full column list of the session's trials.csv, in order (mirrors experiment.store.TRIAL_COLUMNS,
+#: which analysis/ must not import; tests/test_analysis_simulate.py checks that they are equal).
+#: `vrc simulate` writes exactly these.
+SESSION_TRIAL_COLUMNS: tuple[str, ...] = (
+    "participant", "session", "trial", "phase", "phase_trial", "sequence_id", "condition",
+    "team_a", "team_b", "rank_a", "rank_b", "choice", "grade_a", "grade_b", "reviews",
+    "rt_choice_s", "rt_grade_a_s", "rt_grade_b_s", "device_choice", "device_grade_a",
+    "device_grade_b",
+    "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
+    "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
+    "trial_end_utc", "run", "simulated", "speed",
+)
+
 #: Values of the ``phase`` column; only ``main`` trials enter the analysis.
 PHASES: tuple[str, ...] = ("practice", "main")
 

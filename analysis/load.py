@@ -303,6 +303,7 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     if trials.empty:
         raise AnalysisError(f"{data_dir}: no main trials left (only practice trials or all excluded)")
     _check_sequences(trials, ranks)
+    notes.extend(_compare_recorded_ranks(trials, rank_of, ranks.source))
     trials["rank_a"] = trials["team_a"].map(rank_of).astype(int)
     trials["rank_b"] = trials["team_b"].map(rank_of).astype(int)
     trials["skill_a"] = trials["team_a"].map(skill_of).astype(float)
@@ -311,6 +312,20 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     trials["condition"] = pd.Categorical(trials["condition"], categories=list(defaults.CONDITIONS))
     trials = trials.sort_values(["participant", "trial"]).reset_index(drop=True)
     return TrialData(trials, n_practice, files, excluded, notes)
+
+
+def _compare_recorded_ranks(trials: pd.DataFrame, rank_of: dict, source: str) -> list[str]:
+    """The session records the ranks it knew (rank_a, rank_b); say so if they differ from ours."""
+    if not {"rank_a", "rank_b"} <= set(trials.columns):
+        return []
+    diff = 0
+    for col, team in (("rank_a", "team_a"), ("rank_b", "team_b")):
+        rec = pd.to_numeric(trials[col], errors="coerce")
+        diff += int((rec.notna() & (rec != trials[team].map(rank_of))).sum())
+    if not diff:
+        return []
+    return [f"{diff} rank value(s) recorded in trials.csv (rank_a/rank_b) differ from {source}; "
+            f"the analysis uses {source}"]
 
 
 def _check_sequences(trials: pd.DataFrame, ranks: Ranks) -> None:

@@ -11,13 +11,15 @@ personal condition deviation: the ANOVA's error term), e ~ N(0, TRIAL_SD) (one g
 skill = n_teams + 1 - rank, PATTERN the paper's ordering of the levels scaled to both - none = 1,
 and E the effect (both - none, grade points). The forced choice names the team with the higher
 grade; on a tie the one with the higher latent grade (so choices are always consistent with the
-grades). Reviews ~ Poisson(0.3); response times log-normal.
+grades). Reviews ~ Poisson(0.3); response times log-normal; clip timing fields as a perfect
+display would give them (every frame shown).
 
 ``effect="paper"`` picks the E whose expected non-centrality at N = 8 equals the paper's
 F(3, 21) = 3.28 (see :func:`paper_effect`).
 """
 from __future__ import annotations
 
+import datetime as _dt
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -87,6 +89,25 @@ def resolve_effect(effect, model: ObserverModel | None = None) -> float:
                             f"or 'paper'") from None
 
 
+def _utc(t0: _dt.datetime, seconds: float) -> str:
+    return (t0 + _dt.timedelta(seconds=seconds)).isoformat(timespec="milliseconds")
+
+
+def _clip_info(ranks: Ranks) -> dict:
+    """stimulus file -> sha256 (and '_frames') from the stimulus set's manifest, if there is one."""
+    if not ranks.source.endswith("manifest.json"):
+        return {}
+    try:
+        clips = json.loads(Path(ranks.source).read_text(encoding="utf-8")).get("clips") or []
+    except (OSError, json.JSONDecodeError):
+        return {}
+    out = {c["file"]: c.get("sha256", "") for c in clips if isinstance(c, dict) and "file" in c}
+    frames = [c.get("frames") for c in clips if isinstance(c, dict) and c.get("frames")]
+    if frames:
+        out["_frames"] = int(frames[0])
+    return out
+
+
 def design(ranks: Ranks) -> pd.DataFrame:
     """The sequences to show: ``sequence_id, team_a (defender), team_b (attacker)``.
 
@@ -151,8 +172,11 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
         if (data_dir / pid).exists():
             raise AnalysisError(f"{data_dir / pid}: already exists; simulate into an empty data "
                                 f"directory (never overwrites)")
+    clips = _clip_info(ranks)
     rng = np.random.default_rng(seed)
     S, k = len(des), len(defaults.CONDITIONS)
+    frames = int(clips.get("_frames", 400))
+    t0 = _dt.datetime(2026, 1, 1, 9, 0, tzinfo=_dt.timezone.utc) + _dt.timedelta(days=int(seed) % 365)
     lat_main = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
     lat_prac = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
     written = []
@@ -161,29 +185,41 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
         pool = [(s, c) for s in range(S) for c in range(k)]
         prac = [pool[j] for j in rng.choice(len(pool), size=min(practice, len(pool)), replace=False)]
         main = [pool[j] for j in rng.permutation(len(pool))]
+        clock = 0.0    # seconds since the session start
         for phase, cells, lat in (("practice", prac, lat_prac[i]), ("main", main, lat_main[i])):
-            for s, c in cells:
+            for phase_trial, (s, c) in enumerate(cells, start=1):
                 la, lb = lat[s, c, 0], lat[s, c, 1]
                 ga, gb = to_grades(la), to_grades(lb)
                 choice = "A" if (ga > gb or (ga == gb and la >= lb)) else "B"
                 cond = defaults.CONDITIONS[c]
                 sid = des["sequence_id"].iloc[s]
+                ta, tb = des["team_a"].iloc[s], des["team_b"].iloc[s]
+                reviews = int(rng.poisson(0.3))
+                rts = rng.lognormal(np.log([2.0, 3.0, 2.5]), 0.4)
+                dur = (frames - 1) / 20.0
+                start = clock
+                onset = start + 1.0
+                clock = onset + dur * (1 + reviews) + float(rts.sum()) + 0.5
+                file = f"videos/{sid}_{cond}.mp4"
                 rows.append({
-                    "participant": pid, "session": 1, "trial": len(rows) + 1, "phase": phase,
-                    "sequence_id": sid, "condition": cond,
-                    "team_a": des["team_a"].iloc[s], "team_b": des["team_b"].iloc[s],
-                    "choice": choice, "grade_a": int(ga), "grade_b": int(gb),
-                    "reviews": int(rng.poisson(0.3)),
-                    "rt_choice_s": round(float(rng.lognormal(math.log(2.0), 0.4)), 3),
-                    "rt_grade_a_s": round(float(rng.lognormal(math.log(3.0), 0.4)), 3),
-                    "rt_grade_b_s": round(float(rng.lognormal(math.log(2.5), 0.4)), 3),
-                    "stimulus_file": f"videos/{sid}_{cond}.mp4",
-                    "simulated": 1,
+                    "participant": pid, "session": "1", "trial": len(rows) + 1, "phase": phase,
+                    "phase_trial": phase_trial, "sequence_id": sid, "condition": cond,
+                    "team_a": ta, "team_b": tb, "rank_a": rank_of[ta], "rank_b": rank_of[tb],
+                    "choice": choice, "grade_a": int(ga), "grade_b": int(gb), "reviews": reviews,
+                    "rt_choice_s": f"{rts[0]:.4f}", "rt_grade_a_s": f"{rts[1]:.4f}",
+                    "rt_grade_b_s": f"{rts[2]:.4f}",
+                    "device_choice": "keys", "device_grade_a": "keys", "device_grade_b": "keys",
+                    "clip_onset_s": f"{onset:.4f}", "clip_onset_utc": _utc(t0, onset),
+                    "clip_duration_s": f"{dur:.4f}", "frames_expected": frames,
+                    "frames_shown": frames, "frames_dropped": 0, "flips": frames,
+                    "stimulus_file": file, "stimulus_sha256": clips.get(file, ""),
+                    "trial_start_utc": _utc(t0, start), "trial_end_utc": _utc(t0, clock),
+                    "run": 1, "simulated": 1, "speed": 1.0,
                 })
         out = data_dir / pid
         out.mkdir(parents=True)
         path = out / defaults.TRIALS_FILE
-        pd.DataFrame(rows).to_csv(path, index=False)
+        pd.DataFrame(rows, columns=list(defaults.SESSION_TRIAL_COLUMNS)).to_csv(path, index=False)
         meta = {"participant": pid, "seed": int(seed), "status": "complete", "simulated": True,
                 "effect_both_minus_none": eff, "model": asdict(model),
                 "ranks_source": ranks.source,

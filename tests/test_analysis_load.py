@@ -212,3 +212,11 @@ def test_manifest_errors(tmp_path):
     (tmp_path / "manifest.json").write_text('{"teams": []}')
     with pytest.raises(AnalysisError, match="no 'teams' list"):
         read_stimulus_set(tmp_path)
+
+
+def test_recorded_ranks_that_differ_are_noted(data, teams, tmp_path):
+    other = tmp_path / "other.csv"
+    other.write_text("team,rank\nSopra1,4\nSopra3,2\nSopra4,3\nKrislet,1\n")
+    td = load_trials(data, read_teams_csv(other))
+    assert any("differ from" in n and str(other) in n for n in td.notes)
+    assert not load_trials(data, read_teams_csv(teams)).notes

@@ -29,7 +29,7 @@ def test_writes_the_trials_format(tmp_path, teams):
     files = sorted((tmp_path / "d").glob("*/trials.csv"))
     assert [f.parent.name for f in files] == ["sim01", "sim02", "sim03"]
     t = pd.read_csv(files[0])
-    assert list(t.columns[:len(defaults.REQUIRED_COLUMNS)]) == list(defaults.REQUIRED_COLUMNS)
+    assert set(defaults.REQUIRED_COLUMNS) <= set(t.columns)
     assert (t["phase"] == "practice").sum() == 10 and (t["phase"] == "main").sum() == 48
     assert list(t["phase"][:10]) == ["practice"] * 10          # practice first
     assert list(t["trial"]) == list(range(1, 59))
@@ -83,3 +83,16 @@ def test_paper_effect_and_design(teams):
     d = design(read_teams_csv(teams))
     assert len(d) == 12 and list(d["sequence_id"][:2]) == ["s01", "s02"]
     assert np.isclose(m.pattern_vector().sum(), 0) and m.pattern_vector()[3] - m.pattern_vector()[0] == pytest.approx(1)
+
+
+def test_columns_are_the_sessions(tmp_path, teams):
+    from experiment.store import TRIAL_COLUMNS
+
+    assert defaults.SESSION_TRIAL_COLUMNS == TRIAL_COLUMNS
+    simulate_sessions(tmp_path / "d", 1, read_teams_csv(teams), seed=2)
+    t = pd.read_csv(tmp_path / "d" / "sim01" / "trials.csv")
+    assert tuple(t.columns) == TRIAL_COLUMNS
+    assert list(t["phase_trial"]) == list(range(1, 11)) + list(range(1, 49))
+    rank = read_teams_csv(teams).rank_of()
+    assert (t["rank_a"] == t["team_a"].map(rank)).all() and (t["rank_b"] == t["team_b"].map(rank)).all()
+    assert (pd.to_datetime(t["trial_end_utc"]) > pd.to_datetime(t["trial_start_utc"])).all()

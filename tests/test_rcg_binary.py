@@ -145,9 +145,9 @@ def test_v3_counters_stamina_velocity(logs):
     f = logs["ULG3"].raw["frames"]
     a = f["state"] != 0
     # the kick counter counts the kicks that reached the ball: kick bit without kick-fault bit
-    good = kicked_ok = ((f["state"] & STATE_BITS["kick"]) != 0) & ((f["state"] & STATE_BITS["kick_fault"]) == 0)
+    good = ((f["state"] & STATE_BITS["kick"]) != 0) & ((f["state"] & STATE_BITS["kick_fault"]) == 0)
     assert (f["counters"][-1, :, KICK] == good.sum(axis=0)).all()
-    assert kicked_ok.sum() > 500
+    assert good.sum() > 500
     c = f["counters"][..., :8].astype(int)
     assert (np.diff(c, axis=0) >= 0).all() and (c >= 0).all()
     assert (f["counters"][..., 8:] == -1).all()
@@ -200,39 +200,47 @@ def test_header_only(logs):
         assert raw["team_names"] == (None, None) and raw["final_score"] is None
     # v3 header with its parameter records, no show yet
     lg = logs["ULG3"]
-    first_show = lg.data.index(b"\x00\x01", 4 + 2 + 396 + 2 + 132)
-    raw = parse_binary(lg.data[:first_show], "params")
+    # header, PARAM_MODE (2 + 396), PPARAM_MODE (2 + 132), 18 x PT_MODE (2 + 88), then PM_MODE
+    end_of_params = 4 + 398 + 134 + 18 * 90
+    assert lg.data[end_of_params:end_of_params + 2] == b"\x00\x05"
+    raw = parse_binary(lg.data[:end_of_params], "params")
     assert len(raw["player_types"]) == 18 and len(raw["frames"]["time"]) == 0
 
 
 # -- damaged logs ---------------------------------------------------------------------------
 
 def _show_offsets(data: bytes, version: int) -> list[int]:
-    """Starts of the show records, found independently of the parser: runs of SHOW records."""
-    size = SHOW_SIZES[version] + 2
-    out = []
-    p = data.find(b"\x00\x01", 4)
-    while p >= 0 and len(out) < 50:
-        if data[p + size:p + size + 2] == b"\x00\x01" and data[p + 2 * size:p + 2 * size + 2] == b"\x00\x01":
+    """Starts of the first show records, by a walk over the record heads written here from
+    the format's payload sizes (independent of the parser's walk)."""
+    sizes = {1: SHOW_SIZES[version], 5: 1, 6: 36, 7: 88, 8: 396, 9: 132}
+    out, p = [], 4
+    while p < len(data) and len(out) < 60:
+        mode = int.from_bytes(data[p:p + 2], "big")
+        if mode == 1:
             out.append(p)
-            p += size
-        else:
-            p = data.find(b"\x00\x01", p + 1)
+        p += 2 + (4 + int.from_bytes(data[p + 4:p + 6], "big") if mode == 2 else sizes[mode])
     return out
 
 
 @pytest.mark.parametrize("cut", [5, 300, -1, -2, -700])
 def test_truncated(logs, cut):
     for v, lg in logs.items():
-        data = lg.data[:cut] if cut < 0 else lg.data[:cut]
+        data = lg.data[:cut]
         with pytest.raises(LogError, match=r"record at byte \d+: the file ends .* truncated"):
             parse_binary(data, "cut")
         raw = parse_binary(data, "cut", lenient=True)
         assert raw["skipped"] == 1
         n = len(raw["frames"]["time"])
-        assert n <= len(lg.raw["frames"]["time"])
-        if cut < 0:
-            assert n == len(lg.raw["frames"]["time"]) - (1 if cut > -700 or v == "ULG3" else 3)
+        if cut > 0:                     # inside the header
+            assert n == 0
+            continue
+        # the log ends with the server's (result ...) message record after the last show
+        tail = 2 + 4 + len(lg.raw["result"].encode())
+        assert lg.data[-tail:-tail + 2] == b"\x00\x02"
+        size = SHOW_SIZES[lg.data[3]] + 2
+        lost = 0 if -cut <= tail else -(-(-cut - tail) // size)
+        assert n == len(lg.raw["frames"]["time"]) - lost
+        assert raw["result"] is None
 
 
 def test_wrong_header():
@@ -269,23 +277,21 @@ def test_misaligned_bytes_dropped(logs):
 
 
 def test_time_going_back(logs):
-    """Two show records swapped: strict mode names the record, lenient mode drops one."""
+    """Two show records of different cycles swapped: strict mode names the record, lenient
+    mode drops one of them."""
     for v, lg in logs.items():
-        size = SHOW_SIZES[lg.data[3]] + 2
-        offs = _show_offsets(lg.data, lg.data[3])
-        p = next(o for o in offs if lg.data[o + size + 2:o + 2 * size] != lg.data[o + 2:o + size])
+        version = lg.data[3]
+        size = SHOW_SIZES[version] + 2
+        t_at = 2 + SHOW_SIZES[version] - (4 if version == 3 else 2)   # the int16 time field
+        offs = _show_offsets(lg.data, version)
+        p = next(o for o in offs[5:] if lg.data[o + t_at:o + t_at + 2] != lg.data[o + size + t_at:o + size + t_at + 2])
         a, b = lg.data[p:p + size], lg.data[p + size:p + 2 * size]
-        if a[-4:] == b[-4:]:
-            pytest.skip("records with equal times")  # pragma: no cover
         data = lg.data[:p] + b + a + lg.data[p + 2 * size:]
-        raw = None
-        try:
-            raw = parse_binary(data, "swap")
-        except LogError as exc:
-            assert "time" in str(exc) and "byte" in str(exc)
-        if raw is not None:     # the two records had the same time (a stoppage)
-            assert len(raw["frames"]["time"]) == len(lg.raw["frames"]["time"])
+        with pytest.raises(LogError, match=rf"show record at byte {p + size}: time \d+ comes after"):
+            parse_binary(data, "swap")
         raw = parse_binary(data, "swap", lenient=True)
+        assert raw["skipped"] == 1
+        assert len(raw["frames"]["time"]) == len(lg.raw["frames"]["time"]) - 1
         assert (np.diff(raw["frames"]["time"].astype(int)) >= 0).all()
 
 

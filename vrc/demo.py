@@ -1,0 +1,124 @@
+"""The whole study on the bundled logs: stimulus set -> one simulated participant in the real
+PsychoPy session -> seven more simulated observers -> analysis and report.
+
+Every step runs as its own ``vrc`` command (exactly what an experimenter would type) and reuses
+finished work: the stimulus build resumes, a complete session is kept, existing simulated
+observers are kept, so a second run re-renders nothing that is unchanged.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _vrc(*args: str) -> list[str]:
+    return [sys.executable, "-m", "vrc", *args]
+
+
+@contextmanager
+def x_display():
+    """The current display, or an Xvfb for the duration of the demo."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        raise RuntimeError("no display and no Xvfb: install xvfb (apt-get install xvfb xauth) or run with a screen")
+    for num in range(77, 120):
+        if not Path(f"/tmp/.X{num}-lock").exists():
+            break
+    disp = f":{num}"
+    proc = subprocess.Popen([xvfb, disp, "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(200):
+        if Path(f"/tmp/.X11-unix/X{num}").exists():
+            break
+        time.sleep(0.05)
+    os.environ["DISPLAY"] = disp
+    try:
+        yield disp
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        os.environ.pop("DISPLAY", None)
+
+
+def _session_status(folder: Path) -> str | None:
+    f = folder / "session.json"
+    if not f.exists():
+        return None
+    try:
+        return json.loads(f.read_text()).get("status")
+    except (OSError, ValueError):
+        return "unreadable"
+
+
+def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers: int = 8,
+             speed: float = 8.0, jobs: int | None = None, resolution: str = "1280x720") -> int:
+    out = Path(out)
+    stim, sessions, report = out / "stimuli", out / "sessions", out / "report"
+    times: dict[str, float] = {}
+
+    def step(name, cmd):
+        print(f"\n== {name} ==\n$ vrc {' '.join(cmd[3:])}", flush=True)
+        t = time.perf_counter()
+        rc = subprocess.call(cmd)
+        times[name] = time.perf_counter() - t
+        if rc != 0:
+            raise SystemExit(f"vrc demo: step '{name}' failed (exit {rc}); see the messages above")
+
+    build = ["stimuli", "build", *map(str, logs), "--out", str(stim), "--resolution", resolution]
+    if jobs:
+        build += ["--jobs", str(jobs)]
+    step("1. stimulus set (48 clips)", _vrc(*build))
+
+    status = _session_status(sessions / participant)
+    if status == "complete":
+        print(f"\n== 2. simulated participant ==\nkept: {sessions / participant} is complete")
+        times["2. simulated participant in the PsychoPy session"] = 0.0
+    else:
+        cmd = ["session", "run", "--stimuli", str(stim), "--participant", participant,
+               "--data", str(sessions), "--simulate", "--speed", str(speed), "--windowed"]
+        if status is not None:
+            cmd.append("--resume")
+        with x_display():
+            step("2. simulated participant in the PsychoPy session", _vrc(*cmd))
+
+    others = observers - 1
+    have = sorted(p.name for p in sessions.glob("sim*") if (p / "trials.csv").exists())
+    if len(have) >= others:
+        print(f"\n== 3. simulated observers ==\nkept: {len(have)} simulated observers in {sessions}")
+        times["3. simulated observers"] = 0.0
+    else:
+        for p in have:  # an incomplete earlier set is replaced as a whole (simulated data only)
+            shutil.rmtree(sessions / p)
+        step("3. simulated observers", _vrc("simulate", str(sessions), "--participants", str(others),
+                                             "--stimuli", str(stim)))
+
+    step("4. analysis and report", _vrc("analyze", str(sessions), "--stimuli", str(stim), "--out", str(report)))
+
+    res = json.loads((report / "results.json").read_text())
+    a = res["anova"]
+    print("\n== 5. results ==")
+    print(f"stimulus set : {stim}  (manifest.json, videos/, contact_sheet.png)")
+    print(f"session data : {sessions}  ({participant} ran through the real PsychoPy window; "
+          f"{others} more simulated observers)")
+    print(f"report       : {report / 'report.html'}  (and report.md, results.json, figures)")
+    print(f"ANOVA        : F({a['ddof1']:g}, {a['ddof2']:g}) = {a['F']:.2f}, p = {a['p_unc']:.3f}; "
+          f"Greenhouse-Geisser eps = {a['eps_gg']:.2f}, p = {a['p_gg']:.3f}; "
+          f"generalised eta^2 = {a['ges']:.3f}   (paper: F(3, 21) = 3.28, p = .041)")
+    c = res["correlation"]
+    print(f"skill        : r = {c['r']:.2f}, p = {c['p']:.2g}, n = {c['n']}; rm_corr r = "
+          f"{res['rm_corr']['r']:.2f}   (paper: r = .51)")
+    print(f"higher-ranked team graded higher: {100 * res['higher_ranked_higher_grade']:.1f} % "
+          f"(ties {100 * res['ties']:.1f} %)   (paper: 75.1 %)")
+    print("\nstep times: " + "; ".join(f"{k}: {v:.0f} s" for k, v in times.items()))
+    return 0
