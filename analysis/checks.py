@@ -52,7 +52,8 @@ class Completeness:
         return out
 
 
-def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None) -> Completeness:
+def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None,
+                       participants: list[str] | None = None) -> Completeness:
     """Compare every participant's main trials with the full design.
 
     Parameters
@@ -62,6 +63,8 @@ def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None)
     sequences : list of str, optional
         The design's sequence IDs (from the stimulus set). Without it the design is every sequence
         that any participant saw, crossed with the four conditions.
+    participants : list of str, optional
+        Every participant to report on, also those without any main trial.
     """
     if sequences:
         seqs, source = sorted(set(map(str, sequences))), "the stimulus set's manifest"
@@ -69,7 +72,10 @@ def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None)
         seqs, source = sorted(trials["sequence_id"].unique()), "the sequences seen in the data"
     expected = [(s, c) for s in seqs for c in defaults.CONDITIONS]
     rows = []
-    for pid, g in trials.groupby("participant", sort=True):
+    ids = sorted(set(trials["participant"]) | set(participants or []))
+    groups = {pid: g for pid, g in trials.groupby("participant", sort=True)}
+    for pid in ids:
+        g = groups.get(pid, trials.iloc[:0])
         have = set(zip(g["sequence_id"], g["condition"].astype(str)))
         missing = [f"{s}/{c}" for s, c in expected if (s, c) not in have]
         cells = [c for c in defaults.CONDITIONS if not (g["condition"].astype(str) == c).any()]

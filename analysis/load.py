@@ -5,6 +5,7 @@ file, the line (line 1 is the header, so the first trial is line 2) and what was
 """
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -63,6 +64,9 @@ class TrialData:
         participant -> reason, for participants left out on request (``--exclude``).
     notes : list of str
         Things the report must mention (e.g. a folder name that differs from the participant ID).
+    participants : list of str
+        Every participant read and not excluded, also those without any main trial (an aborted
+        session), so that none is lost without a word.
     """
 
     trials: pd.DataFrame
@@ -70,6 +74,7 @@ class TrialData:
     files: list[dict] = field(default_factory=list)
     excluded: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    participants: list[str] = field(default_factory=list)
 
 
 def _sha256(path: Path) -> str:
@@ -83,7 +88,19 @@ def _sha256(path: Path) -> str:
 def _read_csv(path: Path) -> pd.DataFrame:
     """Read a CSV as strings (we validate types ourselves, to name the bad line)."""
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError as exc:
+        raise AnalysisError(f"{path}: not a readable CSV file ({exc})") from None
+    if rows:
+        width = len(rows[0])
+        for i, r in enumerate(rows[1:], start=2):
+            if r and len(r) != width:
+                raise AnalysisError(f"{path}, line {i}: {len(r)} fields, the header has {width} "
+                                    f"(a row cut short, e.g. by a crash?)")
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         encoding="utf-8-sig")
     except pd.errors.EmptyDataError:
         raise AnalysisError(f"{path}: the file is empty (expected a header line and rows)") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
@@ -304,6 +321,11 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
         raise AnalysisError(f"{data_dir}: no main trials left (only practice trials or all excluded)")
     _check_sequences(trials, ranks)
     notes.extend(_compare_recorded_ranks(trials, rank_of, ranks.source))
+    if "simulated" in trials.columns:
+        sim = sorted(trials.loc[trials["simulated"].astype(str).str.strip().isin(["1", "True", "true"]),
+                                "participant"].unique())
+        if sim:
+            notes.append(f"simulated observers (column simulated = 1), not people: {', '.join(sim)}")
     trials["rank_a"] = trials["team_a"].map(rank_of).astype(int)
     trials["rank_b"] = trials["team_b"].map(rank_of).astype(int)
     trials["skill_a"] = trials["team_a"].map(skill_of).astype(float)
@@ -311,7 +333,8 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     trials["grade_mean"] = (trials["grade_a"] + trials["grade_b"]) / 2.0
     trials["condition"] = pd.Categorical(trials["condition"], categories=list(defaults.CONDITIONS))
     trials = trials.sort_values(["participant", "trial"]).reset_index(drop=True)
-    return TrialData(trials, n_practice, files, excluded, notes)
+    participants = sorted(p for p in seen if p not in excluded)
+    return TrialData(trials, n_practice, files, excluded, notes, participants)
 
 
 def _compare_recorded_ranks(trials: pd.DataFrame, rank_of: dict, source: str) -> list[str]:

@@ -112,7 +112,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
     """Run every analysis; return (results for results.json, tables for the report/CSVs)."""
     data = load_trials(data_dir, ranks, exclude)
     seqs = ranks.sequences["sequence_id"].tolist() if ranks.sequences is not None else None
-    comp = check_completeness(data.trials, seqs)
+    comp = check_completeness(data.trials, seqs, data.participants)
     complete = comp.complete
     left_out = dict(comp.incomplete)
     notes = list(data.notes)
@@ -145,6 +145,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
         "inputs": {"data_dir": str(data_dir), "ranks_source": ranks.source, "files": data.files},
         "n_participants": len(complete),
         "n_participants_total": int(data.trials["participant"].nunique()),
+        "participants_read": data.participants,
         "participants_anova": complete,
         "participants_left_out": left_out,
         "participants_excluded": data.excluded,
@@ -273,7 +274,9 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
                    "One within factor with 4 levels; sphericity checked with Mauchly's test; the "
                    "Greenhouse-Geisser correction is always reported."))
     B.append(("p", f"**Result:** {apa_anova(a)}. Mauchly's test: W = {fmt_unit(a['mauchly_W'], 3)}, "
-                   f"χ²({a['mauchly_df']}) = {fmt(a['mauchly_chi2'])}, {fmt_p(a['mauchly_p'])}."))
+                   f"χ²({a['mauchly_df']}) = {fmt(a['mauchly_chi2'])}, {fmt_p(a['mauchly_p'])}. "
+                   f"Huynh-Feldt ε = {fmt_unit(a['eps_hf'], 3)} (capped at 1 for the test), "
+                   f"{fmt_p(a['p_hf'])}." + (f" Note: {a['sphericity_note']}." if a.get("sphericity_note") else "")))
     B.append(("table", ["effect", "SS", "df", "MS", "F", "p", "ε (GG)", "df (GG)", "p (GG)", "ηG²", "ηp²"],
               [["animation level", fmt(a["ss_effect"], 3), fmt_df(a["ddof1"]), fmt(a["ms_effect"], 3),
                 fmt(a["F"]), fmt_pval(a["p_unc"]), fmt_unit(a["eps_gg"], 3),
@@ -295,6 +298,13 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
         rows.append([f"{i + 1} {cn}", defaults.CONDITION_LABELS[cn], str(s["n"]), fmt(s["mean"]),
                      fmt(s["sd"]), fmt(s["sem"]), f"[{fmt(s['ci_low'])}, {fmt(s['ci_high'])}]"])
     B.append(("table", ["level", "animation", "n", "mean", "SD", "SEM", "95 % CI"], rows))
+    w = tables["means"].pivot(index="participant", columns="condition", values="mean_grade")
+    nt = tables["means"].groupby("participant")["n_trials"].sum()
+    inc = set(res["participants_anova"])
+    rows = [[pid] + [fmt(w.loc[pid].get(cn)) if cn in w.columns else "n/a" for cn in defaults.CONDITIONS]
+            + [str(int(nt.get(pid, 0))), "yes" if pid in inc else "no"] for pid in w.index]
+    B.append(("h3", "Per participant (the ANOVA's data; condition_means.csv in tidy form)"))
+    B.append(("table", ["participant", *defaults.CONDITIONS, "main trials", "in ANOVA"], rows))
     B.append(("fig", res["figures"]["figure6"][0],
               "Figure 6 (as in the paper): mean skill grade per animation level, error bars = SEM "
               "over participants; grey lines = individual participants."))

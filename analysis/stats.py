@@ -177,15 +177,28 @@ def rm_anova(means: pd.DataFrame) -> dict:
     _agree("GG epsilon pingouin vs own", eps, float(own["eps_gg"]), 1e-6)
     _agree("GG p pingouin vs own", p_gg, float(own["p_gg"]), 1e-6)
     _agree("ges pingouin vs own", ges, float(ges_own), 1e-6)
-    if k > 2:
+    # Mauchly's test needs a non-singular contrast covariance (n - 1 >= k - 1); below that, R's
+    # car/afex give neither the test nor the corrections, so we say so instead of a number.
+    sph_defined = k > 2 and n - 1 >= k - 1
+    if sph_defined:
         _agree("Mauchly W pingouin vs own", W, mw, 1e-6)
+    # Huynh-Feldt epsilon as in R's car (summary.Anova.mlm): raw value, capped at 1 for the p value.
+    p_ = k - 1
+    eps_hf = (n * p_ * eps - 2) / (p_ * (n - 1 - p_ * eps)) if (n - 1 - p_ * eps) != 0 else math.nan
+    p_hf = float(sps.f.sf(F, min(eps_hf, 1.0) * ddof1, min(eps_hf, 1.0) * ddof2)) \
+        if np.isfinite(eps_hf) and eps_hf > 0 else math.nan
     pes = ss_eff / (ss_eff + ss_err)
     return {
         "F": F, "ddof1": ddof1, "ddof2": ddof2, "p_unc": p_unc,
         "eps_gg": eps, "ddof1_gg": eps * ddof1, "ddof2_gg": eps * ddof2, "p_gg": p_gg,
         "ges": ges, "pes": pes,
-        "mauchly_W": W if k > 2 else 1.0, "mauchly_chi2": mchi2, "mauchly_df": mdf,
-        "mauchly_p": p_spher if k > 2 else 1.0,
+        "mauchly_W": W if sph_defined else (1.0 if k == 2 else math.nan),
+        "mauchly_chi2": mchi2 if sph_defined else math.nan, "mauchly_df": mdf,
+        "mauchly_p": p_spher if sph_defined else (1.0 if k == 2 else math.nan),
+        "eps_hf": eps_hf, "p_hf": p_hf,
+        "sphericity_note": "" if sph_defined or k == 2 else
+        f"Mauchly's test is undefined with {n} participants for {k} levels (needs at least {k}); "
+        f"the Greenhouse-Geisser epsilon is computed from a singular covariance matrix",
         "ss_effect": ss_eff, "ss_error": ss_err, "ss_subjects": float(own["ss_subjects"]),
         "ms_effect": ss_eff / ddof1, "ms_error": ss_err / ddof2,
         "n": int(n), "k": int(k),

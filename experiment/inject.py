@@ -2,7 +2,8 @@
 
 The events go through the pyglet window's own event dispatch (``dispatch_event``), i.e. into the
 very handlers PsychoPy installed on the window (``on_key_press``, ``on_text``, ``on_mouse_press``,
-...), and the pointer position is set where pyglet's motion handler keeps it. So ``event.getKeys``,
+...); the pointer is moved with ``set_mouse_position`` (an X pointer warp) and its position
+set where pyglet's motion handler keeps it. So ``event.getKeys``,
 ``event.Mouse``, ``visual.Slider`` and ``visual.TextBox2`` see exactly what a participant's key
 presses and clicks would give them; nothing in the session code knows it is simulated.
 """
@@ -44,9 +45,12 @@ def move(win, pos) -> tuple[int, int]:
     x, y = to_pixels(win, pos)
     h = _handle(win)
     dx, dy = x - getattr(h, "_mouse_x", 0), y - getattr(h, "_mouse_y", 0)
-    # pyglet keeps the pointer position in _mouse_x/_mouse_y (PsychoPy's Mouse.getPos reads
-    # them); set them as pyglet's own motion handler does. No X pointer warp: its MotionNotify
-    # arrives frames later and would move the pointer back to where an earlier warp put it.
+    try:
+        h.set_mouse_position(x, y)      # the real pointer (an X warp): later X motion events agree
+    except Exception:  # some platforms refuse pointer warps; the handlers below still see it
+        pass
+    # pyglet updates these when the X server reports the warp; set them now so the next frame
+    # already sees the new position (PsychoPy's Mouse.getPos reads them).
     h._mouse_x, h._mouse_y = x, y
     h._mouse_in_window = True
     h.dispatch_event("on_mouse_motion", x, y, dx, dy)

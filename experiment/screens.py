@@ -249,16 +249,27 @@ class Display:
         self._hint.text = self.texts["choice_hint"]
         self.win.mouseVisible = True
         stims = [self._text, self._hint] + [s for pair in self._boxes.values() for s in pair]
+        # A click counts like a button's: pressed on a team's box and released on the same box;
+        # a button still held from the screen before is ignored until it is released.
+        armed = None
+        held = bool(self.mouse.getPressed()[0])
         try:
             while True:
                 t = self.frame(*stims)
                 for k, kt in self.keys:
                     if k in ("a", "b"):
                         return k.upper(), kt - self.screen.onset, "keys"
-                if self.mouse.getPressed()[0]:
-                    for team, (rect, _) in self._boxes.items():
-                        if rect.contains(self.mouse):
-                            return team, t - self.screen.onset, "mouse"
+                down = bool(self.mouse.getPressed()[0])
+                inside = next((team for team, (rect, _) in self._boxes.items()
+                               if rect.contains(self.mouse)), None)
+                if held:
+                    held = down
+                elif down and armed is None:
+                    armed = inside
+                elif not down and armed is not None:
+                    if inside == armed:
+                        return armed, t - self.screen.onset, "mouse"
+                    armed = None
         finally:
             self._text.pos = (0, 0)
             self.win.mouseVisible = False

@@ -75,8 +75,7 @@ class Motion:
         """Box frames (centre, axes, half sizes) of every segment, frame and player: see
         :func:`stimuli.animation.body.segment_frames` (neck and head turn with ``head_yaw``)."""
         from stimuli.animation.body import segment_frames
-        return segment_frames(self.joints.astype(np.float64), self.heading[..., None],
-                              self.head_yaw[..., None])
+        return segment_frames(self.joints.astype(np.float64), self.heading, self.head_yaw)
 
     # -- files ---------------------------------------------------------------------------
     def save(self, path) -> Path:

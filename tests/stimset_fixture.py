@@ -1,21 +1,24 @@
-"""A tiny stimulus set for the session tests: real H.264 MP4 clips and a manifest.json in the
-agreed format of ``stimuli.build`` (/tmp/apis.md), so the session code meets what it will meet.
+"""Stimulus sets for the session tests: ONE place, so the builder can be switched here.
 
-This is the ONE place the session tests get a stimulus set from. To switch to the real builder,
-replace the body of :func:`make_stimulus_set` by::
+:func:`make_stimulus_set` builds a real set with the rendering engineer's builder
+(``stimuli.build.build_stimulus_set`` on the bundled logs data/logs, 320x180, ``frames`` frames
+per clip = 2 x cycles, at least 40) once per test process and copies it where a test wants it
+(optionally only the first ``n_sequences`` sequences, with the manifest cut to match).
+:func:`make_synthetic_set` writes a set without the renderer (real H.264 MP4 files of drifting
+dots + a manifest.json in the agreed format): the unit tests of experiment.stimset/design use it so
+that they test only the session code.
 
-    from stimuli.build import build_stimulus_set
-    build_stimulus_set(sorted(DATA_LOGS.glob("*.rcg.gz")), out_dir, cycles=frames // 2,
-                       resolution=resolution, jobs=1, progress=False)
-    return Path(out_dir)
-
-(the real set has 12 sequences x 4 conditions = 48 clips, like the default below; tests that
-ask for ``n_sequences`` < 12 would then take the first sequences of the real set instead).
+To run the session tests without the renderer, make :func:`make_stimulus_set` return
+``make_synthetic_set(out_dir, frames=frames, resolution=resolution, n_sequences=n_sequences)``.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import shutil
+import subprocess
+import sys
+import tempfile
 from datetime import datetime, timezone
 from itertools import permutations
 from pathlib import Path
@@ -57,7 +60,7 @@ def _write_clip(path: Path, frames: int, size: tuple[int, int], seed: int) -> st
     return fh.hexdigest()
 
 
-def make_stimulus_set(out_dir: Path | str, *, frames: int = 20,
+def make_synthetic_set(out_dir: Path | str, *, frames: int = 20,
                       resolution: tuple[int, int] = (320, 180), n_sequences: int = 12) -> Path:
     """``n_sequences`` (12 = every ordered pair of 4 teams) x 4 conditions, ``frames`` frames each.
 
@@ -98,4 +101,33 @@ def make_stimulus_set(out_dir: Path | str, *, frames: int = 20,
         fh.write("team,rank,goals_for,goals_against\n")
         for t in teams:
             fh.write(f"{t['team']},{t['rank']},{t['goals_for']},{t['goals_against']}\n")
+    return out
+
+
+ROOT = Path(__file__).resolve().parents[1]
+_BUILT: dict[tuple, Path] = {}
+
+
+def make_stimulus_set(out_dir: Path | str, *, frames: int = 40,
+                      resolution: tuple[int, int] = (320, 180), n_sequences: int = 12) -> Path:
+    """A real stimulus set from ``vrc stimuli build``'s library function, copied to ``out_dir``."""
+    key = (max(frames, 40) // 2, tuple(resolution))
+    if key not in _BUILT:
+        src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / "set"
+        # In a child process: the renderer's OpenGL (EGL) context must not share a process with
+        # the PsychoPy windows of the tests (GLX), or those fail to set up.
+        code = ("import sys; from pathlib import Path; from stimuli.build import build_stimulus_set; "
+                "build_stimulus_set(sorted(Path('data/logs').glob('*.rcg.gz')), sys.argv[1], "
+                f"cycles={key[0]}, resolution={tuple(resolution)!r}, jobs=2, progress=False)")
+        subprocess.run([sys.executable, "-c", code, str(src)], cwd=ROOT, check=True,
+                       capture_output=True, timeout=900)
+        _BUILT[key] = src
+    out = Path(out_dir)
+    shutil.copytree(_BUILT[key], out)
+    if n_sequences < 12:
+        man = json.loads((out / "manifest.json").read_text())
+        keep = [q["sequence_id"] for q in man["sequences"][:n_sequences]]
+        man["sequences"] = [q for q in man["sequences"] if q["sequence_id"] in keep]
+        man["clips"] = [c for c in man["clips"] if c["sequence_id"] in keep]
+        (out / "manifest.json").write_text(json.dumps(man, indent=2))
     return out

@@ -16,7 +16,7 @@ from analysis.stats import posthoc, rm_anova
 FIX = Path(__file__).parent / "fixtures" / "afex"
 TOL = 1e-6
 ANOVA_KEYS = ("F", "ddof1", "ddof2", "p_unc", "eps_gg", "ddof1_gg", "ddof2_gg", "p_gg", "ges", "pes",
-              "mauchly_W", "mauchly_p")
+              "mauchly_W", "mauchly_p", "eps_hf", "p_hf")
 
 
 def _expected(name: str) -> dict:

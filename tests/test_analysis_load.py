@@ -219,4 +219,31 @@ def test_recorded_ranks_that_differ_are_noted(data, teams, tmp_path):
     other.write_text("team,rank\nSopra1,4\nSopra3,2\nSopra4,3\nKrislet,1\n")
     td = load_trials(data, read_teams_csv(other))
     assert any("differ from" in n and str(other) in n for n in td.notes)
-    assert not load_trials(data, read_teams_csv(teams)).notes
+    notes = load_trials(data, read_teams_csv(teams)).notes
+    assert notes == ["simulated observers (column simulated = 1), not people: sim01, sim02, sim03"]
+
+
+def test_row_cut_short_is_named(data, teams):
+    p = data / "sim01" / "trials.csv"
+    text = p.read_text()
+    p.write_text(text + "sim01,1,59,main,s03,ki")     # a crash in the middle of writing a row
+    n = text.count("\n") + 1
+    with pytest.raises(AnalysisError, match=rf"line {n}: 6 fields, the header has \d+ .*cut short"):
+        load_trials(data, read_teams_csv(teams))
+
+
+def test_utf8_bom_is_accepted(data, teams):
+    p = data / "sim01" / "trials.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
+    assert len(load_trials(data, read_teams_csv(teams)).trials) == 3 * 48
+
+
+def test_participant_with_practice_only_is_listed(data, teams):
+    p = data / "sim03" / "trials.csv"
+    t = pd.read_csv(p)
+    t[t["phase"] == "practice"].to_csv(p, index=False)    # aborted after the practice
+    td = load_trials(data, read_teams_csv(teams))
+    assert td.participants == ["sim01", "sim02", "sim03"]
+    comp = check_completeness(td.trials, participants=td.participants)
+    assert comp.complete == ["sim01", "sim02"]
+    assert comp.incomplete["sim03"].startswith("0 of 48 main trials")

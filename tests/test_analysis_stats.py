@@ -76,3 +76,11 @@ def test_condition_summary():
     assert s["both"]["sem"] == pytest.approx(2 / np.sqrt(3))
     half = sps.t.ppf(0.975, 2) * 2 / np.sqrt(3)
     assert s["both"]["ci_low"] == pytest.approx(6 - half) and s["both"]["ci_high"] == pytest.approx(6 + half)
+
+
+def test_fewer_participants_than_levels_has_no_mauchly():
+    y = np.random.default_rng(4).normal(size=(3, 4)) + [0, 1, 2, 3]
+    a = rm_anova(_frame(y))
+    assert np.isnan(a["mauchly_W"]) and np.isnan(a["mauchly_p"]) and "undefined" in a["sphericity_note"]
+    assert a["ddof2"] == 6 and 1 / 3 <= a["eps_gg"] <= 1
+    assert rm_anova(_frame(np.vstack([y, y[:1] + 0.5])))["sphericity_note"] == ""

@@ -8,7 +8,7 @@ import pytest
 from experiment.design import make_trials, participant_seed
 from experiment.errors import SessionError
 from experiment.stimset import load_stimulus_set
-from stimset_fixture import make_stimulus_set
+from stimset_fixture import make_synthetic_set as make_stimulus_set
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,8 @@ class Log:
         self.raw = parse_binary(self.data, str(path))
         left, sl, right, sr = NAME_RE.match(path.name).groups()
         self.teams, self.score = (left, right), (int(sl), int(sr))
-        self.rcl = gzip.decompress(path.with_name(path.name.replace(".rcg.", ".rcl.")).read_bytes()).decode()
+        rcl = path.with_name(path.name.replace(".rcg.", ".rcl."))
+        self.rcl = gzip.decompress(rcl.read_bytes()).decode()
 
     def side_of(self, team: str) -> str:
         return "l" if team == self.teams[0] else "r"
@@ -67,6 +68,14 @@ def test_version_teams_score_and_frames(log):
     assert d.min() == 0 and d.max() == 1
     # the result message the server writes at the end names the same game as the file name
     assert raw["result"] is not None and raw["result"].endswith(log.path.name[4:-7] + ")")
+
+
+def test_lenient_reads_an_intact_log_the_same(log):
+    raw = parse_binary(log.data, str(log.path), lenient=True)
+    assert raw["skipped"] == 0
+    for k, v in log.raw["frames"].items():
+        assert np.array_equal(v, raw["frames"][k], equal_nan=v.dtype.kind == "f"), k
+    assert raw["playmode_changes"] == log.raw["playmode_changes"]
 
 
 def test_time_range_with_half_time_gap(log):
@@ -115,7 +124,8 @@ def test_positions_after_move_commands(log):
     first = {}
     for i, ti in enumerate(t.tolist()):
         first.setdefault(ti, i)
-    moves = re.findall(r"^(\d+),(\d+)\tRecv (\w+?)_(\d+): \(move ([-\d.]+) ([-\d.]+)\)", log.rcl, re.M)
+    moves = re.findall(r"^(\d+),(\d+)\tRecv (\w+?)_(\d+): \(move ([-\d.]+) ([-\d.]+)\)",
+                       log.rcl, re.M)
     errors = []
     for T, S, team, unum, x, y in moves:
         T, S = int(T), int(S)
@@ -151,7 +161,8 @@ def test_v3_counters_stamina_velocity(logs):
     c = f["counters"][..., :8].astype(int)
     assert (np.diff(c, axis=0) >= 0).all() and (c >= 0).all()
     assert (f["counters"][..., 8:] == -1).all()
-    assert (f["ptype"][a] >= 0).all() and (f["ptype"][a] < len(logs["ULG3"].raw["player_types"])).all()
+    n_types = len(logs["ULG3"].raw["player_types"])
+    assert (f["ptype"][a] >= 0).all() and (f["ptype"][a] < n_types).all()
     assert set(np.unique(f["view_quality"][a])) <= {0, 1}
     st = f["stamina"][a]
     sp = logs["ULG3"].raw["server_param"]
@@ -284,10 +295,11 @@ def test_time_going_back(logs):
         size = SHOW_SIZES[version] + 2
         t_at = 2 + SHOW_SIZES[version] - (4 if version == 3 else 2)   # the int16 time field
         offs = _show_offsets(lg.data, version)
-        p = next(o for o in offs[5:] if lg.data[o + t_at:o + t_at + 2] != lg.data[o + size + t_at:o + size + t_at + 2])
+        p = next(o for o in offs[5:]
+                 if lg.data[o + t_at:o + t_at + 2] != lg.data[o + size + t_at:o + size + t_at + 2])
         a, b = lg.data[p:p + size], lg.data[p + size:p + 2 * size]
         data = lg.data[:p] + b + a + lg.data[p + 2 * size:]
-        with pytest.raises(LogError, match=rf"show record at byte {p + size}: time \d+ comes after"):
+        with pytest.raises(LogError, match=rf"show record at byte {p + size}: time \d+ comes"):
             parse_binary(data, "swap")
         raw = parse_binary(data, "swap", lenient=True)
         assert raw["skipped"] == 1
@@ -313,7 +325,8 @@ def test_impossible_position(logs):
 
 def _mutate(data: bytes, rng: random.Random) -> tuple[str, bytes]:
     b = bytearray(data)
-    kind = rng.choice(["truncate", "flip", "flip50", "drop", "duplicate", "insert", "zero", "header"])
+    kind = rng.choice(["truncate", "flip", "flip50", "drop", "duplicate", "insert", "zero",
+                       "header"])
     p = rng.randrange(4, len(b))
     n = rng.randrange(1, 4000)
     if kind == "truncate":

@@ -52,6 +52,8 @@ def test_injected_events_reach_slider_and_keys(window):
     from experiment.responders import HumanResponder
     from experiment.screens import Display, load_texts
     disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
+    for _ in range(5):                          # let the new window's own X events arrive first
+        window.flip()
     s = disp.slider
     s.reset()
     import numpy as np

@@ -34,14 +34,14 @@ pytestmark = [pytest.mark.xvfb]
 
 @pytest.fixture(scope="module")
 def full_set(tmp_path_factory):
-    """12 sequences x 4 conditions, 20 frames (1 s) per clip."""
-    return make_stimulus_set(tmp_path_factory.mktemp("full") / "stim", frames=20)
+    """The real builder's set: 12 sequences x 4 conditions, 40 frames (2 s) per clip."""
+    return make_stimulus_set(tmp_path_factory.mktemp("full") / "stim", frames=40)
 
 
 @pytest.fixture(scope="module")
 def small_set(tmp_path_factory):
     """2 sequences x 4 conditions: quick sessions for Esc and refusal tests."""
-    return make_stimulus_set(tmp_path_factory.mktemp("small") / "stim", frames=20, n_sequences=2)
+    return make_stimulus_set(tmp_path_factory.mktemp("small") / "stim", frames=40, n_sequences=2)
 
 
 def _cmd(stim, data, participant, *extra):

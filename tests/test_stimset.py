@@ -7,7 +7,7 @@ import pytest
 
 from experiment.errors import SessionError
 from experiment.stimset import load_stimulus_set, sha256_file, verify_stimulus_set
-from stimset_fixture import make_stimulus_set
+from stimset_fixture import make_synthetic_set as make_stimulus_set
 
 
 @pytest.fixture(scope="module")

@@ -25,11 +25,17 @@ from stimuli.motion import Motion
 __all__ = ["animate", "CONDITIONS", "Motion"]
 
 
-def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both") -> Motion:
+def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
+            phase0=None) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
 
     Frame k shows cycle ``start_cycle + k / 2``. Players are those active (state != 0) in the
     window. ``condition`` is one of :data:`CONDITIONS`.
+
+    ``phase0`` (optional, (22,) per slot): the gait phase at the first frame of the extended
+    window (cycle ``start_cycle - PREROLL_CYCLES``), for chaining windows seamlessly (the live
+    viewer). The returned motion then carries, besides its fields, ``extended_phase`` (Fe, P)
+    and ``extended_start`` (the cycle of extended frame 0; frame k at + k/2); not saved.
     """
     run_on, kick_on = condition_flags(condition)
     tl = build_timeline(game, start_cycle, cycles)
@@ -38,7 +44,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     body_frames = hd.frames_from_cycles_angle(np.radians(tl.body))
     heading, _ = hd.circular_smooth(body_frames)
     head_yaw = hd.frames_from_cycles_angle(np.radians(tl.body + tl.neck))
-    ball = kk.ball_frames(tl, game.kicks, radius)
+    ball = kk.ball_frames(tl, game.kicks, radius, root_log)
     ev = kk.find_kicks(tl, game.kicks, ball, root_log, heading)
     root = root_log + kk.root_shift(ev, root_log)
     fe, p = heading.shape
@@ -46,14 +52,23 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         speed, dist, travel = hd.travel(root, heading)
         turn = np.zeros_like(heading)
         turn[1:] = np.abs(hd.wrap(np.diff(heading, axis=0)))
-        phase0 = (tl.slots * 0.618034) % 1.0
-        params, _, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0)
-        pose = gait.world_pose(params, root, heading, travel, hold=True)
+        phase0 = ((tl.slots * 0.618034) % 1.0 if phase0 is None
+                  else np.asarray(phase0, dtype=np.float64)[tl.slots])
+        params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0)
+        step = np.zeros(heading.shape)
+        step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
+        pose = gait.world_pose(params, root, heading, travel, hold=True,
+                               breaks=step > D.TELEPORT_M / 2)
     else:
         pose = gait.world_pose(gait.neutral_params((fe, p)), root, heading, heading, hold=False)
     pose["heading"] = heading.copy()
     if kick_on:
-        kk.apply_kicks(pose, ev, heading, radius)
+        kk.apply_kicks(pose, ev, heading, root, radius)
+        # the body turns towards the kicks and back no faster than it may turn otherwise
+        limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0))
+        delta = hd.wrap(limited - pose["heading"])
+        for key in ("heading", "pelvis_yaw", "torso_yaw"):
+            pose[key] = pose[key] + delta
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
@@ -66,7 +81,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         kicks = np.zeros((0, 4), np.int64)
     f = b - a
     deg = lambda x: (np.degrees(hd.wrap(x)) + 180.0) % 360.0 - 180.0  # noqa: E731
-    return Motion(
+    motion = Motion(
         time=np.arange(f) * D.FRAME_DT,
         cycle=tl.start + np.arange(f) / 2.0,
         players=tl.players,
@@ -84,3 +99,6 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         segment_size=body.SEGMENT_SIZE.copy(),
         stamina=lerp_frames(tl.stamina)[a:b],
     )
+    motion.extended_phase = phase if run_on else None   # for chained windows (live viewer)
+    motion.extended_start = float(tl.cycles[0])
+    return motion

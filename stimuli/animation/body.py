@@ -206,8 +206,9 @@ def segment_frames(joints, heading_deg, head_yaw_deg=None):
 
     ``axes[..., b, :, 0]`` is the long axis (joint a -> joint b), ``[..., 1]`` the width axis:
     perpendicular to the long axis and as close as possible to the player's left-right axis
-    given by ``heading_deg`` (by ``head_yaw_deg`` for neck and head when given), ``[..., 2]``
-    the depth axis (long x width). Half sizes: (length / 2, width / 2, depth / 2).
+    given by ``heading_deg`` (by ``head_yaw_deg`` for neck and head when given; for the feet
+    the horizontal axis across the foot, so a foot turned away from the body is not rolled),
+    ``[..., 2]`` the depth axis (long x width). Half sizes: (length / 2, width / 2, depth / 2).
     """
     a = joints[..., SEGMENT_JOINTS[:, 0], :]
     b = joints[..., SEGMENT_JOINTS[:, 1], :]
@@ -220,6 +221,15 @@ def segment_frames(joints, heading_deg, head_yaw_deg=None):
         hl = np.stack([-np.sin(hy), np.cos(hy), np.zeros_like(hy)], -1)
         for name in ("neck", "head"):
             left[..., int(np.flatnonzero(SEGMENT_NAMES == name)[0]), :] = hl
+    # feet: the horizontal axis across the foot (their roll is zero; the foot may point
+    # elsewhere than the body while planted or kicking)
+    for name in ("l_foot", "r_foot"):
+        b_i = int(np.flatnonzero(SEGMENT_NAMES == name)[0])
+        lf = long[..., b_i, :]
+        across = np.stack([-lf[..., 1], lf[..., 0], np.zeros_like(lf[..., 0])], -1)
+        sgn = np.where((across * left[..., b_i, :]).sum(-1, keepdims=True) < 0, -1.0, 1.0)
+        left[..., b_i, :] = np.where(np.hypot(lf[..., 0], lf[..., 1])[..., None] > 1e-3,
+                                     across * sgn, left[..., b_i, :])
     w = left - (left * long).sum(-1, keepdims=True) * long
     w, wn = _unit(w)
     # a segment along the left-right axis: fall back to the world up axis

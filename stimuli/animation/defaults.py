@@ -18,7 +18,7 @@ TELEPORT_M = 2.5              # a jump longer than this within one cycle is a se
 # -- orientation -------------------------------------------------------------------------------
 # Weights of the circular mean of the body direction over the frames k-4 .. k+4 (cycles c-2 .. c+2).
 HEADING_WEIGHTS = (1, 2, 3, 4, 5, 4, 3, 2, 1)
-HEADING_MIN_RESULTANT = 0.25  # below: the direction is ill-defined (pirouettes); keep the last one
+MAX_TURN_DEG_PER_FRAME = 30.0  # the drawn body turns at most 600 deg/s (a quick human half turn)
 NECK_LIMIT_DEG = 100.0        # the drawn head never turns further than this from the torso
 
 # -- locomotion --------------------------------------------------------------------------------
@@ -29,6 +29,7 @@ MAX_STEPS_PER_S = 5.0         # human stepping limit: the posture index never ad
 STAND_SPEED = (0.25, 0.9)     # m/s: standing below the first, no standing weight above the second
 RUN_SPEED = (2.2, 3.4)        # m/s: walking below the first, running above the second
 TURN_STEP_M = 0.25            # turning on the spot by 1 rad counts like moving this far (steps)
+BLEND_HALF_WINDOW = 6         # frames: stand/walk/run weights are averaged over +-6 frames
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 
 
@@ -49,14 +50,16 @@ KICK_PREP_FRAMES = 2          # the paper: 2 preparation frames, 1 contact, 1 fo
 KICK_FOLLOW_FRAMES = 1
 KICK_RAMP_IN = (0.35, 0.7)    # weights of the 2 frames before the preparation (smooth transition)
 KICK_RAMP_OUT = (0.7, 0.35)   # weights of the 2 frames after the follow-through
-SHIFT_RAMP = (0.15, 0.4, 0.65, 0.9)  # root-shift weights of the 4 frames before the kick window
+SHIFT_RAMP = (0.06, 0.2, 0.4, 0.6, 0.8, 0.94)  # root-shift weights of the 6 frames before the kick
 MAX_SHIFT_M = 0.5             # the player is moved at most this far to make a kick possible
-MAX_LUNGE_M = 0.35            # the pelvis may lean towards the ball by at most this much more
+MAX_LUNGE_M = 0.45            # the pelvis may lean towards the ball by at most this much more
+KICK_MAX_REACH_M = 2.0        # a ball further than this from the kicker at contact: kick not drawn
+KICK_SLACK_M = 0.15           # the kicker needs to be within this of his ideal spot (leg reach)
 KICK_BALL_AHEAD = 0.25       # ideal ball position in front of the kicker (pelvis) at contact (m) ...
 KICK_BALL_SIDE = 0.13         # ... and to the side of the kicking leg (m)
 SUPPORT_SIDE = 0.21           # the supporting foot is planted this far beside the ball
 SUPPORT_BACK = 0.06           # ... and this far behind its centre
-KICK_BODY_TURN_DEG = 60.0     # the body turns towards the kick until at most this far off it
+KICK_BODY_TURN_DEG = 45.0     # the body turns towards the kick direction by at most this much
 KICK_FOOT_TURN_DEG = 45.0     # the kicking foot points at most this far away from the body
 KICK_SIDE_BIAS = 0.05         # ball this far or less left of the kick line: the right foot kicks
 

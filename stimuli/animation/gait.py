@@ -158,6 +158,17 @@ def posture_advance(dist, stride):
     return np.minimum(dist / np.maximum(stride, 1e-3), cap)
 
 
+def _ease(w, half=D.BLEND_HALF_WINDOW):
+    """Triangular moving average over +-``half`` frames (axis 0), ends padded."""
+    k = np.r_[np.arange(1, half + 2), np.arange(half, 0, -1)].astype(float)
+    k /= k.sum()
+    pad = np.concatenate([np.repeat(w[:1], half, 0), w, np.repeat(w[-1:], half, 0)])
+    out = np.zeros_like(w)
+    for i, ki in enumerate(k):
+        out += ki * pad[i:i + w.shape[0]]
+    return out
+
+
 def _smoothstep(x, lo, hi):
     return _smooth((x - lo) / (hi - lo))
 
@@ -172,24 +183,67 @@ def _blend(a, b, w):
     return out
 
 
+FOOT_OFFSET = np.array([0.5, 0.0])   # phase at which each foot (left, right) touches down
+
+
+def _foot_phases(phase, duty_now):
+    """Per foot: local phase (F, P, 2), stance flag, and the duty factor of the current step.
+
+    The duty factor is frozen at each touchdown, so that a speed change cannot make a foot
+    land twice in one step."""
+    local = (phase[..., None] - FOOT_OFFSET) % 1.0
+    f = phase.shape[0]
+    td = np.ones(local.shape, bool)
+    td[1:] = local[1:] < local[:-1]
+    duty = np.empty(local.shape)
+    for foot in (0, 1):
+        idx = np.maximum(_ffill_index(td[..., foot]), 0)
+        duty[..., foot] = np.take_along_axis(duty_now, idx, axis=0)
+    return local, local < duty, duty
+
+
+def _warp(local, duty, table):
+    """Time-warp a foot's local phase so that its stance ends when the table's does."""
+    st = local < duty
+    return np.where(st, local / duty * table.duty,
+                    table.duty + (local - duty) / (1.0 - duty) * (1.0 - table.duty))
+
+
+def _table_per_foot(table, local, duty, phase):
+    """Evaluate ``table`` with each foot at its own warped phase; arms and body at ``phase``."""
+    out = table.at(phase)
+    for foot in (0, 1):
+        ph = (_warp(local[..., foot], duty[..., foot], table) + FOOT_OFFSET[foot]) % 1.0
+        per = table.at(ph)
+        for k in ("flat_x", "pivot_dx", "ankle_z", "pitch"):
+            out[k][..., foot] = per[k][..., foot]
+    return out
+
+
 def gait_params(speed, dist, turn, travel_rel, phase0):
     """Blend standing, walking and running keyframes by speed for every frame and player.
 
     ``speed`` (F, P) m/s smoothed; ``dist`` (F, P) m covered since the previous frame;
     ``turn`` (F, P) |heading change| (rad) since the previous frame; ``travel_rel`` (F, P) the
     direction of travel relative to the body (rad); ``phase0`` (P,) start phase.
-    Returns (params dict, phase (F, P), stride (F, P)).
+    Returns (params dict, phase (F, P), stride (F, P)). ``params["contact"]`` (F, P, 2) says
+    which foot is in its stance.
     """
     side = 1.0 - (1.0 - D.SIDEWAYS_STRIDE) * np.abs(np.sin(travel_rel))
-    w_run = _smoothstep(speed, *D.RUN_SPEED)
-    speed_eff = speed + D.TURN_STEP_M * turn / D.FRAME_DT
-    w_stand = 1.0 - _smoothstep(speed_eff, *D.STAND_SPEED)
+    # gait weights change gradually (at most ~1/7 per frame), whatever the log's speed does
+    w_run = _ease(_smoothstep(speed, *D.RUN_SPEED))
+    speed_eff = speed + D.TURN_STEP_M * _ease(turn) / D.FRAME_DT
+    w_stand = _ease(1.0 - _smoothstep(speed_eff, *D.STAND_SPEED))
     sw, sr = D.walk_stride(speed) * side, D.run_stride(speed) * side
     stride = sw * (1 - w_run) + sr * w_run
     adv = posture_advance(dist + D.TURN_STEP_M * turn, stride)
     adv[0] = 0.0
     phase = (phase0[None, :] + np.cumsum(adv, axis=0)) % 1.0
-    walk, run = WALK_TABLE.at(phase), RUN_TABLE.at(phase)
+    # both tables share the stance of the blended duty factor (time-warped to it)
+    duty_now = WALK_TABLE.duty * (1 - w_run) + RUN_TABLE.duty * w_run
+    local, contact, duty = _foot_phases(phase, duty_now)
+    walk = _table_per_foot(WALK_TABLE, local, duty, phase)
+    run = _table_per_foot(RUN_TABLE, local, duty, phase)
     walk["flat_x"] = walk["flat_x"] * (sw / WALK_TABLE.length)[..., None]
     run["flat_x"] = run["flat_x"] * (sr / RUN_TABLE.length)[..., None]
     # a slow run lifts the heels less than a sprint
@@ -198,10 +252,6 @@ def gait_params(speed, dist, turn, travel_rel, phase0):
     for t, dct in ((WALK_TABLE, walk), (RUN_TABLE, run)):
         dct["lateral"] = np.broadcast_to(t.lateral, dct["flat_x"].shape)
     p = _blend(walk, run, w_run)
-    # stance as long as the blended duty factor says (the right foot touches down at phase 0)
-    duty = WALK_TABLE.duty * (1 - w_run) + RUN_TABLE.duty * w_run
-    local = np.stack([(phase - 0.5) % 1.0, phase], -1)
-    contact = local < duty[..., None]
     stand = {k: np.broadcast_to(np.asarray(v, float), p[k].shape) for k, v in STAND.items()}
     stand["lateral"] = np.broadcast_to(STAND_LATERAL, p["lateral"].shape)
     p = _blend(p, stand, w_stand)
@@ -231,11 +281,12 @@ def _bfill_index(mask):
     return np.minimum.accumulate(idx[::-1], axis=0)[::-1]
 
 
-def world_pose(p, root, heading, travel, hold=True):
+def world_pose(p, root, heading, travel, hold=True, breaks=None):
     """World pose parameters (dict of (F, P[, 3]) arrays) from blended gait parameters.
 
     The flat foot moves along the direction of ``travel`` (rad), sideways offsets follow the body
-    ``heading`` (rad). With ``hold`` the stance foot stays exactly where it touched down.
+    ``heading`` (rad). With ``hold`` the stance foot stays exactly where it touched down;
+    ``breaks`` (F, P) bool marks frames after which nothing is held (server moves).
     """
     f, n = heading.shape
     ut = np.stack([np.cos(travel), np.sin(travel)], -1)
@@ -252,7 +303,10 @@ def world_pose(p, root, heading, travel, hold=True):
         flat = root + p["flat_x"][..., foot, None] * ut + p["lateral"][..., foot, None] * left
         contact = p["contact"][..., foot] > 0.5
         if hold:
-            start = _ffill_index(contact & ~np.vstack([np.zeros((1, n), bool), contact[:-1]]))
+            brk = np.zeros((f, n), bool) if breaks is None else breaks
+            epoch = np.cumsum(brk, axis=0)
+            start = _ffill_index(contact & (~np.vstack([np.zeros((1, n), bool), contact[:-1]])
+                                            | brk))
             held = contact & (start >= 0)
             s = np.where(held, start, 0)
             flat = np.where(held[..., None], flat[s, cols], flat)
@@ -273,7 +327,8 @@ def world_pose(p, root, heading, travel, hold=True):
             lst = np.where(swing, last, 0)
             span = np.where(nxt < f, nxt - lst, 8)
             u = np.clip((np.arange(f)[:, None] - lst) / np.maximum(span, 1), 0, 1)
-            fade = np.where(swing, 1.0 - _smooth(u), 0.0)
+            same = epoch[lst, cols] == epoch          # no server move since the lift-off
+            fade = np.where(swing & same, 1.0 - _smooth(u), 0.0)
             ankle = np.where(swing[..., None], table + err[lst, cols] * fade[..., None], ankle)
         out[f"{side}_ankle"] = ankle
         out[f"{side}_foot_yaw"] = fyaw

@@ -1,9 +1,9 @@
 """Orientation: a smoothed body direction, the head direction of the log, the direction of travel.
 
 rcssserver lets a player zig-zag with 5 direction changes or spin 5 pirouettes per second. The
-drawn body direction is therefore a weighted circular mean (of unit vectors, so the -180/180 wrap
-does no harm) over the cycles c-2 .. c+2 around each frame (the look-ahead); where the mean is
-ill-defined (opposite directions cancel: pirouettes) the last well-defined direction is kept.
+drawn body direction is therefore a weighted circular mean over the cycles c-2 .. c+2 around
+each frame (the look-ahead), taken on the angle unwrapped along time so that the -180/180 wrap
+does no harm and a sudden half turn becomes a quick turn rather than a jump.
 The head always follows the log's actual direction, body + neck.
 """
 from __future__ import annotations
@@ -28,35 +28,36 @@ def frames_from_cycles_angle(cyc_rad):
     return wrap(out)
 
 
-def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS, min_resultant=D.HEADING_MIN_RESULTANT):
-    """Weighted circular mean over a centred window of frames (axis 0), ends clamped.
+def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS):
+    """Weighted mean direction over a centred window of frames (axis 0), ends clamped.
 
-    Returns (smoothed angles (F, P) rad, resultant length (F, P) in [0, 1]). Frames whose
-    resultant is below ``min_resultant`` keep the previous well-defined direction.
+    The angles are first unwrapped along time (each step taken the short way round, so the
+    -180/180 wrap does no harm), then averaged with ``weights``: a sudden 180 deg turn of the
+    log becomes a turn over the window (at most 36 deg per frame with the default weights)
+    instead of a jump. Returns (smoothed angles (F, P) rad in [-pi, pi), resultant length
+    (F, P) of the unit vectors in the window: 1 = all agree, ~0 = pirouettes/zig-zags).
     """
     w = np.asarray(weights, float)
     w = w / w.sum()
-    h = w.size // 2
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    cp = np.concatenate([np.repeat(c[:1], h, 0), c, np.repeat(c[-1:], h, 0)])
-    sp = np.concatenate([np.repeat(s[:1], h, 0), s, np.repeat(s[-1:], h, 0)])
-    f = angle_rad.shape[0]
-    mc = np.zeros_like(c)
-    ms = np.zeros_like(s)
-    for i, wi in enumerate(w):
-        mc += wi * cp[i:i + f]
-        ms += wi * sp[i:i + f]
-    r = np.hypot(mc, ms)
-    out = np.arctan2(ms, mc)
-    bad = r < min_resultant
-    if bad.any():
-        good = ~bad
-        good[0] = True                       # the first frame always has a direction
-        out[0] = np.where(bad[0], angle_rad[0], out[0])
-        idx = np.where(good, np.arange(f)[:, None], 0)
-        idx = np.maximum.accumulate(idx, axis=0)
-        out = np.take_along_axis(out, idx, axis=0)
-    return out, r
+    un = np.unwrap(angle_rad, axis=0)
+    mean = _window_mean(un, w)
+    r = np.hypot(_window_mean(np.cos(angle_rad), w), _window_mean(np.sin(angle_rad), w))
+    return wrap(rate_limit(mean)), r
+
+
+def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME):
+    """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame."""
+    lim = np.radians(max_deg_per_frame)
+    d = np.diff(angle_rad, axis=0)
+    if d.size == 0 or np.abs(d).max() <= lim:
+        return angle_rad
+    out = np.empty_like(angle_rad)
+    out[0] = angle_rad[0]
+    cur = angle_rad[0].copy()
+    for k in range(1, angle_rad.shape[0]):
+        cur = cur + np.clip(angle_rad[k] - cur, -lim, lim)
+        out[k] = cur
+    return out
 
 
 def travel(root, heading, dt=D.FRAME_DT, window=D.HEADING_WEIGHTS, teleport=D.TELEPORT_M):

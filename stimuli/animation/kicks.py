@@ -4,9 +4,10 @@ rcssserver moves the ball in the very cycle ``t`` that reports a kick, so the co
 the intermediate frame just before ``t`` (paper, section 2). For every kick:
 
 1. the ball's animated path is made to agree: at the contact frame the ball is where its
-   pre-kick motion brings it (``pos(t-1) + vel(t-1) / 2``); afterwards it moves with the kick
-   (to ``pos(t)``). This is done for every logged kick and in every condition, so the ball is
-   the same in all four conditions;
+   pre-kick motion brings it (``pos(t-1) + vel(t-1) / 2``, or an earlier point of that path
+   where the kicker is nearer to it); afterwards it moves with the kick (to ``pos(t)``). This
+   is done for every logged kick and in every condition, so the ball is the same in all four
+   conditions;
 2. the kick direction is the ball's motion after the contact;
 3. the kicking foot is the one on the ball's side of the kick line through the player, so the
    legs never cross (ties: the right foot);
@@ -56,26 +57,52 @@ class KickEvents:
         return int(self.frame.size)
 
 
-def _clip_norm(v, limit):
+def _clip_norm(v, limit, slack=0.0):
+    """``v`` shortened by ``slack`` (not below 0) and then to at most ``limit`` long."""
     n = np.hypot(v[..., 0], v[..., 1])
-    return v * np.minimum(1.0, limit / np.maximum(n, 1e-12))[..., None]
+    want = np.clip(n - slack, 0.0, limit)
+    return v * (want / np.maximum(n, 1e-12))[..., None]
 
 
-def ball_frames(tl: Timeline, kicks: np.ndarray, radius: float) -> np.ndarray:
+def ball_frames(tl: Timeline, kicks: np.ndarray, radius: float, root=None) -> np.ndarray:
     """(Fe, 3) ball centre per extended frame: log position at cycles, linear in between, and
-    the pre-kick motion at every kick's contact frame."""
+    at every kick's contact frame a point on the ball's pre-kick path.
+
+    The server kicks with the positions of cycle t-1 and moves the ball from there, so the
+    drawn ball first moves on with its pre-kick velocity, ``pos(t-1) + a * vel(t-1)``, and
+    from the contact with the kick to ``pos(t)``. ``a`` is 1/2 (the pre-kick motion for half
+    a cycle) unless the kicker (``root`` (Fe, P, 2) given) is nearer to an earlier point of
+    that path: then the ball meets the foot there (a fast ball stopped by a player).
+    """
     from stimuli.animation.timeline import lerp_frames
     xy = lerp_frames(tl.ball[:, :2])
     c0 = tl.cycles[0]
-    t = np.unique(kicks["time"].astype(np.int64)) if kicks.size else np.zeros(0, np.int64)
-    t = t[(t - 1 >= c0) & (t <= tl.cycles[-1])]
+    if kicks.size == 0:
+        return np.concatenate([xy, np.full((xy.shape[0], 1), radius)], axis=1)
+    t = kicks["time"].astype(np.int64)
+    ok_t = (t - 1 >= c0) & (t <= tl.cycles[-1])
+    t, slots = t[ok_t], kicks["slot"][ok_t].astype(np.int64)
     if t.size:
         i = t - 1 - c0                                  # cycle index of t - 1
         v = tl.ball[i, 2:4]
         ok = np.isfinite(v).all(axis=1)
-        pre = tl.ball[i, :2] + 0.5 * np.where(ok[:, None], v, 0.0)
-        mid = 0.5 * (tl.ball[i, :2] + tl.ball[i + 1, :2])
-        xy[2 * i + 1] = np.where(ok[:, None], pre, mid)
+        v = np.where(ok[:, None], v, tl.ball[i + 1, :2] - tl.ball[i, :2])
+        p0 = tl.ball[i, :2]
+        alpha = np.full(t.size, 0.5)
+        if root is not None:
+            where = {int(s): k for k, s in enumerate(tl.slots)}
+            pk = np.array([where.get(int(s), -1) for s in slots])
+            have = pk >= 0
+            if have.any():
+                kp = root[2 * i[have] + 1, pk[have]]
+                vv = v[have]
+                a = ((kp - p0[have]) * vv).sum(-1) / np.maximum((vv * vv).sum(-1), 1e-12)
+                alpha[have] = np.clip(a, 0.0, 0.5)
+        # one contact point per cycle: the earliest any kicker of that cycle needs
+        order = np.lexsort((alpha, t))
+        t, i, v, p0, alpha = t[order], i[order], v[order], p0[order], alpha[order]
+        first = np.r_[True, t[1:] != t[:-1]]
+        xy[2 * i[first] + 1] = p0[first] + alpha[first, None] * v[first]
     return np.concatenate([xy, np.full((xy.shape[0], 1), radius)], axis=1)
 
 
@@ -99,6 +126,12 @@ def find_kicks(tl: Timeline, kicks: np.ndarray, ball: np.ndarray, root: np.ndarr
         return KickEvents(z, z, z, z, z, z, np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)),
                           np.zeros((0, 2)))
     e = np.array(ev, dtype=np.int64)
+    # a kick right after a server move (kick-offs, set plays) is out of any reach: not drawn
+    fr = 2 * (e[:, 1] - c0) - 1
+    near = np.hypot(*(ball[fr, :2] - root[fr, e[:, 0]]).T) <= D.KICK_MAX_REACH_M
+    e = e[near]
+    if e.size == 0:
+        return find_kicks(tl, kicks[:0], ball, root, heading)
     player, t_first, t_last, merged = e[:, 0], e[:, 1], e[:, 2], e[:, 3]
     frame = 2 * (t_first - c0) - 1
     end = 2 * (t_last - c0) - 1 + D.KICK_FOLLOW_FRAMES
@@ -120,7 +153,7 @@ def find_kicks(tl: Timeline, kicks: np.ndarray, ball: np.ndarray, root: np.ndarr
     foot = np.where(lat > D.KICK_SIDE_BIAS, 0, 1)
     sgn = np.where(foot == 0, 1.0, -1.0)
     ideal = bc - D.KICK_BALL_AHEAD * u - (sgn * D.KICK_BALL_SIDE)[:, None] * n
-    shift = _clip_norm(ideal - rc, D.MAX_SHIFT_M)
+    shift = _clip_norm(ideal - rc, D.MAX_SHIFT_M, D.KICK_SLACK_M)
     lunge = np.zeros_like(shift)            # set by root_shift once the shifts are combined
     return KickEvents(frame, player, foot, t_first, merged, end, bc, direction, shift, lunge)
 
@@ -166,7 +199,7 @@ def root_shift(ev: KickEvents, root_log: np.ndarray) -> np.ndarray:
     sgn = np.where(ev.foot == 0, 1.0, -1.0)
     ideal = ev.ball - D.KICK_BALL_AHEAD * u - (sgn * D.KICK_BALL_SIDE)[:, None] * n
     actual = root_log[ev.frame, ev.player] + shift[ev.frame, ev.player]
-    ev.lunge[:] = _clip_norm(ideal - actual, D.MAX_LUNGE_M)
+    ev.lunge[:] = _clip_norm(ideal - actual, D.MAX_LUNGE_M, D.KICK_SLACK_M)
     return shift
 
 
@@ -178,21 +211,50 @@ _FOLLOW = (0.35, 0.32, np.radians(5.0))
 _FOLLOW_LONG = (0.45, 0.40, np.radians(0.0))
 
 
+def _gaps(ev: KickEvents):
+    """Free frames between each kick's window core and the previous / next kick of the same
+    player (large where there is none)."""
+    big = 10 ** 6
+    before = np.full(ev.size, big)
+    after = np.full(ev.size, big)
+    order = np.lexsort((ev.frame, ev.player))
+    same = ev.player[order][1:] == ev.player[order][:-1]
+    a, b = order[:-1][same], order[1:][same]
+    g = (ev.frame[b] - D.KICK_PREP_FRAMES) - ev.end[a] - 1
+    before[b], after[a] = g, g
+    return before, after
+
+
+def _amplitude(gap):
+    """Swing amplitude (0.4 .. 1) that fits into ``gap`` free frames to the next kick."""
+    return np.clip(0.4 + 0.3 * gap, 0.4, 1.0)
+
+
 def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float):
-    """Toe targets (E, W, 3) and pitch (E, W) of the kicking foot at window offsets ``rel``."""
+    """Toe targets (E, W, 3) and pitch (E, W) of the kicking foot at window offsets ``rel``.
+
+    The back-swing and the follow-through are shortened where the player kicks again soon
+    (dribbling: kicks every 2 cycles), so the foot never has to jump between two kicks."""
     a = np.zeros(rel.shape)
     z = np.zeros(rel.shape)
     pitch = np.zeros(rel.shape)
+    gap_before, gap_after = _gaps(ev)
+    s_in = _amplitude(gap_before)[:, None]
+    s_out = _amplitude(gap_after)[:, None]
+    contact = (0.0, radius, _CONTACT_PITCH)
     last = (ev.end - ev.frame)[:, None]
-    for cond, (aa, zz, pp) in (((rel <= -2), _BACK), ((rel == -1), _DOWN)):
-        a[cond], z[cond], pitch[cond] = aa, zz, pp
+    for cond, pose_ in (((rel <= -2), _BACK), ((rel == -1), _DOWN)):
+        for i, key in enumerate((a, z, pitch)):
+            val = contact[i] + (pose_[i] - contact[i]) * s_in
+            key[cond] = np.broadcast_to(val, rel.shape)[cond]
     c = rel == 0
-    a[c], z[c], pitch[c] = 0.0, radius, _CONTACT_PITCH
+    a[c], z[c], pitch[c] = contact
     f = rel >= 1
     # follow-through: from the short to the long pose over the merged kicks' extra frames
     s = np.clip((np.minimum(rel, last) - 1) / 2.0, 0.0, 1.0)
     for i, key in enumerate((a, z, pitch)):
         val = _FOLLOW[i] + (_FOLLOW_LONG[i] - _FOLLOW[i]) * s
+        val = contact[i] + (val - contact[i]) * s_out
         key[f] = val[f]
     u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)[:, None, :]
     toe_c = ev.ball[:, None, :] - radius * u
@@ -200,8 +262,12 @@ def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float):
     return toe, pitch
 
 
-def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, radius: float) -> np.ndarray:
+def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarray,
+                radius: float) -> np.ndarray:
     """Blend the kicks into ``pose`` (dict of (Fe, P[, 3]) arrays, modified in place).
+
+    The kicking foot's targets move with the player's root (they are exact at contact); the
+    supporting foot stays planted at the contact and the follow-through frame.
 
     Returns the kick weight (Fe, P) in [0, 1] (1 while a kick's own frames are shown).
     """
@@ -214,13 +280,22 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, radius: float) 
     valid = (frames >= 0) & (frames < fe) & (w > 0)
     fcl = np.clip(frames, 0, fe - 1)
     pl = np.broadcast_to(ev.player[:, None], frames.shape)
+    # a kick's own frames (preparation .. follow-through) belong to it alone: the ramps of
+    # the player's neighbouring kicks do not reach into them
+    core = valid & (w >= 1.0)
+    owner = np.full((fe, p), -1, np.int64)
+    eidx = np.broadcast_to(np.arange(ev.size)[:, None], frames.shape)
+    owner[fcl[core], pl[core]] = eidx[core]
+    own = owner[fcl, pl]
+    w = np.where((own == -1) | (own == eidx), w, 0.0)
+    valid &= w > 0
     toe, kpitch = _kick_targets(ev, rel, radius)
     u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
     n = np.stack([-u[:, 1], u[:, 0]], -1)
     sgn = np.where(ev.foot == 0, 1.0, -1.0)
     h_c = heading[ev.frame, ev.player]
     lim = np.radians(D.KICK_BODY_TURN_DEG)
-    body_yaw = ev.direction + np.clip(wrap(h_c - ev.direction), -lim, lim)
+    body_yaw = h_c + np.clip(wrap(ev.direction - h_c), -lim, lim)
     flim = np.radians(D.KICK_FOOT_TURN_DEG)
     foot_yaw = body_yaw + np.clip(wrap(ev.direction - body_yaw), -flim, flim)
     kick_ankle = toe - body.yaw_pitch(foot_yaw[:, None], kpitch, body.TOE)
@@ -256,21 +331,30 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, radius: float) 
         mix("pelvis_yaw", by, angle=True)
         mix("torso_yaw", by, angle=True)
         mix("torso_lean", lean[sel])
-        root_xy = pose["pelvis"][fi, pi, :2]      # the pelvis sits on the (shifted) root here
+        root_xy = root[fi, pi]
+        moved = root_xy - root[ev.frame[ei], ev.player[ei]]     # root travel since contact
+        moved3 = np.concatenate([moved, np.zeros((moved.shape[0], 1))], -1)
+        rj = rel[sel]
+        anchor = np.where((rj == 0) | (rj == 1), 0.0, np.where(rj == 2, 0.5, 1.0))[:, None]
         mix("pelvis", np.concatenate([root_xy + ev.lunge[ei], pelvis_z[sel][:, None]], -1))
         if "heading" in pose:
             mix("heading", by, angle=True)
         kf = ev.foot[ei]
         for foot, side in ((0, "l"), (1, "r")):
             kicking = kf == foot
-            tgt_ankle = np.where(kicking[:, None], kick_ankle[sel], support[ei])
+            tgt_ankle = np.where(kicking[:, None], kick_ankle[sel] + moved3,
+                                 support[ei] + anchor * moved3)
             tgt_yaw = np.where(kicking, foot_yaw[ei], by)
             tgt_pitch = np.where(kicking, kpitch[sel], 0.0)
             mix(f"{side}_ankle", tgt_ankle)
             mix(f"{side}_foot_yaw", tgt_yaw, angle=True)
             mix(f"{side}_foot_pitch", tgt_pitch)
             # arms out for balance: the kicking side's arm back, the other one forward and out
-            mix(f"{side}_shoulder_flex", np.where(kicking, np.radians(-25.0), np.radians(30.0)))
-            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(25.0), np.radians(40.0)))
-            mix(f"{side}_elbow", np.full(kf.shape, np.radians(40.0)))
+            # (with 0.6 of the kick's weight: running arms would swing too far in one frame)
+            ww_full = ww
+            ww = 0.6 * ww_full
+            mix(f"{side}_shoulder_flex", np.where(kicking, np.radians(-20.0), np.radians(25.0)))
+            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(25.0), np.radians(35.0)))
+            mix(f"{side}_elbow", np.full(kf.shape, np.radians(60.0)))
+            ww = ww_full
     return weight

@@ -96,10 +96,33 @@ def _check_frames(frames: dict, path: str):
                            "expected non-decreasing cycles (lines dropped or duplicated out of order?)")
 
 
+def _estimate_velocities(f: dict) -> None:
+    """Formats without velocities (binary v2): the next cycle's position minus this one's, which
+    is what the server's velocity means (x[t+1] = x[t] + v[t]); zero across stoppages and gaps."""
+    t = f["time"].astype(np.int64)
+    if t.size < 2:
+        return
+    step = np.zeros(t.size, bool)
+    step[:-1] = t[1:] == t[:-1] + 1
+    for pos_key, vel_key, sl in (("ball", "ball", slice(2, 4)), ("pos", "vel", None)):
+        vel = f[vel_key][:, sl] if sl is not None else f[vel_key]
+        if not np.isnan(vel).all():
+            continue
+        pos = f[pos_key][:, 0:2] if sl is not None else f[pos_key]
+        est = np.zeros_like(pos)
+        est[:-1] = pos[1:] - pos[:-1]
+        est[~step] = 0.0
+        if sl is not None:
+            f[vel_key][:, sl] = est
+        else:
+            f[vel_key][:] = est
+
+
 def build_game(raw: dict, path: str) -> Game:
     """A :class:`Game` from a parser's raw dict, with stoppage index and events derived."""
     f = raw["frames"]
     _check_frames(f, path)
+    _estimate_velocities(f)
     messages = raw.get("messages", [])
     result = next((m[2] for m in messages if m[2].startswith("(result")), None)
     game = Game(path=path, version=raw["version"], team_names=tuple(raw.get("team_names", (None, None))),

@@ -28,9 +28,17 @@ stamina or counters). Version 3 shows carry ball and players as int32 fixed poin
 stamina/effort/recovery, and eight command counters; the play mode and the score come in
 separate PM_MODE / TEAM_MODE records written when they change.
 
-The record walk is a short Python loop over record heads (a few thousand per game); the show
-payloads are then read in contiguous runs with :func:`numpy.frombuffer` and structured
-big-endian dtypes, so no Python code runs per field or per player.
+What goes into the game model: v2 ``ptype`` stays 0, its velocities, neck, view mode,
+stamina and counters stay absent (NaN / -1); v3 fills the counters kick, dash, turn, catch,
+move, turn_neck, change_view and say (tackle and later stay -1) and stamina, effort, recovery
+(capacity NaN). Play mode changes and scores get the time of the show record that follows them
+(as in the text logs); messages the time of the show before them.
+
+The record walk is a short Python loop over record heads (a few thousand per game) that also
+checks a few bytes of every show (view quality, player type, uniform numbers...) with byte
+slices, so a damaged or misaligned stretch is found where it starts; the show payloads are then
+read in contiguous runs with :func:`numpy.frombuffer` and structured big-endian dtypes, so no
+Python code runs per field or per player.
 """
 from __future__ import annotations
 
@@ -218,20 +226,26 @@ _V3_TYPE = _V3_POS + PLAYER_T.fields["type"][1]
 _V3_END = _V3_POS + PLAYER_T.itemsize * N_SLOTS
 _V2_UNUM = SHOWINFO_T.fields["pos"][1] + POS_T.itemsize + POS_T.fields["unum"][1]
 _V2_END = _V2_UNUM + POS_T.itemsize * N_SLOTS
-_BOOL_BYTES = b"\x00\x01"
-_TYPE_BYTES = bytes(range(64))   # heterogeneous player type ids (18 in rcssserver 19)
+# (offset in the payload, what is wrong, allowed second byte): the first byte must be 0
+_V3_CHECKS = [
+    (_V3_VQ, "view quality is not 0 or 1", b"\x00\x01"),
+    (_V3_TYPE, "player type is not 0..63", bytes(range(64))),   # 18 types in rcssserver 19
+    (_V3_POS + PLAYER_T.fields["view_width"][1], "view width is not 0..3.9 rad",
+     bytes(range(4))),
+    (_V3_POS + PLAYER_T.fields["effort"][1], "effort is not 0..1.9", b"\x00\x01"),
+    (_V3_POS + PLAYER_T.fields["recovery"][1], "recovery is not 0..1.9", b"\x00\x01"),
+]
 
 
 def _v3_show_problem(data: bytes, o: int) -> str:
-    """'' if the payload at ``o`` looks like a ``short_showinfo_t2``: every player's view
-    quality is 0 or 1 and its player type a small id (a misread or misaligned record is
-    caught here)."""
-    st, e = o + _V3_VQ, o + _V3_END
-    if data[st:e:PLAYER_T.itemsize] != _Z22 or data[st + 1:e:PLAYER_T.itemsize].translate(None, _BOOL_BYTES):
-        return "a player's view quality is not 0 or 1"
-    st = o + _V3_TYPE
-    if data[st:e:PLAYER_T.itemsize] != _Z22 or data[st + 1:e:PLAYER_T.itemsize].translate(None, _TYPE_BYTES):
-        return "a player type is not 0..63"
+    """'' if the payload at ``o`` looks like a ``short_showinfo_t2``: for every player the view
+    quality is 0 or 1, the player type a small id, the view width 0..3.9 rad and effort and
+    recovery 0..1.9 (absent players too). A misread or misaligned record fails here."""
+    e, w = o + _V3_END, PLAYER_T.itemsize
+    for field, top, allowed in _V3_CHECKS:
+        st = o + field
+        if data[st:e:w] != _Z22 or data[st + 1:e:w].translate(None, allowed):
+            return f"a player's {top}"
     return ""
 
 
@@ -384,21 +398,10 @@ def _check_times(time: np.ndarray, offsets: np.ndarray, path: str, lenient: bool
                    "expected non-decreasing cycles (damaged record?)")
 
 
-def _check_playmodes(pm: np.ndarray, offsets: np.ndarray, path: str, lenient: bool):
-    bad = np.flatnonzero(pm >= len(PLAYMODES))
-    if bad.size and not lenient:
-        i = int(bad[0])
-        raise LogError(path, f"show record at byte {int(offsets[i]) - 2}: play mode {pm[i]}; "
-                       f"expected 0..{len(PLAYMODES) - 1}")
-    return bad
-
-
 def _fill_v2(rec: np.ndarray, frames: dict, offsets: np.ndarray, path: str, lenient: bool):
+    """Fill ``frames`` from v2 show records; returns the frames to drop (lenient only)."""
     frames["time"][:] = rec["time"]
-    pm = rec["pmode"].astype(np.int16)
-    bad = _check_playmodes(pm, offsets, path, lenient)
-    pm[bad] = 0
-    frames["playmode"][:] = pm
+    frames["playmode"][:] = rec["pmode"]      # checked to be < len(PLAYMODES) by the walk
     frames["score"][:] = rec["team"]["score"]
     pos = rec["pos"]
     frames["ball"][:, 0] = pos[:, 0]["x"] / np.float32(SHOWINFO_SCALE)
@@ -421,10 +424,11 @@ def _fill_v2(rec: np.ndarray, frames: dict, offsets: np.ndarray, path: str, leni
     frames["pos"][..., 0] = p["x"] / np.float32(SHOWINFO_SCALE)
     frames["pos"][..., 1] = p["y"] / np.float32(SHOWINFO_SCALE)
     frames["body"][:] = p["angle"]
-    return np.union1d(bad, bad_frames)
+    return bad_frames
 
 
 def _fill_v3(rec: np.ndarray, frames: dict):
+    """Fill ``frames`` from v3 show records (fixed point / 65536, radians to degrees)."""
     s2 = np.float32(SHOWINFO_SCALE2)
     deg = np.float32(180.0 / np.pi) / s2
     frames["time"][:] = rec["time"]
@@ -483,8 +487,8 @@ def _implausible(frames: dict) -> tuple[np.ndarray, list]:
                        "±%g°" % LIMITS[key]))
     st = frames["stamina"]
     with np.errstate(invalid="ignore"):
-        bad_st = (st[..., 0] < 0) | (st[..., 0] > LIMITS["stamina"]) | over(st[..., 1], LIMITS["effort"]) \
-            | over(st[..., 2], LIMITS["effort"])
+        bad_st = ((st[..., 0] < 0) | (st[..., 0] > LIMITS["stamina"])
+                  | over(st[..., 1], LIMITS["effort"]) | over(st[..., 2], LIMITS["effort"]))
     checks.append((active & bad_st, "stamina/effort/recovery", st[..., :3],
                    "0..%g, effort and recovery ±%g" % (LIMITS["stamina"], LIMITS["effort"])))
     bad = np.zeros(F, bool)
@@ -498,8 +502,8 @@ def _implausible(frames: dict) -> tuple[np.ndarray, list]:
                 break
             if mask.ndim == 2 and mask[i].any():
                 k = int(np.flatnonzero(mask[i])[0])
-                notes.append(f"player {slot_name(k)} {label} {np.round(values[i, k], 3).tolist()}; "
-                             f"expected within {limit}")
+                value = np.round(values[i, k], 3).tolist()
+                notes.append(f"player {slot_name(k)} {label} {value}; expected within {limit}")
                 break
     return bad, notes
 
@@ -514,9 +518,11 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
     path : str
         The file name, for error messages.
     lenient : bool
-        Drop a truncated final record, skip over damaged records (resuming at the next show
-        record) and isolated show records with a damaged time, counting them in ``skipped``,
-        instead of raising :class:`~stimuli.errors.LogError`.
+        Instead of raising :class:`~stimuli.errors.LogError` at the first damage: drop a
+        truncated final record, skip a damaged or misaligned stretch (resuming at the next
+        plausible show record), drop show records with impossible values, and of the rest
+        keep the longest run whose times never go back. Each record or frame dropped counts
+        one in ``skipped``.
 
     Returns
     -------
@@ -530,8 +536,10 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
     Raises
     ------
     LogError
-        Not a binary log, an unknown record mode, a truncated record, a message length out of
-        range or an impossible value (play mode, time going back), with the byte offset.
+        Not a binary log, a truncated record, an unknown record mode, a record whose fields
+        cannot be real (play mode, message board/length, team name, view quality, player
+        type, uniform numbers, positions far off the pitch, ...) or a show whose time goes
+        back; the message names the byte offset of the record.
     """
     if not isinstance(data, (bytes, bytearray)):
         data = bytes(data)
@@ -597,13 +605,7 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
             text = _cstr(data[off + 4:off + size])
             messages.append((time_before(i), board, text))
         elif mode == PM_MODE:
-            pm = data[off]
-            if pm >= len(PLAYMODES):
-                if not lenient:
-                    raise LogError(path, f"record at byte {off - 2}: play mode {pm}; "
-                                   f"expected 0..{len(PLAYMODES) - 1}")
-                skipped += 1
-                continue
+            pm = data[off]      # checked to be < len(PLAYMODES) by the walk
             pm_marks.append((i, pm))
             playmode_changes.append((time_after(i), PLAYMODES[pm]))
         elif mode == TEAM_MODE:

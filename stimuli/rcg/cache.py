@@ -16,7 +16,7 @@ import numpy as np
 
 from stimuli.game import Game
 
-READER_VERSION = 1  # bump when the Game model or the parsers change what they produce
+READER_VERSION = 2  # bump when the Game model or the parsers change what they produce
 _META = ["path", "version", "team_names", "server_param", "player_param", "player_types",
          "playmode_changes", "messages", "final_score_logged", "result", "skipped_lines",
          "half_time_frame"]

@@ -2,12 +2,18 @@
 
 Per frame, on one moderngl (EGL) context:
 
-1. scene, into a 4x multisampled image: the ground (procedural pitch with analytically
-   antialiased markings), the shadows (every box and the ball flattened along the sun, in
-   one instanced draw), all boxes of players and goals in ONE instanced draw, the ball, the
-   sky (only where nothing else is), the nets (blended). The projection is flipped
-   vertically, so the image in memory is top row first, as video encoders want it;
-2. resolve: a shader averages the samples (much cheaper than a blit on llvmpipe);
+1. the scene, straight into the image that is read back (no multisampling): the ground
+   (procedural pitch with analytically antialiased markings), the shadows (every box and the
+   ball flattened along the sun, one instanced draw), all boxes of players and goals in ONE
+   instanced draw, the ball, the sky (only where nothing else is), the nets (blended). The
+   projection is flipped vertically, so the image in memory is top row first;
+2. antialiasing where it is needed: only the boxes, ball and shadows have aliased edges (the
+   markings and nets are antialiased in their shaders), and they cover a small part of the
+   image. Their screen rectangles (merged into a few) are rendered again into a 4x
+   multisampled image, scissored to those rectangles, and resolved by a shader into the
+   image. On llvmpipe, multisampling the whole frame costs about as much as all the rest;
+   this costs a fraction of it, with the same result inside the rectangles and identical
+   pixels outside (where there is no geometry edge);
 3. read-back into one of two pixel buffers: frame k is fetched while frame k+1 renders.
 
 Frames are RGBA (alpha always 255): reading 4 bytes a pixel is a plain copy, 3 is a
@@ -48,11 +54,13 @@ class Renderer:
     antialias : 'msaa4' (default), 'msaa2' or 'none'.
     goal_width : metres between the posts (rcssserver: server_param goal_width, 14.02).
     max_boxes : capacity of the instance buffer (22 players x 15 segments + goals fits).
+    ctx : a moderngl context to draw with (default: the process's offscreen EGL context);
+        the live viewer passes its window's context and shows ``main_tex``.
     """
 
     def __init__(self, width: int = D.RESOLUTION[0], height: int = D.RESOLUTION[1], *,
                  antialias: str = D.ANTIALIAS, goal_width: float = D.GOAL_WIDTH,
-                 max_boxes: int = 512):
+                 max_boxes: int = 512, ctx=None):
         width, height = int(width), int(height)
         if width < 16 or height < 16 or width > 8192 or height > 8192:
             raise StimuliError(f"resolution {width}x{height}: width and height must be "
@@ -63,7 +71,7 @@ class Renderer:
         self.aspect = width / height
         self.goal_width = float(goal_width)
         self.max_boxes = int(max_boxes)
-        ctx = self.ctx = context()
+        ctx = self.ctx = context() if ctx is None else ctx
         samples = min(ANTIALIAS[antialias], ctx.max_samples)
         self.samples = samples if samples > 1 else 0
         self.sun = np.asarray(D.SUN_DIRECTION, dtype=np.float64)
@@ -112,16 +120,24 @@ class Renderer:
                                                       "in_pos", "in_uv")])
         self.vao_sky = ctx.vertex_array(self.p_sky, [])
         self.vao_resolve = ctx.vertex_array(self.p_resolve, [])
+        # (the resolve pass only runs inside the antialiased rectangles)
 
-        # render targets
+        # render targets: the main image (read back) and the multisampled one for the
+        # antialiased rectangles
         size = (width, height)
-        self.scene_tex = ctx.texture(size, 4, samples=self.samples)
-        self.fbo_scene = ctx.framebuffer(
-            color_attachments=[self.scene_tex],
-            depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
-        self.fbo_out = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)])
+        self.main_tex = ctx.texture(size, 4)
+        self.fbo_main = ctx.framebuffer(color_attachments=[self.main_tex],
+                                        depth_attachment=ctx.depth_renderbuffer(size))
+        if self.samples:
+            self.ms_tex = ctx.texture(size, 4, samples=self.samples)
+            self.fbo_ms = ctx.framebuffer(
+                color_attachments=[self.ms_tex],
+                depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
         self.frame_bytes = width * height * 4
         self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
+        self.max_rects = 6
+        self.boxes_per_player = 15
+        self.last_rects: list = []
 
     def describe(self) -> dict:
         """Settings that change the frames (for the manifest)."""
@@ -131,24 +147,14 @@ class Renderer:
                 "ball_min_radius": D.BALL_MIN_RADIUS}
 
     # -----------------------------------------------------------------------------------
-    def _draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
-        """Render one frame into ``fbo_out`` (GPU side; nothing is read back here)."""
+    def _draw_scene(self, vp: bytes, inv_vp: bytes, eye, n: int, ball4) -> None:
+        """Every draw call of the scene into the bound framebuffer."""
         ctx = self.ctx
-        allboxes = np.concatenate([self.static_boxes, np.asarray(boxes, dtype="f4")])
-        n = len(allboxes)
-        if n > self.max_boxes:
-            raise StimuliError(f"{n} boxes in a frame: more than the renderer's {self.max_boxes}")
-        self.inst.write(np.ascontiguousarray(allboxes).tobytes())
-        ball4 = tuple(float(v) for v in ball)
-        vp = _f4(FLIP_Y @ viewproj)
-
-        self.fbo_scene.use()
-        self.fbo_scene.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         ctx.enable(ctx.DEPTH_TEST)
         ctx.front_face = "cw"              # the flipped projection mirrors the winding
         ctx.depth_func = "<="
         self.p_ground["u_viewproj"].write(vp)
-        self.p_ground["u_eye"].value = tuple(float(v) for v in eye)
+        self.p_ground["u_eye"].value = eye
         self.vao_ground.render()
         # shadows: '<' so that overlapping shadows darken once (see scene.SHADOW_FS)
         ctx.enable(ctx.BLEND)
@@ -168,7 +174,7 @@ class Renderer:
         self.p_ball["u_ball"].value = ball4
         self.vao_ball.render(vertices=self.n_sphere)
         ctx.disable(ctx.CULL_FACE)
-        self.p_sky["u_inv_viewproj"].write(_f4(np.linalg.inv(FLIP_Y @ viewproj)))
+        self.p_sky["u_inv_viewproj"].write(inv_vp)
         self.vao_sky.render(vertices=3)
         ctx.enable(ctx.BLEND)
         ctx.depth_mask = False
@@ -176,15 +182,49 @@ class Renderer:
         self.vao_net.render()
         ctx.depth_mask = True
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
-        # resolve the samples into the image that is read back
-        self.fbo_out.use()
-        self.scene_tex.use(0)
-        self.vao_resolve.render(vertices=3)
+
+    def _draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
+        """Render one frame into ``fbo_main`` (GPU side; nothing is read back here)."""
+        allboxes = np.concatenate([self.static_boxes, np.asarray(boxes, dtype="f4")])
+        n = len(allboxes)
+        if n > self.max_boxes:
+            raise StimuliError(f"{n} boxes in a frame: more than the renderer's {self.max_boxes}")
+        self.inst.write(np.ascontiguousarray(allboxes).tobytes())
+        ball4 = tuple(float(v) for v in ball)
+        m = FLIP_Y @ viewproj
+        vp, inv_vp = _f4(m), _f4(np.linalg.inv(m))
+        eye3 = tuple(float(v) for v in eye)
+        self.fbo_main.use()
+        self.fbo_main.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        self._draw_scene(vp, inv_vp, eye3, n, ball4)
+        if not self.samples:
+            self.last_rects = []
+            return
+        n_static = len(self.static_boxes)
+        groups = np.concatenate([np.arange(n_static) * 2 // n_static,
+                                 2 + np.arange(n - n_static) // self.boxes_per_player])
+        rects = edge_rects(m, allboxes, ball, self.sun, self.width, self.height, self.max_rects,
+                           groups=groups)
+        self.last_rects = rects
+        if not rects:
+            return
+        self.fbo_ms.use()
+        for rect in rects:
+            self.fbo_ms.scissor = rect
+            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
+            self._draw_scene(vp, inv_vp, eye3, n, ball4)
+        self.fbo_ms.scissor = None
+        self.fbo_main.use()
+        self.ms_tex.use(0)
+        for rect in rects:
+            self.fbo_main.scissor = rect
+            self.vao_resolve.render(vertices=3)
+        self.fbo_main.scissor = None
 
     def render(self, viewproj, eye, boxes, ball) -> bytes:
         """One frame, synchronously: RGBA bytes, top row first."""
         self._draw(viewproj, eye, boxes, ball)
-        return self.fbo_out.read(components=4, alignment=1)
+        return self.fbo_main.read(components=4, alignment=1)
 
     # -----------------------------------------------------------------------------------
     def frames(self, motion, camera: str | cam.CameraPath = D.CAMERA, defender_side: str = "l",
@@ -200,6 +240,7 @@ class Renderer:
         frames : which frame indices (default all).
         """
         boxes, ball = clip_geometry(motion, defender_side, colours)
+        self.boxes_per_player = max(1, len(motion.segment_names))
         path = camera if isinstance(camera, cam.CameraPath) else cam.camera_path(
             camera, motion, defender_side, self.aspect)
         ks = range(len(ball)) if frames is None else frames
@@ -207,12 +248,108 @@ class Renderer:
         for i, k in enumerate(ks):
             self._draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
             pbo = self.pbos[i % 2]
-            self.fbo_out.read_into(pbo, components=4, alignment=1)
+            self.fbo_main.read_into(pbo, components=4, alignment=1)
             if pending is not None:
                 yield pending.read()
             pending = pbo
         if pending is not None:
             yield pending.read()
+
+
+_CUBE_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
+                          for z in (-0.5, 0.5)])
+
+
+def edge_rects(viewproj: np.ndarray, boxes: np.ndarray, ball, sun, width: int, height: int,
+               max_rects: int = 6, margin: int = 3, groups=None) -> list[tuple[int, int, int, int]]:
+    """Screen rectangles (x, y, w, h; framebuffer pixels) holding every box, the ball and
+    their shadows, merged into at most ``max_rects``.
+
+    ``groups`` (one int per box) gathers boxes into one rectangle before merging (a player,
+    a goal); default: every box on its own.
+    """
+    b = np.asarray(boxes, dtype=np.float64)
+    c = b[:, None, 0:3] + _CUBE_CORNERS[None, :, 0:1] * b[:, None, 3:6] \
+        + _CUBE_CORNERS[None, :, 1:2] * b[:, None, 6:9] + _CUBE_CORNERS[None, :, 2:3] * b[:, None, 9:12]
+    pts = c.reshape(-1, 3)
+    r = float(ball[3])
+    bc = np.asarray(ball[:3], dtype=np.float64)
+    ball_pts = bc + r * _CUBE_CORNERS * 2.0
+    pts = np.concatenate([pts, ball_pts])
+    # shadows: the same points flattened along the sun onto the ground
+    sh = pts.copy()
+    sh[:, 0:2] -= sun[None, 0:2] * (np.maximum(sh[:, 2:3], 0.0) / sun[2])
+    sh[:, 2] = 0.0
+    n_box = len(b)
+    owner = np.concatenate([np.repeat(np.arange(n_box), 8), np.full(8, n_box)])
+    allp = np.concatenate([pts, sh])
+    owner = np.concatenate([owner, owner])
+    h = np.concatenate([allp, np.ones((len(allp), 1))], axis=1) @ viewproj.T
+    w = h[:, 3]
+    gbox = np.arange(n_box) if groups is None else np.asarray(groups, dtype=np.int64)
+    gball = int(gbox.max()) + 1 if n_box else 0
+    groups = np.concatenate([gbox, [gball]])[owner]
+    ngroups = gball + 1
+    behind = np.zeros(ngroups, bool)
+    np.logical_or.at(behind, groups, w <= 1e-3)
+    ndc = h[:, 0:2] / np.where(w > 1e-3, w, 1.0)[:, None]
+    px = (ndc[:, 0] + 1) * 0.5 * width
+    py = (ndc[:, 1] + 1) * 0.5 * height
+    x0 = np.full(ngroups, np.inf)
+    y0 = np.full(ngroups, np.inf)
+    x1 = np.full(ngroups, -np.inf)
+    y1 = np.full(ngroups, -np.inf)
+    np.minimum.at(x0, groups, px)
+    np.minimum.at(y0, groups, py)
+    np.maximum.at(x1, groups, px)
+    np.maximum.at(y1, groups, py)
+    # a group with a point behind the eye may cover anything: take the whole screen
+    x0[behind], y0[behind], x1[behind], y1[behind] = 0, 0, width, height
+    x0 = np.clip(np.floor(x0) - margin, 0, width)
+    y0 = np.clip(np.floor(y0) - margin, 0, height)
+    x1 = np.clip(np.ceil(x1) + margin, 0, width)
+    y1 = np.clip(np.ceil(y1) + margin, 0, height)
+    keep = (x1 > x0) & (y1 > y0)
+    rects = [list(v) for v in zip(x0[keep], y0[keep], x1[keep], y1[keep])]
+    rects = _merge_rects(rects, max_rects)
+    return [(int(a), int(b_), int(c_ - a), int(d - b_)) for a, b_, c_, d in rects]
+
+
+def _merge_rects(rects: list, max_rects: int) -> list:
+    """Merge overlapping rectangles, then the cheapest pairs until at most ``max_rects``."""
+    def area(r):
+        return (r[2] - r[0]) * (r[3] - r[1])
+
+    def union(a, b):
+        return [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+
+    rects = [r for r in rects]
+    changed = True
+    while changed and len(rects) > 1:
+        changed = False
+        for i in range(len(rects)):
+            for j in range(i + 1, len(rects)):
+                a, b = rects[i], rects[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    rects[i] = union(a, b)
+                    rects.pop(j)
+                    changed = True
+                    break
+            if changed:
+                break
+    while len(rects) > max_rects:
+        best = None
+        for i in range(len(rects)):
+            for j in range(i + 1, len(rects)):
+                u = union(rects[i], rects[j])
+                cost = area(u) - area(rects[i]) - area(rects[j])
+                if best is None or cost < best[0]:
+                    best = (cost, i, j, u)
+        _, i, j, u = best
+        rects[i] = u
+        rects.pop(j)
+        rects = _merge_rects(rects, len(rects))    # the union may now overlap others
+    return rects
 
 
 def clip_geometry(motion, defender_side: str = "l", colours: dict | None = None):
@@ -226,7 +363,9 @@ def clip_geometry(motion, defender_side: str = "l", colours: dict | None = None)
     pc = np.array([per_team["A" if p[0] == defender_side else "B"] for p in players]) \
         if players else np.zeros((0, len(names), 3))
     seg_j = np.asarray(motion.segment_joints, dtype=np.int64)
-    boxes = scene.player_boxes(motion.joints, motion.heading, seg_j, motion.segment_size, pc)
+    heads = [i for i, n in enumerate(names) if "head" in n.lower() or "neck" in n.lower()]
+    boxes = scene.player_boxes(motion.joints, motion.heading, seg_j, motion.segment_size, pc,
+                               head_yaw=getattr(motion, "head_yaw", None), head_segments=heads)
     ball_w = scene.to_world(np.asarray(motion.ball, dtype=np.float64))
     r_log = float(motion.ball_radius)
     r = max(r_log, D.BALL_MIN_RADIUS)

@@ -146,7 +146,7 @@ def segment_roles(segment_names) -> list[str]:
     roles = []
     for name in segment_names:
         n = str(name).lower()
-        if "head" in n or "neck" in n:
+        if "head" in n or "neck" in n or "hand" in n:
             roles.append("skin")
         elif "foot" in n or "toe" in n or "boot" in n:
             roles.append("boot")
@@ -166,13 +166,16 @@ def segment_colours(segment_names, team_colour: str) -> np.ndarray:
 
 
 def player_boxes(joints: np.ndarray, heading: np.ndarray, segment_joints: np.ndarray,
-                 segment_size: np.ndarray, colours: np.ndarray) -> np.ndarray:
+                 segment_size: np.ndarray, colours: np.ndarray, head_yaw: np.ndarray | None = None,
+                 head_segments=None) -> np.ndarray:
     """Box instances of every player segment in every frame, in the world frame.
 
     Parameters
     ----------
     joints : (F, P, J, 3) joint positions in LOG coordinates (x, y as in the log, z up).
     heading : (F, P) body heading, log degrees.
+    head_yaw : (F, P) head direction, log degrees; used (when given) for the segments whose
+        indices are in ``head_segments`` (neck, head), so the head turns on the body.
     segment_joints : (B, 2) joint indices a, b: the box runs from joint a to joint b.
     segment_size : (B, 2) width (across the body) and depth (front-back), metres.
     colours : (P, B, 3) RGB per player and segment.
@@ -188,12 +191,17 @@ def player_boxes(joints: np.ndarray, heading: np.ndarray, segment_joints: np.nda
     length = np.linalg.norm(long_axis, axis=-1, keepdims=True)
     up = np.array([0.0, 0.0, 1.0])
     u = np.where(length > 1e-6, long_axis / np.maximum(length, 1e-9), up)
-    h = np.radians(np.asarray(heading, dtype=np.float64))
-    left = np.stack([np.sin(h), np.cos(h), np.zeros_like(h)], axis=-1)[:, :, None, :]  # world
+    hb = np.asarray(heading, dtype=np.float64)
+    h = np.broadcast_to(hb[:, :, None], u.shape[:3]).copy()
+    if head_yaw is not None and head_segments is not None and len(head_segments):
+        h[:, :, list(head_segments)] = np.asarray(head_yaw, dtype=np.float64)[:, :, None]
+    h = np.radians(h)                                          # (F, P, B), log degrees
+    # the player's left in the world frame (log direction h is world direction -h)
+    left = np.stack([np.sin(h), np.cos(h), np.zeros_like(h)], axis=-1)
     # width axis: the player's left-right axis made perpendicular to the long axis
     w = left - np.sum(left * u, axis=-1, keepdims=True) * u
     wn = np.linalg.norm(w, axis=-1, keepdims=True)
-    fwd = np.stack([np.cos(h), -np.sin(h), np.zeros_like(h)], axis=-1)[:, :, None, :]
+    fwd = np.stack([np.cos(h), -np.sin(h), np.zeros_like(h)], axis=-1)
     alt = np.cross(u, fwd)                                     # long axis along left: use fwd
     w = np.where(wn > 1e-4, w / np.maximum(wn, 1e-9), alt / np.maximum(
         np.linalg.norm(alt, axis=-1, keepdims=True), 1e-9))

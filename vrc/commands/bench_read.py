@@ -17,7 +17,9 @@ reads the full 11-vs-11 game. Targets: parse <= 1.5 s, cached <= 0.1 s, peak <= 
 _ROOT = Path(__file__).resolve().parents[2]
 _DEFAULT = [_ROOT / "data" / "logs" / "g01_Chaser_6-vs-Zoner_32.rcg.gz",
             _ROOT.parent / "shared" / "logs" / "rcssserver-11v11" / "g03_HELIOS_A_3-vs-HELIOS_B_6.rcg.gz",
-            _ROOT.parent / "shared" / "logs" / "rcssserver-5v5" / "g09_Chaser_0-vs-HELIOS_base_48.rcg.gz"]
+            _ROOT.parent / "shared" / "logs" / "rcssserver-5v5" / "g09_Chaser_0-vs-HELIOS_base_48.rcg.gz",
+            _ROOT.parent / "shared" / "logs" / "rcssserver-binary" / "g01_Chaser_8-vs-Zoner_28.rcg.gz",
+            _ROOT.parent / "shared" / "logs" / "rcssserver-binary" / "g02_Zoner_1-vs-Passer_36.rcg.gz"]
 
 # VmHWM, not getrusage: Linux carries ru_maxrss over fork+exec from the parent process
 _PEAK = """
@@ -30,7 +32,7 @@ print(int(hwm) / 1024, g.n_frames)
 
 
 def add_arguments(p):
-    p.add_argument("files", nargs="*", metavar="FILE", help="logs to time (default: a 5v5 ULG6, the 11v11 and the JSON game)")
+    p.add_argument("files", nargs="*", metavar="FILE", help="logs to time (default: a 5v5 ULG6, the 11v11, the JSON and the two binary games)")
     p.add_argument("--repeat", type=int, default=3, help="runs per file; the best is reported (default 3)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
 

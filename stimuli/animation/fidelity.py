@@ -1,0 +1,201 @@
+"""Measured fidelity of a motion: the figures of issue 4, each with its limit.
+
+:func:`measure` returns a dict of figures; :func:`check` the list of limits that fail. The
+root-vs-log figure needs the game (``game=``); everything else comes from the motion alone.
+
+Definitions:
+- *kick window*: frames from 8 before a kick's contact to 8 after it (the root shift's ramp);
+  "outside kicks" means outside the windows of the listed kicks and, when the game is given,
+  of every logged kick (the root shift is the same in all conditions; a merged hyper-kick lasts
+  as long as its logged kicks);
+- *on the ground*: a foot whose lowest box corner is below 2 cm (``ON_GROUND_M``); its sliding
+  per frame is the smaller horizontal displacement of heel and toe (a rolling foot keeps one
+  of them fixed), counted when it is on the ground in both frames;
+- *steps*: touchdowns (a foot lifted above 5 cm comes down below 2 cm); steps/s is the most
+  touchdowns of one player in any 1 s window;
+- *joint jump*: the largest change of a joint's position relative to the pelvis between two
+  consecutive frames, teleports (server moves) excluded.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from stimuli.animation import body, defaults as D
+from stimuli.motion import Motion
+
+LIMITS = {
+    "root_error_cm_max": 0.0,          # at cycle frames outside kicks (float32 storage: < 1e-3)
+    "toe_ball_cm_max": 3.0,
+    "slide_cm_median": 2.0,
+    "steps_per_s_max": 5.0,
+    "joint_jump_m_max": 0.6,
+    "below_ground_cm_max": 1.0,
+}
+KICK_WINDOW = 8
+STEP_LIFT_M = 0.05                     # a step lifts the foot at least this high
+TOL_CM = 1e-3                          # float32 coordinates on a 105 m field: 4 micrometres
+
+
+def _foot_geometry(m: Motion):
+    """Lowest corner height (F, P, 2) and heel/toe positions (F, P, 2, 3) of both feet."""
+    centre, axes, half = body.segment_frames(m.joints.astype(np.float64), m.heading)
+    corners = body.box_corners(centre, axes, half)          # (F, P, B, 8, 3)
+    feet = [int(np.flatnonzero(m.segment_names == n)[0]) for n in ("l_foot", "r_foot")]
+    low = corners[:, :, feet][..., 2].min(axis=-1)
+    names = list(m.joint_names)
+    heel = np.stack([m.joints[:, :, names.index(f"{s}_heel")] for s in "lr"], 2)
+    toe = np.stack([m.joints[:, :, names.index(f"{s}_toe")] for s in "lr"], 2)
+    return low, heel.astype(np.float64), toe.astype(np.float64), corners
+
+
+def kick_mask(m: Motion, kick_frames=None, kick_players=None, width=KICK_WINDOW) -> np.ndarray:
+    """(F, P) True within ``width`` frames of a kick contact (default: the motion's kicks)."""
+    f, p = m.root.shape[:2]
+    mask = np.zeros((f, p), bool)
+    fr = m.kicks[:, 0] if kick_frames is None else np.asarray(kick_frames)
+    pl = m.kicks[:, 1] if kick_players is None else np.asarray(kick_players)
+    for d in range(-width, width + 1):
+        k = fr + d
+        ok = (k >= 0) & (k < f)
+        mask[k[ok], pl[ok]] = True
+    return mask
+
+
+def _log_kick_frames(m: Motion, game):
+    """Contact frames and player indices of the log's kicks in the motion's window."""
+    from stimuli.game import slot_name
+    if game is None or game.kicks.size == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    ids = {pid: i for i, pid in enumerate(m.players.tolist())}
+    start = m.cycle[0]
+    fr, pl = [], []
+    for k in game.kicks:
+        pid = slot_name(int(k["slot"]))
+        if pid in ids:
+            frame = int(round(2 * (int(k["time"]) - start) - 1))
+            if -4 * KICK_WINDOW <= frame < m.n_frames + 4 * KICK_WINDOW:  # edges count too
+                fr.append(frame)
+                pl.append(ids[pid])
+    return np.array(fr, int), np.array(pl, int)
+
+
+def measure(m: Motion, game=None) -> dict:
+    """All figures of the motion (and of its match with the log when ``game`` is given)."""
+    out: dict = {"condition": m.condition, "frames": m.n_frames, "players": m.n_players,
+                 "kicks": int(m.kicks.shape[0])}
+    names = list(m.joint_names)
+    # -- root vs log at cycle frames, outside kicks
+    if game is not None:
+        from stimuli.game import N_SLOTS, slot_name
+        cf = game.cycle_frames()
+        times = game.time[cf]
+        slot_of = {slot_name(s): s for s in range(N_SLOTS)}
+        slots = np.array([slot_of[p] for p in m.players.tolist()])
+        even = np.flatnonzero(np.isclose(m.cycle % 1.0, 0.0))
+        cyc = m.cycle[even].astype(np.int64)
+        idx = cf[np.clip(np.searchsorted(times, cyc, side="right") - 1, 0, times.size - 1)]
+        log = game.pos[idx][:, slots].astype(np.float64)
+        kf, kp = _log_kick_frames(m, game)
+        mask = kick_mask(m) | kick_mask(m, kf, kp)
+        err = np.hypot(*(m.root[even] - log).transpose(2, 0, 1)) * 100.0
+        sel = ~mask[even]
+        out["root_error_cm_max"] = float(err[sel].max()) if sel.any() else 0.0
+        out["root_cycle_frames_checked"] = int(sel.sum())
+        out["root_cycle_frames_in_kicks"] = int((~sel).sum())
+        # the shift the kicks needed (at the contact frames)
+        if m.kicks.shape[0]:
+            kcyc = m.cycle[m.kicks[:, 0]]
+            lo = np.floor(kcyc).astype(np.int64)
+            i0 = cf[np.clip(np.searchsorted(times, lo, side="right") - 1, 0, times.size - 1)]
+            i1 = cf[np.clip(np.searchsorted(times, lo + 1, side="right") - 1, 0, times.size - 1)]
+            s = slots[m.kicks[:, 1]]
+            mid = 0.5 * (game.pos[i0, s] + game.pos[i1, s])
+            sh = np.hypot(*(m.root[m.kicks[:, 0], m.kicks[:, 1]] - mid).T)
+            out["kick_shift_m_max"] = float(sh.max())
+    # -- toe to ball surface at contact
+    if m.kicks.shape[0]:
+        toe_idx = np.where(m.kicks[:, 2] == 0, names.index("l_toe"), names.index("r_toe"))
+        toe = m.joints[m.kicks[:, 0], m.kicks[:, 1], toe_idx].astype(np.float64)
+        d = np.abs(np.linalg.norm(toe - m.ball[m.kicks[:, 0]], axis=1) - m.ball_radius) * 100
+        out["toe_ball_cm_max"] = float(d.max())
+        out["toe_ball_cm_median"] = float(np.median(d))
+        out["kicks_over_3cm"] = int((d > 3.0).sum())
+    else:
+        out["toe_ball_cm_max"] = 0.0
+        out["toe_ball_cm_median"] = 0.0
+        out["kicks_over_3cm"] = 0
+    # -- feet: ground, sliding, steps
+    low, heel, toe, _ = _foot_geometry(m)
+    out["below_ground_cm_max"] = float(max(0.0, -low.min()) * 100.0)
+    ground = low < D.ON_GROUND_M
+    # touchdowns with hysteresis: on the ground below 2 cm, in the air again above 5 cm
+    state = ground.copy()
+    air = low > STEP_LIFT_M
+    for k in range(1, state.shape[0]):
+        state[k] = np.where(ground[k], True, np.where(air[k], False, state[k - 1]))
+    both = ground[1:] & ground[:-1]
+    dh = np.linalg.norm(np.diff(heel[..., :2], axis=0), axis=-1)
+    dt_ = np.linalg.norm(np.diff(toe[..., :2], axis=0), axis=-1)
+    slide = np.minimum(dh, dt_)[both] * 100.0
+    out["slide_cm_median"] = float(np.median(slide)) if slide.size else 0.0
+    out["slide_cm_p90"] = float(np.percentile(slide, 90)) if slide.size else 0.0
+    touch = state[1:] & ~state[:-1]                           # (F-1, P, 2)
+    per_player = touch.sum(axis=2).astype(np.int64)           # (F-1, P)
+    win = D.FPS
+    if per_player.shape[0] >= win:
+        c = np.cumsum(np.vstack([np.zeros((1, per_player.shape[1]), np.int64), per_player]), 0)
+        steps = (c[win:] - c[:-win]).max()
+    else:
+        steps = per_player.sum(axis=0).max() * D.FPS / max(per_player.shape[0], 1)
+    out["steps_per_s_max"] = float(steps)
+    # -- joint jumps relative to the pelvis
+    pel = m.joints[:, :, names.index("pelvis")][:, :, None, :].astype(np.float64)
+    rel = m.joints.astype(np.float64) - pel
+    jump = np.linalg.norm(np.diff(rel, axis=0), axis=-1).max(axis=-1)        # (F-1, P)
+    moved = np.hypot(*np.diff(m.root, axis=0).transpose(2, 0, 1))
+    jump = np.where(moved > D.TELEPORT_M / 2, 0.0, jump)
+    out["joint_jump_m_max"] = float(jump.max()) if jump.size else 0.0
+    # -- condition invariants: pose relative to root and heading
+    h = np.radians(m.heading)[..., None]
+    dx = m.joints[..., 0] - m.root[..., None, 0]
+    dy = m.joints[..., 1] - m.root[..., None, 1]
+    local = np.stack([dx * np.cos(h) + dy * np.sin(h), -dx * np.sin(h) + dy * np.cos(h),
+                      m.joints[..., 2]], -1)
+    dev = np.linalg.norm(local - local[:1], axis=-1).max(axis=-1)            # (F, P)
+    in_kick = kick_mask(m, width=KICK_WINDOW)
+    if game is not None:
+        in_kick |= kick_mask(m, *_log_kick_frames(m, game), width=KICK_WINDOW)
+    out["pose_change_m_max"] = float(dev.max())
+    out["pose_change_outside_kicks_m_max"] = float(dev[~in_kick].max()) if (~in_kick).any() else 0.0
+    return out
+
+
+def check(fig: dict) -> list[str]:
+    """Limits the figures break (empty list: all hold), as readable lines."""
+    bad = []
+    for key, limit in LIMITS.items():
+        if key not in fig:
+            continue
+        tol = TOL_CM if key == "root_error_cm_max" else 1e-9
+        if fig[key] > limit + tol:
+            bad.append(f"{key} = {fig[key]:.4g} > {limit}")
+    cond = fig.get("condition")
+    if cond in ("none", "kick"):
+        bad = [b for b in bad if not b.startswith("slide_cm_median")]   # the neutral pose glides
+    if cond == "none" and fig["pose_change_m_max"] > 1e-4:
+        bad.append(f"none: pose changes by {fig['pose_change_m_max']:.4g} m relative to root/heading")
+    if cond in ("none", "run") and fig["kicks"]:
+        bad.append(f"{cond}: {fig['kicks']} kick contacts listed")
+    if cond == "kick" and fig["pose_change_outside_kicks_m_max"] > 1e-4:
+        bad.append(f"kick: pose changes by {fig['pose_change_outside_kicks_m_max']:.4g} m outside kicks")
+    return bad
+
+
+def format_figures(fig: dict) -> str:
+    """The figures as aligned 'name  value  (limit)' lines."""
+    lines = []
+    for k, v in fig.items():
+        lim = LIMITS.get(k)
+        val = f"{v:.4g}" if isinstance(v, float) else str(v)
+        lines.append(f"{k:34s} {val:>10s}" + (f"   (limit {lim})" if lim is not None else ""))
+    return "\n".join(lines)

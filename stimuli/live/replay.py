@@ -1,0 +1,226 @@
+"""A replay server: plays a text game log over UDP in rcssserver's monitor protocol.
+
+Monitors connect as they would to rcssserver: ``(dispinit version N)`` to the server's port;
+each client gets its own socket (like the server, which answers from a new address), the
+parameter records of the log, the current ``(team ...)`` and ``(playmode ...)``, then every
+show at the server's pace (one per 100 ms step, divided by ``speed``) in the monitor form
+``(show T (pm MODE) (tm L R SL SR) ((b) ...) ...)``, and the log's playmode/team/msg records as
+they come. ``(dispbye)`` ends a client. Shows are sent in the log's own entry format (ULG5
+logs as monitor version 4, ULG6 as version 5), whatever version the client asked for.
+
+Used by the tests (the viewer's ``--server`` path end to end without rcssserver) and for
+demos: ``vrc view --serve-log LOG [--port 6000]``.
+"""
+from __future__ import annotations
+
+import gzip
+import re
+import socket
+import threading
+import time
+from pathlib import Path
+
+from stimuli.errors import LogError, StimuliError
+from stimuli.game import PLAYMODE_INDEX
+from stimuli.live import defaults as D
+
+_DISPINIT_RE = re.compile(rb"\(dispinit(?: version (\d+(?:\.\d+)?))?\)")
+_TEAM_RE = re.compile(r"\(team \d+ (\S+) (\S+) (\d+) (\d+)")
+_PM_RE = re.compile(r"\(playmode \d+ ([a-z_]+)\)")
+_HEADER = ("(server_param ", "(player_param ", "(player_type ")
+
+
+def read_log_lines(path) -> list[str]:
+    """The lines of a text log (ULG4/5/6, plain or gzip)."""
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(path, "no such file")
+    data = path.read_bytes()
+    if data[:2] == b"\x1f\x8b":
+        try:
+            data = gzip.decompress(data)
+        except (OSError, EOFError) as exc:
+            raise LogError(path, f"damaged gzip stream ({exc})") from None
+    if data[:4] not in (b"ULG4", b"ULG5", b"ULG6"):
+        raise LogError(path, "the replay server plays text logs (ULG4/5/6); this file starts "
+                       f"with {data[:8]!r}", line=1)
+    return data.decode("utf-8", errors="replace").split("\n")
+
+
+class ReplayServer:
+    """Serve a log to monitor clients over UDP.
+
+    Parameters
+    ----------
+    log : path of a text game log.
+    host, port : where to listen (port 0: any free port; see :attr:`port`).
+    speed : playback speed (1.0 = the server's 10 steps per second).
+    start_cycle : begin with the first show at or after this cycle.
+    loop : start again at the end.
+    wait_for_client : hold the clock until the first client connects (tests, demos).
+    """
+
+    def __init__(self, log, host: str = "127.0.0.1", port: int = D.MONITOR_PORT, *,
+                 speed: float = 1.0, start_cycle: int = 0, loop: bool = False,
+                 wait_for_client: bool = True):
+        if speed <= 0:
+            raise StimuliError(f"replay speed must be positive, not {speed}")
+        self.path = str(log)
+        lines = read_log_lines(log)
+        self.header = [line for line in lines[1:60] if line.startswith(_HEADER)]
+        self.body = [line for line in lines[1:] if line.startswith(("(show ", "(playmode ",
+                                                                    "(team ", "(msg "))]
+        self.start_index = 0
+        for i, line in enumerate(self.body):
+            if line.startswith("(show ") and int(line[6:line.index(" ", 6)]) >= start_cycle:
+                self.start_index = i
+                break
+        self.speed, self.loop, self.wait_for_client = float(speed), loop, wait_for_client
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, int(port)))
+        except OSError as exc:
+            raise StimuliError(f"replay server: cannot listen on {host}:{port} ({exc})") from None
+        self.sock.settimeout(0.02)
+        self.host, self.port = self.sock.getsockname()
+        self.clients: dict[tuple, socket.socket] = {}
+        self.versions: dict[tuple, float] = {}
+        self.sent_shows = 0
+        self.sent_at: list[tuple[int, float]] = []   # (show index, monotonic send time)
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.team = ("null", "null", 0, 0)
+        self.mode = PLAYMODE_INDEX["before_kick_off"]
+
+    # -- protocol -----------------------------------------------------------------------------
+    def _send(self, client, text: str):
+        try:
+            self.clients[client].sendto(text.encode() + b"\x00", client)
+        except OSError:
+            pass
+
+    def _accept(self):
+        """Handle datagrams on the listening port: dispinit and (dispbye)."""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except (socket.timeout, BlockingIOError):
+                return
+            except OSError:
+                return
+            m = _DISPINIT_RE.search(data)
+            if m:
+                if addr not in self.clients:
+                    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                    s.bind((self.host, 0))
+                    self.clients[addr] = s
+                self.versions[addr] = float(m.group(1) or 1)
+                for line in self.header:
+                    self._send(addr, line)
+                left, right, sl, sr = self.team
+                self._send(addr, f"(team 0 {left} {right} {sl} {sr})")
+                continue
+            if data.startswith(b"(dispbye)"):
+                self._drop(addr)
+
+    def _drop(self, addr):
+        s = self.clients.pop(addr, None)
+        self.versions.pop(addr, None)
+        if s is not None:
+            s.close()
+
+    def _poll_clients(self):
+        """(dispbye) may also come to a client's own socket (real monitors send it there)."""
+        for addr, s in list(self.clients.items()):
+            s.setblocking(False)
+            try:
+                data, _ = s.recvfrom(4096)
+            except (BlockingIOError, OSError):
+                continue
+            if data.startswith(b"(dispbye)"):
+                self._drop(addr)
+
+    def monitor_show(self, line: str) -> str:
+        """A log show line in the monitor form: ``(pm MODE)`` and ``(tm ...)`` added."""
+        head = line.index(" ((b)")
+        left, right, sl, sr = self.team
+        return f"{line[:head]} (pm {self.mode}) (tm {left} {right} {sl} {sr}){line[head:]}"
+
+    # -- running ------------------------------------------------------------------------------
+    def run(self, max_seconds: float | None = None, max_shows: int | None = None):
+        """Serve until the log ends (or ``stop()``, ``max_seconds``, ``max_shows``)."""
+        t_end = None if max_seconds is None else time.monotonic() + max_seconds
+        dt = D.STEP_S / self.speed
+        i = self.start_index
+        # play mode and teams in force at the start
+        for line in self.body[:i]:
+            self._track(line)
+        while self.wait_for_client and not self.clients and not self._stop.is_set():
+            self._accept()
+            if t_end is not None and time.monotonic() > t_end:
+                return
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            if t_end is not None and time.monotonic() > t_end:
+                break
+            if max_shows is not None and self.sent_shows >= max_shows:
+                break
+            if i >= len(self.body):
+                if not self.loop:
+                    break
+                i = 0
+            line = self.body[i]
+            i += 1
+            if not line.startswith("(show "):
+                self._track(line)
+                for c in list(self.clients):
+                    self._send(c, line)
+                continue
+            # pace: one show per step
+            while True:
+                now = time.monotonic()
+                if now >= next_t or self._stop.is_set():
+                    break
+                self.sock.settimeout(min(0.02, next_t - now))
+                self._accept()
+            self._accept()
+            self._poll_clients()
+            msg = self.monitor_show(line)
+            t = time.monotonic()
+            for c in list(self.clients):
+                self._send(c, msg)
+            self.sent_at.append((i - 1, t))
+            self.sent_shows += 1
+            next_t = max(next_t + dt, t - dt)      # never burst to catch up more than a step
+        self.finished.set()
+
+    def _track(self, line: str):
+        m = _PM_RE.match(line)
+        if m:
+            self.mode = PLAYMODE_INDEX.get(m.group(1), 0)
+            return
+        m = _TEAM_RE.match(line)
+        if m:
+            self.team = (m.group(1), m.group(2), int(m.group(3)), int(m.group(4)))
+
+    def start(self, **kw) -> "ReplayServer":
+        """Run in a daemon thread."""
+        self._thread = threading.Thread(target=self.run, kwargs=kw, daemon=True,
+                                        name="replay-server")
+        self._thread.start()
+        return self
+
+    def stop(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        for addr in list(self.clients):
+            self._drop(addr)
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()

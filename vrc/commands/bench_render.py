@@ -1,0 +1,137 @@
+"""``vrc bench render``: frames per second of the renderer and of the whole clip pipeline."""
+from __future__ import annotations
+
+NAME = "render"
+GROUP = "bench"
+HELP = "time rendering and end-to-end clip making (render + read back + H.264 encode)"
+DESCRIPTION = """\
+Animates the first selected sequence of a log (real pipeline: reader, selector, animation),
+then times (1) rendering alone (frames read back and dropped) and (2) end to end: rendering,
+read-back and libx264 encoding into an MP4, as a build does. With --jobs N, N clips are made
+at once by N processes (the aggregate frames/s is what a build with --jobs N gets). Prints
+frames/s, CPU time per frame and peak memory. The target on a 2-core machine with Mesa's
+llvmpipe: >= 40 frames/s end to end at 1280x720 with antialiasing."""
+
+TARGET_FPS = 40.0
+
+
+def add_arguments(parser) -> None:
+    from stimuli.render import defaults as D
+
+    parser.add_argument("--log", default=None, metavar="LOG",
+                        help="game log (default: data/logs/g02_*.rcg.gz)")
+    parser.add_argument("--resolution", default="%dx%d" % D.RESOLUTION, metavar="WxH")
+    parser.add_argument("--frames", type=int, default=400, help="frames per clip (default 400)")
+    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=["msaa4", "msaa2", "none"])
+    parser.add_argument("--preset", default=D.VIDEO_PRESET, help="libx264 preset")
+    parser.add_argument("--camera", default=D.CAMERA)
+    parser.add_argument("--jobs", type=int, default=1, help="clips made at once (processes)")
+    parser.add_argument("--skip-render-only", action="store_true",
+                        help="only time the end-to-end pipeline")
+
+
+def _clip(args_tuple):
+    """One end-to-end clip in a worker process: returns (frames, wall s, cpu s, rss MB)."""
+    import os
+    import resource
+    import tempfile
+    import time
+    from pathlib import Path
+
+    log, start, cycles, cond, w, h, aa, preset, camera, mode = args_tuple
+    from stimuli.animation import animate
+    from stimuli.build import goal_width_of
+    from stimuli.rcg import read_game
+    from stimuli.render.renderer import Renderer
+    from stimuli.video import VideoWriter
+
+    game = read_game(log)
+    motion = animate(game, start, cycles, condition=cond)
+    r = Renderer(w, h, antialias=aa, goal_width=goal_width_of(game))
+    list(r.frames(motion, camera, "l", frames=range(2)))      # warm up (shader compilation)
+    c0 = os.times()
+    t0 = time.perf_counter()
+    n = 0
+    if mode == "render":
+        for _ in r.frames(motion, camera, "l"):
+            n += 1
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            with VideoWriter(Path(tmp) / "bench.mp4", w, h, preset=preset) as vw:
+                for fr in r.frames(motion, camera, "l"):
+                    vw.write(fr)
+                    n += 1
+    wall = time.perf_counter() - t0
+    c1 = os.times()
+    cpu = (c1.user - c0.user) + (c1.system - c0.system) + (c1.children_user - c0.children_user) \
+        + (c1.children_system - c0.children_system)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rss_c = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return n, wall, cpu, rss, rss_c
+
+
+def run(args) -> int:
+    import glob
+    import multiprocessing as mp
+    import os
+    import time
+    from pathlib import Path
+
+    from stimuli.attacks import select_sequences
+    from stimuli.build import parse_resolution
+    from stimuli.errors import StimuliError
+    from stimuli.rcg import read_game
+
+    w, h = parse_resolution(args.resolution)
+    if args.frames < 2 or args.frames % 2:
+        raise StimuliError(f"--frames {args.frames}: expected an even number >= 2")
+    if args.jobs < 1:
+        raise StimuliError(f"--jobs {args.jobs}: expected at least 1")
+    log = args.log
+    if log is None:
+        found = sorted(glob.glob(str(Path(__file__).resolve().parents[2] / "data" / "logs"
+                                     / "g02_*.rcg.gz")))
+        if not found:
+            raise StimuliError("no --log given and no data/logs/g02_*.rcg.gz")
+        log = found[0]
+    cycles = args.frames // 2
+    game = read_game(log)
+    sel = select_sequences([game], cycles=cycles)
+    if not len(sel.table):
+        raise StimuliError(f"{log}: no attack sequence of {cycles} cycles")
+    start = int(sel.table["start_cycle"].iloc[0])
+    print(f"log {Path(log).name}, cycles {start}..{start + cycles - 1}, {w}x{h}, "
+          f"antialias {args.antialias}, preset {args.preset}, camera {args.camera}, "
+          f"{os.cpu_count()} CPUs, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '(unset)')}")
+    from stimuli.render.gl import describe
+    print(f"OpenGL: {describe()['renderer']}")
+    t0 = time.perf_counter()
+    from stimuli.animation import animate
+    animate(game, start, cycles, condition="both")
+    print(f"animation: {time.perf_counter() - t0:.3f} s for {args.frames} frames")
+
+    conds = ["both", "none", "run", "kick"]
+    modes = ([] if args.skip_render_only else ["render"]) + ["end-to-end"]
+    ctx = mp.get_context("spawn")
+    ok = True
+    for mode in modes:
+        tasks = [(log, start, cycles, conds[i % 4], w, h, args.antialias, args.preset,
+                  args.camera, "render" if mode == "render" else "encode")
+                 for i in range(args.jobs)]
+        t0 = time.perf_counter()
+        with ctx.Pool(args.jobs) as pool:
+            res = pool.map(_clip, tasks)
+        total_wall = max(r[1] for r in res)
+        frames = sum(r[0] for r in res)
+        fps = frames / total_wall
+        cpu_ms = 1000 * sum(r[2] for r in res) / frames
+        rss = max(r[3] for r in res)
+        rss_c = max(r[4] for r in res)
+        print(f"{mode:11s}: {fps:6.1f} frames/s ({frames} frames, {args.jobs} job(s), "
+              f"{total_wall:.2f} s), CPU {cpu_ms:.1f} ms/frame, peak memory {rss:.0f} MB "
+              f"(encoder {rss_c:.0f} MB)")
+        if mode == "end-to-end":
+            ok = fps >= TARGET_FPS
+            print(f"target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
+                  f"a 48-clip set of {args.frames} frames: {48 * args.frames / fps / 60:.1f} min")
+    return 0

@@ -1,0 +1,55 @@
+"""``vrc stimuli still``: render one frame of a log as a PNG."""
+from __future__ import annotations
+
+NAME = "still"
+GROUP = "stimuli"
+HELP = "render the frame showing one simulation cycle of a log to a PNG"
+DESCRIPTION = """\
+Animates a few cycles up to --cycle (so that running and kicks are under way) and renders the
+frame that shows that cycle, offscreen, as in the clips.
+
+examples:
+  vrc stimuli still data/logs/g02_Passer_0-vs-HELIOS_base_49.rcg.gz --cycle 2170 --out frame.png
+  vrc stimuli still LOG --cycle 2170 --camera player:l3 --condition none --out view.png"""
+
+
+def add_arguments(parser) -> None:
+    from stimuli.render import defaults as D
+
+    parser.add_argument("log", metavar="LOG", help="a game log (.rcg, .rcg.gz)")
+    parser.add_argument("--cycle", type=int, required=True, help="the simulation cycle shown")
+    parser.add_argument("--camera", default=D.CAMERA,
+                        help="corner (default), broadcast, free:X,Y,Z,TX,TY,TZ[,FOV], "
+                             "player:ID or top")
+    parser.add_argument("--condition", default="both", choices=["none", "run", "kick", "both"],
+                        help="animation condition (default both)")
+    parser.add_argument("--defender", choices=["l", "r"],
+                        help="side of the defending team A (default: the side that did not "
+                             "kick last)")
+    parser.add_argument("--resolution", default="%dx%d" % D.RESOLUTION, metavar="WxH")
+    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=["msaa4", "msaa2", "none"])
+    parser.add_argument("--out", required=True, metavar="PNG", help="output image")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from PIL import Image
+
+    from stimuli.build import parse_resolution
+    from stimuli.errors import StimuliError
+    from stimuli.render import still
+
+    res = parse_resolution(args.resolution)
+    img = still(args.log, args.cycle, camera=args.camera, condition=args.condition,
+                resolution=res, defender=args.defender, antialias=args.antialias)
+    out = Path(args.out)
+    try:
+        if out.parent and not out.parent.exists():
+            out.parent.mkdir(parents=True)
+        Image.fromarray(img).save(out, format="PNG")
+    except (OSError, ValueError) as exc:
+        raise StimuliError(f"{out}: cannot write the image ({exc})") from exc
+    print(f"{out}: {res[0]}x{res[1]}, cycle {args.cycle}, camera {args.camera}, "
+          f"condition {args.condition}")
+    return 0
