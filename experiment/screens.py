@@ -100,6 +100,7 @@ class Display:
         self._ids = itertools.count(1)
         self.mouse = event.Mouse(win=win, visible=False)
         self.movie = None
+        self._clip_path = None
         h = defaults.TEXT_HEIGHT
         self._text = visual.TextStim(win, "", font=defaults.FONT, height=h, wrapWidth=1.3,
                                      color=defaults.TEXT_COLOUR, units="height")
@@ -206,8 +207,8 @@ class Display:
         """Open the clip (before the ready screen ends, so its first frame is decoded in time)."""
         self.unload_clip()
         w, h = self.win.size
-        aspect = w / h
-        self.movie = _make_movie(self.win, str(path), self.speed, aspect)
+        self._clip_path = Path(path)
+        self.movie = _make_movie(self.win, str(path), self.speed, w / h)
 
     def unload_clip(self) -> None:
         if self.movie is not None:
@@ -216,13 +217,22 @@ class Display:
 
     def play_clip(self, trial, viewing: int) -> list[tuple[float, float]]:
         """Play the loaded clip once from the start; return (flip time, pts) of every flip."""
+        if viewing > 0:
+            # A fresh player for every review: seek(0.0) + play() on a finished MovieStim
+            # (PsychoPy 2026.2.5, ffpyplayer) sometimes showed only one frame of the replay.
+            self.load_clip(self._clip_path)
         mov = self.movie
         self.begin("clip", trial=trial, viewing=viewing)
-        if viewing > 0:
-            mov.seek(0.0)
         mov.play()
         log = []
         while not mov.isFinished:
+            mov.draw()
+            t = self.frame()
+            log.append((t, float(mov.pts)))
+        # MovieStim (2026.2.5) stops as its clock reaches the duration, before the last frame's
+        # interval: keep the last frame up until the clip's full duration has passed.
+        end = log[0][0] + mov.duration / self.speed if log else 0.0
+        while log and log[-1][0] < end:
             mov.draw()
             t = self.frame()
             log.append((t, float(mov.pts)))

@@ -15,8 +15,8 @@ import re
 import socket
 import sys
 import time
-from dataclasses import asdict, dataclass, field
-from datetime import datetime, timedelta, timezone
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 
 from experiment import defaults
@@ -298,7 +298,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             display.text_screen("instructions", texts["instructions"].format(
                 colour_a=colour_name(sset.colours["A"], texts),
                 colour_b=colour_name(sset.colours["B"], texts),
-                n_practice=info["n_practice"], n_main=n_main), min_s=1.0)
+                n_practice=info["n_practice"], n_main=n_main,
+                clip_s=f"{max(c.frames / c.fps for c in sset.clips):.0f}"), min_s=1.0)
         elif remaining:
             display.text_screen("resume", texts["resume"].format(next=remaining[0].trial,
                                                                  total=len(trials)))

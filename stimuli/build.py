@@ -95,11 +95,13 @@ _GAMES: dict = {}
 
 
 def _renderer(width, height, antialias, goal_width):
-    from stimuli.render.renderer import Renderer
+    from stimuli.render.renderer import Renderer, yuv_ok
     key = (width, height, antialias, round(float(goal_width), 4))
     if key not in _RENDERERS:
         _RENDERERS.clear()       # one at a time: GL memory stays bounded
-        _RENDERERS[key] = Renderer(width, height, antialias=antialias, goal_width=goal_width)
+        # I420 straight from the GPU where the size allows (cheaper to read back and encode)
+        _RENDERERS[key] = Renderer(width, height, antialias=antialias, goal_width=goal_width,
+                                   output="yuv420p" if yuv_ok(width, height) else "rgba")
     return _RENDERERS[key]
 
 
@@ -134,6 +136,7 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
     """
     from PIL import Image
 
+    from stimuli.render.renderer import rgb, yuv420_to_rgb
     from stimuli.video import VideoWriter, kick_track, mux_audio, sha256_file, write_wav
 
     out_dir = Path(out_dir)
@@ -143,14 +146,15 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
     n_frames = len(motion.time)
     mid = n_frames // 2
     thumb = None
-    writer = VideoWriter(part, job.width, job.height, D.FPS, preset=job.preset, crf=job.crf,
-                         threads=job.threads)
+    writer = VideoWriter(part, job.width, job.height, D.FPS, pix_fmt=renderer.output,
+                         preset=job.preset, crf=job.crf, threads=job.threads)
     try:
         for k, frame in enumerate(renderer.frames(motion, job.camera, job.defender_side)):
             if k == mid:
-                img = Image.frombuffer("RGBA", (job.width, job.height), frame, "raw", "RGBA", 0, 1)
+                to_rgb = yuv420_to_rgb if renderer.output == "yuv420p" else rgb
+                img = Image.fromarray(np.ascontiguousarray(to_rgb(frame, job.width, job.height)))
                 h = max(1, round(D.THUMB_WIDTH * job.height / job.width))
-                thumb = img.convert("RGB").resize((D.THUMB_WIDTH, h), Image.LANCZOS)
+                thumb = img.resize((D.THUMB_WIDTH, h), Image.LANCZOS)
             writer.write(frame)
         info = writer.close()
     except BaseException:
@@ -160,8 +164,8 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
     rec = {"file": job.file, "sequence_id": job.sequence_id, "condition": job.condition,
            "frames": info["frames"], "fps": D.FPS, "width": job.width, "height": job.height,
            "duration_s": round(info["frames"] / D.FPS, 6), "sha256": sha256_file(final),
-           "frames_sha256": info["frames_sha256"],
-           "kicks": int(len(motion.kicks))}
+           "frames_sha256": info["frames_sha256"], "frames_format": renderer.output,
+           "kicks": int(len(motion.kicks)), "gl": _gl_info()}
     if job.sound:
         wav = final.with_suffix(".wav")
         times = [int(k[0]) / D.FPS for k in np.asarray(motion.kicks).reshape(-1, 4)]
@@ -455,12 +459,13 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "software": software,
         "settings": _settings(cycles, width, height, camera, antialias, preset, crf, sound,
-                              mux_sound, conditions, selection),
+                              mux_sound, conditions, selection,
+                              gl=(clips[0].get("gl") if clips else {}) or {}),
         "logs": [{"file": p.name, "sha256": log_sha[p.name]} for p in logs],
         "teams": _records(teams, ["team", "rank", "games", "wins", "draws", "losses",
                                   "goals_for", "goals_against", "points"]),
         "sequences": _sequences(table),
-        "clips": [{k: v for k, v in c.items() if k not in ("key",)} for c in clips],
+        "clips": [{k: v for k, v in c.items() if k not in ("key", "gl")} for c in clips],
         "contact_sheet": sheet,
     }
     _atomic_write(manifest_path, json.dumps(manifest, indent=2, default=_json_default).encode())
@@ -536,13 +541,10 @@ def _run_dask(executor: str, todo, out: Path, finished, bar) -> None:
 
 
 def _settings(cycles, width, height, camera, antialias, preset, crf, sound, mux_sound,
-              conditions, selection) -> dict:
+              conditions, selection, gl) -> dict:
+    # (the OpenGL strings come from the clip records: this process need not open a context)
     from stimuli.render.camera import parse as parse_camera
     kind, arg = parse_camera(camera)
-    try:
-        gl = _gl_info()
-    except StimuliError:
-        gl = {}
     return {
         "cycles": int(cycles), "fps": D.FPS, "frames_per_cycle": 2,
         "frames": 2 * int(cycles), "width": width, "height": height,
@@ -558,8 +560,10 @@ def _settings(cycles, width, height, camera, antialias, preset, crf, sound, mux_
                    "shadow_strength": D.SHADOW_STRENGTH, "gl": gl},
         "video": {"codec": "h264", "encoder": D.VIDEO_CODEC, "preset": preset, "crf": int(crf),
                   "pix_fmt": D.PIXEL_FORMAT, "faststart": True, "audio": False,
-                  "frames_sha256": "SHA-256 over the raw RGBA frames (top row first) given "
-                                   "to the encoder"},
+                  "colour": "BT.709 limited range (tagged)",
+                  "frames_sha256": "SHA-256 over the raw frames given to the encoder, in "
+                                   "order, in the clip's frames_format: yuv420p = I420 planes "
+                                   "converted on the GPU, rgba = RGBA rows top first"},
         "sound": {"wav": bool(sound), "muxed_copy": bool(mux_sound), "rate": D.SOUND_RATE,
                   "kick_sound_s": D.KICK_SOUND_S},
         "selection": {"cycles": selection.cycles, **selection.settings.as_dict()},

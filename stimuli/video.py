@@ -26,6 +26,9 @@ from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 
 
+FRAME_BYTES = {"yuv420p": 1.5, "rgba": 4, "rgb24": 3}
+
+
 def ffmpeg_exe() -> str:
     """Path of the ffmpeg binary (imageio-ffmpeg's, or ``$IMAGEIO_FFMPEG_EXE``)."""
     try:
@@ -48,7 +51,9 @@ class VideoWriter:
     path : output file (written as MP4 whatever its suffix).
     width, height : frame size; both even (yuv420p).
     fps : frames per second (default 20).
-    pix_fmt : layout of the frames given to :meth:`write` ('rgba' or 'rgb24').
+    pix_fmt : layout of the frames given to :meth:`write`: 'yuv420p' (I420, BT.709 limited
+        range, as :class:`stimuli.render.renderer.Renderer` makes with ``output='yuv420p'``),
+        'rgba' or 'rgb24' (converted by ffmpeg with the same BT.709 matrix).
     preset, crf : libx264 speed preset and quality.
     threads : encoder threads (None: ffmpeg's choice).
     queue_frames : frames buffered between the caller and the encoder.
@@ -67,15 +72,22 @@ class VideoWriter:
                                "(H.264 yuv420p)")
         self.path = Path(path)
         self.width, self.height, self.fps = int(width), int(height), int(fps)
-        self.bytes_per_frame = self.width * self.height * (4 if pix_fmt == "rgba" else 3)
+        if pix_fmt not in FRAME_BYTES:
+            raise StimuliError(f"pixel format {pix_fmt!r}: expected one of {', '.join(FRAME_BYTES)}")
+        self.pix_fmt = pix_fmt
+        self.bytes_per_frame = int(self.width * self.height * FRAME_BYTES[pix_fmt])
         self.frames = 0
         self._hash = hashlib.sha256()
         self.frames_sha256 = None
         cmd = [ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-y",
                "-f", "rawvideo", "-pix_fmt", pix_fmt, "-s", f"{self.width}x{self.height}",
-               "-r", str(self.fps), "-i", "pipe:0", "-an",
-               "-c:v", D.VIDEO_CODEC, "-preset", preset, "-crf", str(crf),
+               "-r", str(self.fps), "-i", "pipe:0", "-an"]
+        if pix_fmt != "yuv420p":      # RGB in: ffmpeg converts, with the same matrix
+            cmd += ["-vf", "scale=out_color_matrix=bt709:out_range=tv"]
+        cmd += ["-c:v", D.VIDEO_CODEC, "-preset", preset, "-crf", str(crf),
                "-pix_fmt", D.PIXEL_FORMAT, "-r", str(self.fps),
+               "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+               "-color_range", "tv",
                "-flags", "+bitexact", "-fflags", "+bitexact", "-map_metadata", "-1",
                "-movflags", "+faststart"]
         if threads:
@@ -111,7 +123,8 @@ class VideoWriter:
                 self._fail = exc
 
     def write(self, frame) -> None:
-        """Queue one frame (bytes-like, ``width * height * 4`` bytes for rgba)."""
+        """Queue one frame (bytes-like, ``width * height * 1.5 / 4 / 3`` bytes for yuv420p /
+        rgba / rgb24)."""
         if len(frame) != self.bytes_per_frame:
             raise StimuliError(f"frame of {len(frame)} bytes: expected {self.bytes_per_frame}")
         if self._fail is not None:

@@ -30,7 +30,7 @@ def test_clip_frames_shown_and_replay(window, clip40):
     from experiment.screens import Display, load_texts
     disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
     disp.load_clip(clip40)
-    for viewing in (0, 1):                      # first viewing, then a review via seek(0)+play
+    for viewing in (0, 1, 2):                   # first viewing, then two reviews
         log = disp.play_clip(None, viewing)
         shown = {round(p * 20) for _, p in log}
         assert len(shown) >= defaults.MIN_FRAME_SHARE * 40, sorted(shown)

@@ -57,22 +57,35 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0)
         step = np.zeros(heading.shape)
         step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
-        pose = gait.world_pose(params, root, heading, travel, hold=True,
-                               breaks=step > D.TELEPORT_M / 2)
+        # faster than running (server moves, kick shifts): the feet glide along, also for
+        # 2 frames before and after, instead of being held or clamped
+        glide = step > D.GLIDE_M_PER_FRAME
+        near = glide.copy()
+        for d in (1, 2):
+            near[d:] |= glide[:-d]
+            near[:-d] |= glide[d:]
+        glide = near
+        pose = gait.world_pose(params, root, heading, travel, hold=True, breaks=glide)
     else:
         pose = gait.world_pose(gait.neutral_params((fe, p)), root, heading, heading, hold=False)
+        glide = None
     pose["heading"] = heading.copy()
+    anchors = None
     if kick_on:
-        kk.apply_kicks(pose, ev, heading, root, radius)
-        # the body turns towards the kicks and back no faster than it may turn otherwise
-        limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0))
+        _, anchors = kk.apply_kicks(pose, ev, heading, root, radius)
+        # turning towards a kick while the body turns anyway: keep the torso's turn rate human
+        # (the feet keep their targets, so the contacts stay exact)
+        limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0), D.MAX_KICK_TURN_DEG_PER_FRAME)
         delta = hd.wrap(limited - pose["heading"])
         for key in ("heading", "pelvis_yaw", "torso_yaw"):
             pose[key] = pose[key] + delta
+    if run_on or kick_on:
+        gait.limit_foot_speed(pose, free=glide, anchors=anchors)
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
-    joints = body.pose_joints(flat).reshape(b - a, p, len(body.JOINT_NAMES), 3)
+    joints = np.ascontiguousarray(body.pose_joints(flat, dtype=np.float32)).reshape(
+        b - a, p, len(body.JOINT_NAMES), 3)
     if kick_on and ev.size:
         shown = (ev.frame >= a) & (ev.frame < b)
         kicks = np.stack([ev.frame[shown] - a, ev.player[shown], ev.foot[shown],
@@ -86,7 +99,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         cycle=tl.start + np.arange(f) / 2.0,
         players=tl.players,
         joint_names=np.array(body.JOINT_NAMES),
-        joints=joints.astype(np.float32),
+        joints=joints,
         root=root[a:b].astype(np.float64),
         heading=deg(pose["heading"][a:b]),
         head_yaw=deg(head_yaw[a:b]),

@@ -156,48 +156,73 @@ def foot_lowest_offset(pitch):
     return np.min(np.stack(corners), axis=0)
 
 
-def pose_joints(pose: dict) -> np.ndarray:
+def _frame_vec(cy, sy, cp, sp, v):
+    """Components (x, y, z) of local vector ``v`` (3 floats) under yaw/pitch (cos/sin given)."""
+    x = v[0] * cp + v[2] * sp
+    z = -v[0] * sp + v[2] * cp
+    return x * cy - v[1] * sy, x * sy + v[1] * cy, z
+
+
+def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
     """Joints (N, J, 3) of poses given as flat parameter arrays (N = frames x players).
 
     Keys: ``pelvis`` (N, 3); ``pelvis_yaw``, ``torso_yaw``, ``torso_lean`` (rad); per side
     (``l_``/``r_``): ``ankle`` (N, 3) target, ``foot_yaw``, ``foot_pitch``, ``shoulder_flex``
     (forward swing), ``shoulder_abd`` (away from the body), ``elbow`` (flexion), all radians.
+    Computed component by component (x, y, z as separate arrays) for speed.
     """
     pelvis = pose["pelvis"]
     n = pelvis.shape[0]
-    out = np.empty((n, len(JOINT_NAMES), 3))
-    out[:, J["pelvis"]] = pelvis
-    zero = np.zeros(n)
+    out = np.empty((len(JOINT_NAMES), 3, n), dtype=dtype)
+    px, py, pz = pelvis[:, 0], pelvis[:, 1], pelvis[:, 2]
+
+    def put(name, x, y, z):
+        o = out[J[name]]
+        o[0], o[1], o[2] = x, y, z
+
+    put("pelvis", px, py, pz)
     tyaw, lean = pose["torso_yaw"], pose["torso_lean"]
-    out[:, J["neck"]] = pelvis + yaw_pitch(tyaw, lean, np.array([0.0, 0.0, TORSO]))
-    out[:, J["head"]] = out[:, J["neck"]] + yaw_pitch(tyaw, 0.4 * lean, np.array([0.0, 0.0, NECK]))
-    out[:, J["head_top"]] = out[:, J["head"]] + np.array([0.0, 0.0, HEAD])  # head kept upright
-    rt = rot_yaw_pitch(tyaw, lean)
-    for side, s in (("l", 1.0), ("r", -1.0)):
-        sh = pelvis + yaw_pitch(tyaw, lean, np.array([0.0, s * SHOULDER_HALF_WIDTH, SHOULDER_UP]))
-        flex, abd, elb = pose[f"{side}_shoulder_flex"], s * pose[f"{side}_shoulder_abd"], pose[f"{side}_elbow"]
+    cy, sy, cp, sp = np.cos(tyaw), np.sin(tyaw), np.cos(lean), np.sin(lean)
+    # the torso leans forward: the neck sits TORSO along the tilted up axis
+    nx, ny = TORSO * sp * cy, TORSO * sp * sy
+    neck = (px + nx, py + ny, pz + TORSO * cp)
+    put("neck", *neck)
+    l4 = 0.4 * lean
+    s4, c4 = np.sin(l4), np.cos(l4)
+    head = (neck[0] + NECK * s4 * cy, neck[1] + NECK * s4 * sy, neck[2] + NECK * c4)
+    put("head", *head)
+    put("head_top", head[0], head[1], head[2] + HEAD)           # head kept upright
+    pyaw = pose["pelvis_yaw"]
+    cpy, spy = np.cos(pyaw), np.sin(pyaw)
+    for side, sgn in (("l", 1.0), ("r", -1.0)):
+        shx, shy, shz = _frame_vec(cy, sy, cp, sp, (0.0, sgn * SHOULDER_HALF_WIDTH, SHOULDER_UP))
+        sh = (px + shx, py + shy, pz + shz)
+        flex, abd, elb = pose[f"{side}_shoulder_flex"], sgn * pose[f"{side}_shoulder_abd"], pose[f"{side}_elbow"]
         # upper arm in the torso frame: hanging (0,0,-1), abducted about front, swung about left
         ca, sa = np.cos(abd), np.sin(abd)
         cf, sf = np.cos(flex), np.sin(flex)
-        ua = np.stack([sf * ca, sa, -cf * ca], -1)
         ce, se = np.cos(flex + elb), np.sin(flex + elb)
-        fa = np.stack([se * ca, sa, -ce * ca], -1)
-        ua_w = np.einsum("nij,nj->ni", rt, ua)
-        fa_w = np.einsum("nij,nj->ni", rt, fa)
-        out[:, J[f"{side}_shoulder"]] = sh
-        out[:, J[f"{side}_elbow"]] = sh + UPPER_ARM * ua_w
-        out[:, J[f"{side}_wrist"]] = out[:, J[f"{side}_elbow"]] + FOREARM * fa_w
-        out[:, J[f"{side}_fingers"]] = out[:, J[f"{side}_wrist"]] + HAND * fa_w
-        hip = pelvis + yaw_pitch(pose["pelvis_yaw"], zero, np.array([0.0, s * HIP_HALF_WIDTH, 0.0]))
+        ua = _frame_vec(cy, sy, cp, sp, (sf * ca, sa, -cf * ca))
+        fa = _frame_vec(cy, sy, cp, sp, (se * ca, sa, -ce * ca))
+        el = tuple(sh[i] + UPPER_ARM * ua[i] for i in range(3))
+        wr = tuple(el[i] + FOREARM * fa[i] for i in range(3))
+        put(f"{side}_shoulder", *sh)
+        put(f"{side}_elbow", *el)
+        put(f"{side}_wrist", *wr)
+        put(f"{side}_fingers", *(wr[i] + HAND * fa[i] for i in range(3)))
+        hip = np.stack([px - sgn * HIP_HALF_WIDTH * spy, py + sgn * HIP_HALF_WIDTH * cpy, pz], -1)
         fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
-        pole = np.stack([np.cos(fyaw), np.sin(fyaw), zero], -1)
+        cfy, sfy = np.cos(fyaw), np.sin(fyaw)
+        pole = np.stack([cfy, sfy, np.zeros(n)], -1)
         knee, ankle = leg_ik(hip, pose[f"{side}_ankle"], pole)
-        out[:, J[f"{side}_hip"]] = hip
-        out[:, J[f"{side}_knee"]] = knee
-        out[:, J[f"{side}_ankle"]] = ankle
-        out[:, J[f"{side}_heel"]] = ankle + yaw_pitch(fyaw, fpitch, HEEL)
-        out[:, J[f"{side}_toe"]] = ankle + yaw_pitch(fyaw, fpitch, TOE)
-    return out
+        put(f"{side}_hip", hip[:, 0], hip[:, 1], hip[:, 2])
+        put(f"{side}_knee", knee[:, 0], knee[:, 1], knee[:, 2])
+        put(f"{side}_ankle", ankle[:, 0], ankle[:, 1], ankle[:, 2])
+        cfp, sfp = np.cos(fpitch), np.sin(fpitch)
+        for name, off in (("heel", HEEL), ("toe", TOE)):
+            ox, oy, oz = _frame_vec(cfy, sfy, cfp, sfp, off)
+            put(f"{side}_{name}", ankle[:, 0] + ox, ankle[:, 1] + oy, ankle[:, 2] + oz)
+    return out.transpose(2, 0, 1)
 
 
 # -- segment frames (shared by the BVH export, the fidelity checks and the renderer) -------------

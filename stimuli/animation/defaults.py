@@ -13,23 +13,27 @@ CYCLE_DT = 0.1                # seconds per simulation cycle (rcssserver)
 LOOKAHEAD_CYCLES = 2          # cycles of look-ahead (and look-back) for smoothing: 0.2 s delay
 PREROLL_CYCLES = 10           # cycles animated before the first shown frame (gait phase, kicks)
 POSTROLL_CYCLES = 4           # cycles animated after the last shown frame (kicks, smoothing)
+GLIDE_M_PER_FRAME = 0.55      # faster than 11 m/s (server moves, kick shifts): feet are not held
 TELEPORT_M = 2.5              # a jump longer than this within one cycle is a server 'move'
 
 # -- orientation -------------------------------------------------------------------------------
 # Weights of the circular mean of the body direction over the frames k-4 .. k+4 (cycles c-2 .. c+2).
 HEADING_WEIGHTS = (1, 2, 3, 4, 5, 4, 3, 2, 1)
-MAX_TURN_DEG_PER_FRAME = 30.0  # the drawn body turns at most 600 deg/s (a quick human half turn)
+MAX_TURN_DEG_PER_FRAME = 25.0  # the drawn body turns at most 500 deg/s (a quick human half turn)
+MAX_KICK_TURN_DEG_PER_FRAME = 30.0  # ... and with a kick's turn added (catches up with the body)
 NECK_LIMIT_DEG = 100.0        # the drawn head never turns further than this from the torso
 
 # -- locomotion --------------------------------------------------------------------------------
 RUN_TABLE_LENGTH = 4.10       # the paper's 30 running keyframes move the player 4.10 m
 N_KEYFRAMES = 30              # keyframes per table (a right step, then a left step)
 WALK_TABLE_LENGTH = 1.30      # our walking table: two steps over 1.30 m
-MAX_STEPS_PER_S = 5.0         # human stepping limit: the posture index never advances faster
+MAX_STEPS_PER_S = 5.0         # human stepping limit (the fidelity check)
+CADENCE_CAP_STEPS_PER_S = 4.5 # the posture index never advances faster (a margin below 5)
 STAND_SPEED = (0.25, 0.9)     # m/s: standing below the first, no standing weight above the second
 RUN_SPEED = (2.2, 3.4)        # m/s: walking below the first, running above the second
-TURN_STEP_M = 0.25            # turning on the spot by 1 rad counts like moving this far (steps)
+TURN_STEP_M = 0.15            # turning on the spot by 1 rad counts like moving this far (steps)
 BLEND_HALF_WINDOW = 6         # frames: stand/walk/run weights are averaged over +-6 frames
+MAX_FOOT_STEP_M = 0.50        # an ankle moves at most this far relative to the pelvis per frame
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 
 
@@ -59,7 +63,7 @@ KICK_BALL_AHEAD = 0.25       # ideal ball position in front of the kicker (pelvi
 KICK_BALL_SIDE = 0.13         # ... and to the side of the kicking leg (m)
 SUPPORT_SIDE = 0.21           # the supporting foot is planted this far beside the ball
 SUPPORT_BACK = 0.06           # ... and this far behind its centre
-KICK_BODY_TURN_DEG = 45.0     # the body turns towards the kick direction by at most this much
+KICK_BODY_TURN_DEG = 30.0     # the body turns towards the kick direction by at most this much
 KICK_FOOT_TURN_DEG = 45.0     # the kicking foot points at most this far away from the body
 KICK_SIDE_BIAS = 0.05         # ball this far or less left of the kick line: the right foot kicks
 

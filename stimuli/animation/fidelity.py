@@ -161,10 +161,13 @@ def measure(m: Motion, game=None) -> dict:
     dy = m.joints[..., 1] - m.root[..., None, 1]
     local = np.stack([dx * np.cos(h) + dy * np.sin(h), -dx * np.sin(h) + dy * np.cos(h),
                       m.joints[..., 2]], -1)
-    dev = np.linalg.norm(local - local[:1], axis=-1).max(axis=-1)            # (F, P)
     in_kick = kick_mask(m, width=KICK_WINDOW)
     if game is not None:
         in_kick |= kick_mask(m, *_log_kick_frames(m, game), width=KICK_WINDOW)
+    # reference pose: each player's first frame outside kicks
+    ref_frame = np.where((~in_kick).any(axis=0), (~in_kick).argmax(axis=0), 0)
+    ref = local[ref_frame, np.arange(local.shape[1])]
+    dev = np.linalg.norm(local - ref[None], axis=-1).max(axis=-1)            # (F, P)
     out["pose_change_m_max"] = float(dev.max())
     out["pose_change_outside_kicks_m_max"] = float(dev[~in_kick].max()) if (~in_kick).any() else 0.0
     return out

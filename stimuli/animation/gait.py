@@ -42,19 +42,29 @@ class GaitTable:
     arrays: dict
     lateral: np.ndarray
 
-    def at(self, phase: np.ndarray) -> dict:
-        """Blend the two keyframes nearest to ``phase`` in [0, 1) (posture index / length)."""
+    def at(self, phase: np.ndarray, keys=None) -> dict:
+        """Blend the two keyframes nearest to ``phase`` in [0, 1) (posture index / length).
+
+        The keyframe f- below the posture and f+ above it are weighted by proximity
+        (inbetweening); ``keys`` limits the result to some parameters."""
+        keys = list(self.arrays) if keys is None else list(keys)
         k = self.gains.size
         x = (phase % 1.0) * k
-        i0 = np.floor(x).astype(np.int64) % k
+        fl = np.floor(x)
+        i0 = fl.astype(np.int64) % k
         i1 = (i0 + 1) % k
-        a = x - np.floor(x)
+        a = (x - fl)[..., None]
+        # one gather of all wanted parameters (columns of a keyframe matrix)
+        cols, spans = [], {}
+        for key in keys:
+            arr = self.arrays[key].reshape(k, -1)
+            spans[key] = (sum(c.shape[1] for c in cols), arr.shape[1], self.arrays[key].ndim)
+            cols.append(arr)
+        mat = np.concatenate(cols, axis=1)
+        v = mat[i0] * (1 - a) + mat[i1] * a
         out = {}
-        for key, arr in self.arrays.items():
-            if arr.ndim == 2:
-                out[key] = arr[i0] * (1 - a)[..., None] + arr[i1] * a[..., None]
-            else:
-                out[key] = arr[i0] * (1 - a) + arr[i1] * a
+        for key, (start, width, ndim) in spans.items():
+            out[key] = v[..., start:start + width] if ndim == 2 else v[..., start]
         return out
 
 
@@ -153,8 +163,8 @@ TOE_OUT = np.radians(np.array([6.0, -6.0]))   # feet turned slightly outwards
 
 
 def posture_advance(dist, stride):
-    """Advance of the phase (posture index / table length) per frame, capped at 5 steps/s."""
-    cap = D.MAX_STEPS_PER_S * D.FRAME_DT / 2.0   # two steps per gait cycle
+    """Advance of the phase (posture index / table length) per frame, capped at 4.5 steps/s."""
+    cap = D.CADENCE_CAP_STEPS_PER_S * D.FRAME_DT / 2.0   # two steps per gait cycle
     return np.minimum(dist / np.maximum(stride, 1e-3), cap)
 
 
@@ -211,12 +221,12 @@ def _warp(local, duty, table):
 
 def _table_per_foot(table, local, duty, phase):
     """Evaluate ``table`` with each foot at its own warped phase; arms and body at ``phase``."""
-    out = table.at(phase)
-    for foot in (0, 1):
-        ph = (_warp(local[..., foot], duty[..., foot], table) + FOOT_OFFSET[foot]) % 1.0
-        per = table.at(ph)
-        for k in ("flat_x", "pivot_dx", "ankle_z", "pitch"):
-            out[k][..., foot] = per[k][..., foot]
+    foot_keys = ("flat_x", "pivot_dx", "ankle_z", "pitch")
+    out = table.at(phase, [k for k in table.arrays if k not in foot_keys])
+    per = [table.at((_warp(local[..., foot], duty[..., foot], table) + FOOT_OFFSET[foot]) % 1.0,
+                    foot_keys) for foot in (0, 1)]
+    for k in foot_keys:
+        out[k] = np.stack([per[0][k][..., 0], per[1][k][..., 1]], -1)
     return out
 
 
@@ -267,6 +277,10 @@ def neutral_params(shape):
     return p
 
 
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
 def _ffill_index(mask):
     """For each frame the index of the latest frame (<= it) where ``mask`` holds, else -1."""
     f = mask.shape[0]
@@ -310,11 +324,24 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
             held = contact & (start >= 0)
             s = np.where(held, start, 0)
             flat = np.where(held[..., None], flat[s, cols], flat)
+            fyaw_table = fyaw
             fyaw = np.where(held, fyaw[s, cols], fyaw)
         uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
         ankle = np.concatenate([flat + p["pivot_dx"][..., foot, None] * uf,
                                 p["ankle_z"][..., foot, None]], -1)
+        forced = np.zeros((f, n), bool)
         if hold:
+            # a held foot the hip can no longer reach (the body sped up during the stance)
+            # lifts off early: the rest of that stance becomes swing
+            hip_yaw = out["pelvis_yaw"]
+            side_sign = 1.0 if foot == 0 else -1.0
+            hip = np.concatenate([root + side_sign * body.HIP_HALF_WIDTH * np.stack(
+                [-np.sin(hip_yaw), np.cos(hip_yaw)], -1), p["pelvis_z"][..., None]], -1)
+            over = contact & (np.linalg.norm(ankle - hip, axis=-1) > body.LEG_REACH - 0.005)
+            if over.any():
+                last_over = _ffill_index(over)
+                forced = contact & (start >= 0) & (last_over >= start)
+                contact = contact & ~forced
             # the swing foot takes the held foot's offset from the table along, fading to zero
             table = np.concatenate([root + p["flat_x"][..., foot, None] * ut
                                     + p["lateral"][..., foot, None] * left
@@ -330,6 +357,11 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
             same = epoch[lst, cols] == epoch          # no server move since the lift-off
             fade = np.where(swing & same, 1.0 - _smooth(u), 0.0)
             ankle = np.where(swing[..., None], table + err[lst, cols] * fade[..., None], ankle)
+            # an early lift-off swings through the air, not along the ground
+            lift = np.where(forced, 0.08 * np.sin(np.pi * np.clip(u, 0, 1)), 0.0)
+            ankle[..., 2] += lift
+            yerr = _wrap(fyaw - fyaw_table)
+            fyaw = np.where(swing, fyaw_table + yerr[lst, cols] * fade, fyaw)
         out[f"{side}_ankle"] = ankle
         out[f"{side}_foot_yaw"] = fyaw
         out[f"{side}_foot_pitch"] = p["pitch"][..., foot].copy()
@@ -346,3 +378,52 @@ def keep_above_ground(pose):
         low = body.foot_lowest_offset(pose[f"{side}_foot_pitch"])
         a = pose[f"{side}_ankle"]
         a[..., 2] = np.maximum(a[..., 2], -low)
+
+
+def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, passes=40):
+    """Let no ankle move more than ``max_step`` (m) relative to the pelvis between two frames.
+
+    Quick accelerations of the log (0 to 9 m/s within a cycle) or quick kicks would otherwise
+    fling a foot. ``free`` (F, P) bool marks frames that may be jumped into (server moves);
+    ``anchors`` (F, P, 2) bool marks feet that must stay exactly where they are (kick
+    contacts): before an anchor the foot is pulled towards it instead. Vectorised passes over
+    all frames (each fixes the violations it finds); columns still violating after ``passes``
+    are finished frame by frame.
+    """
+    pel = pose["pelvis"]
+    rel = np.stack([pose["l_ankle"] - pel, pose["r_ankle"] - pel], axis=2)   # (F, P, 2, 3)
+    f, n = rel.shape[:2]
+    if f < 2:
+        return
+    jump_ok = (np.zeros((f - 1, n), bool) if free is None else free[1:])[..., None]
+    anc = np.zeros((f, n, 2), bool) if anchors is None else anchors
+    lim = max_step * 1.0001
+    changed = False
+    for _ in range(passes):
+        step = rel[1:] - rel[:-1]
+        dist = np.sqrt((step * step).sum(-1))
+        over = (dist > lim) & ~jump_ok
+        if not over.any():
+            break
+        changed = True
+        scale = (max_step / np.maximum(dist, 1e-12))[..., None]
+        fwd = over & ~anc[1:]
+        bwd = over & anc[1:] & ~anc[:-1]
+        nxt = rel[:-1] + step * scale
+        prv = rel[1:] - step * scale
+        rel[1:] = np.where(fwd[..., None], nxt, rel[1:])
+        rel[:-1] = np.where(bwd[..., None], prv, rel[:-1])
+    else:
+        # long chains (rare): finish the offending players sequentially
+        step = rel[1:] - rel[:-1]
+        dist = np.sqrt((step * step).sum(-1))
+        cols = np.flatnonzero(((dist > lim) & ~jump_ok).any(axis=(0, 2)))
+        for k in range(1, f):
+            st = rel[k, cols] - rel[k - 1, cols]
+            d = np.sqrt((st * st).sum(-1))[..., None]
+            keep = anc[k, cols][..., None] | jump_ok[k - 1, cols][..., None] | (d <= lim)
+            rel[k, cols] = np.where(keep, rel[k, cols],
+                                    rel[k - 1, cols] + st * (max_step / np.maximum(d, 1e-12)))
+    if changed:
+        pose["l_ankle"] = pel + rel[:, :, 0]
+        pose["r_ankle"] = pel + rel[:, :, 1]

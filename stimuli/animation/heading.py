@@ -45,18 +45,30 @@ def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS):
     return wrap(rate_limit(mean)), r
 
 
-def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME):
-    """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame."""
+def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=60):
+    """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame.
+
+    Each frame lags behind as little as the limit allows (a forward pass); computed as
+    vectorised passes that each fix the violations they find, finished frame by frame for the
+    players whose turns are still too fast after ``passes``."""
     lim = np.radians(max_deg_per_frame)
-    d = np.diff(angle_rad, axis=0)
-    if d.size == 0 or np.abs(d).max() <= lim:
-        return angle_rad
-    out = np.empty_like(angle_rad)
-    out[0] = angle_rad[0]
-    cur = angle_rad[0].copy()
-    for k in range(1, angle_rad.shape[0]):
-        cur = cur + np.clip(angle_rad[k] - cur, -lim, lim)
-        out[k] = cur
+    tol = lim * 1.0001
+    out = np.array(angle_rad, dtype=np.float64, copy=True)
+    if out.shape[0] < 2:
+        return out
+    for _ in range(passes):
+        d = out[1:] - out[:-1]
+        over = np.abs(d) > tol
+        if not over.any():
+            return out
+        # fix only the first violation of each run, so a lag carries on correctly
+        first = over & ~np.vstack([np.zeros((1,) + over.shape[1:], bool), over[:-1]])
+        out[1:] = np.where(first, out[:-1] + np.clip(d, -lim, lim), out[1:])
+    d = out[1:] - out[:-1]
+    cols = np.flatnonzero((np.abs(d) > tol).any(axis=0))
+    x = np.asarray(angle_rad, dtype=np.float64)
+    for k in range(1, out.shape[0]):
+        out[k, cols] = out[k - 1, cols] + np.clip(x[k, cols] - out[k - 1, cols], -lim, lim)
     return out
 
 

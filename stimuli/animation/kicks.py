@@ -203,6 +203,39 @@ def root_shift(ev: KickEvents, root_log: np.ndarray) -> np.ndarray:
     return shift
 
 
+LUNGE_RAMP = (0.3, 0.8)   # lunge weights of the 2 frames before (reversed: after) its hold
+
+
+def lunge_field(ev: KickEvents, shape) -> np.ndarray:
+    """(Fe, P, 2) pelvis offsets towards the ball: each kick's lunge, held from the frame
+    before its contact to its last follow-through frame, ramped over 2 frames each side.
+
+    Kicks of one player are at least 4 frames apart, so at a contact frame only that kick's
+    lunge counts (exact contact); between two quick kicks the lunges blend over 3 frames."""
+    fe, p = shape
+    out = np.zeros((fe, p, 2))
+    if ev.size == 0:
+        return out
+    nr = len(LUNGE_RAMP)
+    length = ev.end - ev.frame + 2                        # frames c-1 .. end
+    width = int(length.max()) + 2 * nr
+    j = np.arange(width)[None, :]
+    frames = (ev.frame - 1 - nr)[:, None] + j
+    w = np.zeros(frames.shape)
+    w[:, :nr] = LUNGE_RAMP
+    k = j - nr
+    w[(k >= 0) & (k < length[:, None])] = 1.0
+    after = k - length[:, None]
+    for i, r in enumerate(LUNGE_RAMP[::-1]):
+        w[after == i] = r
+    ok = (frames >= 0) & (frames < fe) & (w > 0)
+    pl = np.broadcast_to(ev.player[:, None], frames.shape)
+    sw = np.zeros((fe, p))
+    np.add.at(sw, (frames[ok], pl[ok]), w[ok])
+    np.add.at(out, (frames[ok], pl[ok]), (w[..., None] * ev.lunge[:, None, :])[ok])
+    return out / np.maximum(sw, 1.0)[..., None]
+
+
 # toe target of the kicking foot relative to the contact point (along the kick, height, pitch)
 _BACK = (-0.45, 0.30, np.radians(60.0))
 _DOWN = (-0.22, 0.14, np.radians(35.0))
@@ -269,12 +302,17 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     The kicking foot's targets move with the player's root (they are exact at contact); the
     supporting foot stays planted at the contact and the follow-through frame.
 
-    Returns the kick weight (Fe, P) in [0, 1] (1 while a kick's own frames are shown).
+    Returns the kick weight (Fe, P) in [0, 1] (1 while a kick's own frames are shown) and
+    the anchors (Fe, P, 2) bool: the kicking foot at each contact frame.
     """
     fe, p = heading.shape
     weight = np.zeros((fe, p))
+    anchors = np.zeros((fe, p, 2), bool)
     if ev.size == 0:
-        return weight
+        return weight, anchors
+    ok = (ev.frame >= 0) & (ev.frame < fe)
+    anchors[ev.frame[ok], ev.player[ok], ev.foot[ok]] = True
+    lunge = lunge_field(ev, (fe, p))
     frames, w = _window(ev, D.KICK_RAMP_IN, D.KICK_RAMP_OUT)
     rel = frames - ev.frame[:, None]
     valid = (frames >= 0) & (frames < fe) & (w > 0)
@@ -293,12 +331,15 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
     n = np.stack([-u[:, 1], u[:, 0]], -1)
     sgn = np.where(ev.foot == 0, 1.0, -1.0)
-    h_c = heading[ev.frame, ev.player]
+    # the body turns towards the kick by at most KICK_BODY_TURN_DEG from its own (moving)
+    # direction, the kicking foot points along the kick as far as the hip allows
     lim = np.radians(D.KICK_BODY_TURN_DEG)
-    body_yaw = h_c + np.clip(wrap(ev.direction - h_c), -lim, lim)
+    h_w = heading[fcl, pl]                                              # (E, W)
+    h_c = heading[ev.frame, ev.player]
+    body_yaw = h_w + np.clip(wrap(ev.direction - h_c), -lim, lim)[:, None]
     flim = np.radians(D.KICK_FOOT_TURN_DEG)
-    foot_yaw = body_yaw + np.clip(wrap(ev.direction - body_yaw), -flim, flim)
-    kick_ankle = toe - body.yaw_pitch(foot_yaw[:, None], kpitch, body.TOE)
+    foot_yaw = body_yaw + np.clip(wrap(ev.direction[:, None] - body_yaw), -flim, flim)
+    kick_ankle = toe - body.yaw_pitch(foot_yaw, kpitch, body.TOE)
     support = ev.ball - D.SUPPORT_BACK * u - (sgn * D.SUPPORT_SIDE)[:, None] * n
     support = np.concatenate([support, np.full((ev.size, 1), body.ANKLE_HEIGHT)], -1)
     pelvis_z = np.where(rel == 0, 0.87, np.where(rel < 0, 0.89, 0.90))
@@ -327,7 +368,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
             else:
                 pose[key][fi, pi] = base + ww * (target - base)
 
-        by = body_yaw[ei]
+        by = body_yaw[sel]
         mix("pelvis_yaw", by, angle=True)
         mix("torso_yaw", by, angle=True)
         mix("torso_lean", lean[sel])
@@ -336,7 +377,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
         moved3 = np.concatenate([moved, np.zeros((moved.shape[0], 1))], -1)
         rj = rel[sel]
         anchor = np.where((rj == 0) | (rj == 1), 0.0, np.where(rj == 2, 0.5, 1.0))[:, None]
-        mix("pelvis", np.concatenate([root_xy + ev.lunge[ei], pelvis_z[sel][:, None]], -1))
+        mix("pelvis", np.concatenate([root_xy + lunge[fi, pi], pelvis_z[sel][:, None]], -1))
         if "heading" in pose:
             mix("heading", by, angle=True)
         kf = ev.foot[ei]
@@ -344,7 +385,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
             kicking = kf == foot
             tgt_ankle = np.where(kicking[:, None], kick_ankle[sel] + moved3,
                                  support[ei] + anchor * moved3)
-            tgt_yaw = np.where(kicking, foot_yaw[ei], by)
+            tgt_yaw = np.where(kicking, foot_yaw[sel], by)
             tgt_pitch = np.where(kicking, kpitch[sel], 0.0)
             mix(f"{side}_ankle", tgt_ankle)
             mix(f"{side}_foot_yaw", tgt_yaw, angle=True)
@@ -354,7 +395,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
             ww_full = ww
             ww = 0.6 * ww_full
             mix(f"{side}_shoulder_flex", np.where(kicking, np.radians(-20.0), np.radians(25.0)))
-            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(25.0), np.radians(35.0)))
+            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(20.0), np.radians(25.0)))
             mix(f"{side}_elbow", np.full(kf.shape, np.radians(60.0)))
             ww = ww_full
-    return weight
+    return weight, anchors

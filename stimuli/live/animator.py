@@ -87,6 +87,7 @@ class Animator:
         self.next_step: int | None = None
         self.phase: np.ndarray | None = None
         self.calls = 0
+        self.passes = 0
         self.steps_done = 0
         self.seconds = 0.0
         self.radius = 0.085
@@ -97,6 +98,16 @@ class Animator:
                                f"{', '.join(CONDITIONS)}")
         self.condition = condition
         self.phase = None
+
+    def _phase_at(self, cycle: float):
+        """The last window's gait phase (22,) at ``cycle`` (None: start afresh)."""
+        if self.phase is None:
+            return None
+        start, full = self.phase
+        k = int(round(2 * (cycle - start)))
+        if not 0 <= k < len(full):
+            return None
+        return full[k].copy()
 
     def reset(self, step: int):
         """Start again at ``step`` (seek, new game): the gait starts afresh."""
@@ -115,16 +126,30 @@ class Animator:
         lo = max(0, s - D.HISTORY_STEPS)
         hi = min(known, upto + AD.POSTROLL_CYCLES + 1)
         game = self.game_of(lo, hi)
-        phase0 = None if self.phase is None else self.phase
-        m = animate(game, s, n, self.condition, phase0=phase0)
-        self.radius = float(m.ball_radius)
+        m = animate(game, s, n, self.condition, phase0=self._phase_at(s - AD.PREROLL_CYCLES))
         slots = np.array([slot_of(p[0], int(p[1:])) for p in m.players], dtype=np.int64)
+        if m.extended_phase is not None and self.phase is not None:
+            # The first frames of a window see its edge (smoothing windows cut short), so
+            # the gait there advances a little differently than in the previous window. The
+            # phase is linear in phase0: shift it so that it agrees with the previous window
+            # at an interior frame (after the edge), and animate again: seamless.
+            k0 = 2 * D.SEAM_CYCLES
+            c0 = m.extended_start + D.SEAM_CYCLES
+            want = self._phase_at(c0)
+            delta = np.zeros(N_SLOTS)
+            if want is not None:
+                delta[slots] = (want[slots] - m.extended_phase[k0] + 0.5) % 1.0 - 0.5
+            if np.abs(delta).max() > 1e-6:
+                base = self._phase_at(s - AD.PREROLL_CYCLES)
+                if base is None:
+                    base = (np.arange(N_SLOTS) * 0.618034) % 1.0
+                m = animate(game, s, n, self.condition, phase0=(base + delta) % 1.0)
+                self.passes += 1
+        self.radius = float(m.ball_radius)
         if m.extended_phase is not None:
-            # the gait phase at the next window's first extended frame (its pre-roll start)
-            k = int(round(2 * ((s + n - AD.PREROLL_CYCLES) - m.extended_start)))
-            ph = (np.arange(N_SLOTS) * 0.618034) % 1.0 if self.phase is None else self.phase.copy()
-            ph[slots] = m.extended_phase[min(max(k, 0), len(m.extended_phase) - 1)]
-            self.phase = ph
+            full = np.tile((np.arange(N_SLOTS) * 0.618034) % 1.0, (len(m.extended_phase), 1))
+            full[:, slots] = m.extended_phase
+            self.phase = (m.extended_start, full)
         else:
             self.phase = None
         kick_frames = np.zeros(m.n_frames, np.int64)
@@ -366,6 +391,8 @@ class Pipeline:
                 upto = min(src.n_steps, self.anim.next_step + D.PLAYBACK_CHUNK)
                 for f in self.anim.advance(upto, src.n_steps):
                     due = src.time_of(f.step)
+                    if src.paused:       # paused: show the frame it stands at, no other
+                        due = now if f.step <= src.s0 + 1e-9 else float("inf")
                     self.pending.append((due, f, due))
             if timeout > 0:
                 time.sleep(min(timeout, 0.005))

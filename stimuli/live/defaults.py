@@ -24,6 +24,9 @@ LOOKAHEAD_STEPS = 2
 #: Steps of game history kept in each incremental animation window (before the first new
 #: step): covers the animation engine's pre-roll so the gait phase chains seamlessly.
 HISTORY_STEPS = 16
+#: Chained windows agree in gait phase at this many cycles after a window's first frame
+#: (past the frames whose smoothing sees the window's edge).
+SEAM_CYCLES = 4
 #: Log playback: steps animated ahead in one call (all data are known).
 PLAYBACK_CHUNK = 10
 

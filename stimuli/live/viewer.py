@@ -134,6 +134,7 @@ class Viewer:
         self.render_hz = 0.0
         self.record = None
         self.seq = 0
+        self.last_viewproj = None
         self._start_pipeline()
         try:
             self._open_window(visible, antialias)
@@ -154,13 +155,6 @@ class Viewer:
                                 args=(self.spec, self.buffer.name, self.control,
                                       self.stop_event, ready), daemon=True)
         self.proc.start()
-        # the window process draws with what the animation leaves: the animation must never
-        # fall behind the input, a slow frame is only dropped (Mesa's threads inherit this)
-        try:
-            import os
-            os.nice(5)
-        except (OSError, AttributeError):
-            pass
         try:
             status = ready.get(timeout=120)
         except Exception:
@@ -365,7 +359,8 @@ class Viewer:
         if not rec["live"] and abs(float(rec["speed"]) - 1.0) > 1e-3:
             flags.append(f"x{float(rec['speed']):g}")
         score = f"{int(rec['score'][0])} : {int(rec['score'][1])}"
-        right = (f"{mins:02d}:{secs:02d}   cycle {cyc}   {mode.replace('_', ' ')}"
+        right = (f"{mins:02d}:{secs:02d}   {'cycle ' if w >= 960 else ''}{cyc}   "
+                 f"{mode.replace('_', ' ')}"
                  + ("   " + " ".join(flags) if flags else ""))
         font = self.top.font
         sw = font.getlength(score)
@@ -374,9 +369,9 @@ class Viewer:
                       (right, int(w - 14 - font.getlength(right)), white)])
         delay = np.median(self.delays[-50:]) if self.delays else float("nan")
         status = (f"input {float(rec['input_hz']):4.1f} Hz | animation {float(rec['anim_hz']):4.1f}"
-                  f" fps ({float(rec['anim_ms']):.1f} ms/call) | render {self.render_hz:4.1f} fps |"
-                  f" show-to-display {delay:.2f} s | {getattr(self, 'view_label', self.camera)} |"
-                  f" detail {CONDITIONS[int(rec['condition'])]}"
+                  f" fps ({float(rec['anim_ms']):.0f} ms/call) | render {self.render_hz:4.1f} fps"
+                  f" | delay {delay:.2f} s | {getattr(self, 'view_label', self.camera)} |"
+                  f" {CONDITIONS[int(rec['condition'])]}"
                   f"{' | stamina' if self.show_stamina else ''}"
                   f"{'' if self.sound.available and self.sound_on else ' | no sound'}")
         msg = rec["message"].decode(errors="replace")
@@ -407,6 +402,7 @@ class Viewer:
                 eye, target, np.array([0.0, 0.0, 1.0]))
             boxes, ball = self._geometry(rec, present, ids)
             self.renderer._draw(vp, eye, boxes, ball)
+            self.last_viewproj = vp
         ctx.screen.use()
         ctx.viewport = (0, 0, fbw, fbh)
         ctx.disable(ctx.DEPTH_TEST | ctx.CULL_FACE)

@@ -16,11 +16,14 @@ Per frame, on one moderngl (EGL) context:
    pixels outside (where there is no geometry edge);
 3. read-back into one of two pixel buffers: frame k is fetched while frame k+1 renders.
 
-Frames are RGBA (alpha always 255): reading 4 bytes a pixel is a plain copy, 3 is a
-conversion. :func:`rgb` drops the alpha where RGB is needed.
+Frames come as ``output='rgba'`` (alpha always 255; reading 4 bytes a pixel is a plain copy,
+3 would be a conversion) or ``output='yuv420p'``: the planar I420 layout H.264 is encoded
+from, converted on the GPU (BT.709, limited range; see ``scene.YUV_FS``), 1.5 bytes a pixel.
+:func:`rgb` and :func:`yuv420_to_rgb` turn either into an RGB array.
 """
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import numpy as np
@@ -45,6 +48,28 @@ def rgb(frame: bytes, width: int, height: int) -> np.ndarray:
     return np.frombuffer(frame, np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
+def yuv420_to_rgb(frame: bytes, width: int, height: int) -> np.ndarray:
+    """An I420 frame (BT.709 limited range) as an (height, width, 3) uint8 array."""
+    b = np.frombuffer(frame, np.uint8)
+    n = width * height
+    y = b[:n].reshape(height, width).astype(np.float64)
+    u = b[n:n + n // 4].reshape(height // 2, width // 2).astype(np.float64)
+    v = b[n + n // 4:n + n // 2].reshape(height // 2, width // 2).astype(np.float64)
+    u = np.repeat(np.repeat(u, 2, 0), 2, 1)
+    v = np.repeat(np.repeat(v, 2, 0), 2, 1)
+    yl = (y - 16) / 219
+    pb, pr = (u - 128) / 224, (v - 128) / 224
+    r = yl + 1.5748 * pr
+    bb = yl + 1.8556 * pb
+    g = (yl - 0.2126 * r - 0.0722 * bb) / 0.7152
+    return (np.clip(np.stack([r, g, bb], -1), 0, 1) * 255 + 0.5).astype(np.uint8)
+
+
+def yuv_ok(width: int, height: int) -> bool:
+    """Whether the GPU I420 packing works at this size (width % 8 == 0, height % 4 == 0)."""
+    return width % 8 == 0 and height % 4 == 0
+
+
 class Renderer:
     """Renders frames at one resolution; reuse it for many clips (context setup is paid once).
 
@@ -56,17 +81,25 @@ class Renderer:
     max_boxes : capacity of the instance buffer (22 players x 15 segments + goals fits).
     ctx : a moderngl context to draw with (default: the process's offscreen EGL context);
         the live viewer passes its window's context and shows ``main_tex``.
+    output : what :meth:`frames` yields: 'rgba' (4 bytes a pixel) or 'yuv420p' (I420,
+        BT.709 limited range, converted on the GPU; needs width % 8 == 0, height % 4 == 0).
     """
 
     def __init__(self, width: int = D.RESOLUTION[0], height: int = D.RESOLUTION[1], *,
                  antialias: str = D.ANTIALIAS, goal_width: float = D.GOAL_WIDTH,
-                 max_boxes: int = 512, ctx=None):
+                 max_boxes: int = 512, ctx=None, output: str = "rgba"):
         width, height = int(width), int(height)
         if width < 16 or height < 16 or width > 8192 or height > 8192:
             raise StimuliError(f"resolution {width}x{height}: width and height must be "
                                "between 16 and 8192 pixels")
         if antialias not in ANTIALIAS:
             raise StimuliError(f"antialias {antialias!r}: expected one of {', '.join(ANTIALIAS)}")
+        if output not in ("rgba", "yuv420p"):
+            raise StimuliError(f"output {output!r}: expected rgba or yuv420p")
+        if output == "yuv420p" and not yuv_ok(width, height):
+            raise StimuliError(f"output yuv420p at {width}x{height}: needs a width divisible "
+                               "by 8 and a height divisible by 4")
+        self.output = output
         self.width, self.height, self.antialias = width, height, antialias
         self.aspect = width / height
         self.goal_width = float(goal_width)
@@ -133,15 +166,30 @@ class Renderer:
             self.fbo_ms = ctx.framebuffer(
                 color_attachments=[self.ms_tex],
                 depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
-        self.frame_bytes = width * height * 4
+        if output == "yuv420p":
+            self.vao_yuv = []
+            for fs in (scene.YUV_Y_FS, scene.YUV_UV_FS):
+                prog = ctx.program(vertex_shader=scene.RESOLVE_VS, fragment_shader=fs)
+                prog["u_image"].value = 0
+                if "u_size" in prog:
+                    prog["u_size"].value = (width, height)
+                self.vao_yuv.append(ctx.vertex_array(prog, []))
+            self.yuv_rects = [(0, 0, width // 4, height), (0, height, width // 4, height // 2)]
+            self.fbo_read = ctx.framebuffer(
+                color_attachments=[ctx.renderbuffer((width // 4, height * 3 // 2), 4)])
+            self.frame_bytes = width * height * 3 // 2
+        else:
+            self.fbo_read = self.fbo_main
+            self.frame_bytes = width * height * 4
         self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
-        self.max_rects = 6
+        self.max_rects = int(os.environ.get('VRC_AA_RECTS', 6))
+        self.whole_clear = False
         self.boxes_per_player = 15
         self.last_rects: list = []
 
     def describe(self) -> dict:
         """Settings that change the frames (for the manifest)."""
-        return {"antialias": self.antialias, "samples": self.samples,
+        return {"antialias": self.antialias, "samples": self.samples, "output": self.output,
                 "goal_width": self.goal_width, "sun_direction": [float(v) for v in self.sun],
                 "ambient": D.AMBIENT, "shadow_strength": D.SHADOW_STRENGTH,
                 "ball_min_radius": D.BALL_MIN_RADIUS}
@@ -209,9 +257,13 @@ class Renderer:
         if not rects:
             return
         self.fbo_ms.use()
+        if self.whole_clear:
+            self.fbo_ms.scissor = None
+            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         for rect in rects:
             self.fbo_ms.scissor = rect
-            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
+            if not self.whole_clear:
+                self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
             self._draw_scene(vp, inv_vp, eye3, n, ball4)
         self.fbo_ms.scissor = None
         self.fbo_main.use()
@@ -221,15 +273,24 @@ class Renderer:
             self.vao_resolve.render(vertices=3)
         self.fbo_main.scissor = None
 
+    def _convert(self) -> None:
+        if self.output == "yuv420p":
+            self.fbo_read.use()
+            self.main_tex.use(0)
+            for vao, rect in zip(self.vao_yuv, self.yuv_rects):
+                self.fbo_read.scissor = rect
+                vao.render(vertices=3)
+            self.fbo_read.scissor = None
+
     def render(self, viewproj, eye, boxes, ball) -> bytes:
-        """One frame, synchronously: RGBA bytes, top row first."""
+        """One frame, synchronously: RGBA bytes, top row first (whatever ``output`` is)."""
         self._draw(viewproj, eye, boxes, ball)
         return self.fbo_main.read(components=4, alignment=1)
 
     # -----------------------------------------------------------------------------------
     def frames(self, motion, camera: str | cam.CameraPath = D.CAMERA, defender_side: str = "l",
                colours: dict | None = None, frames=None) -> Iterator[bytes]:
-        """Every frame of a clip as RGBA bytes, streamed (two frames in flight).
+        """Every frame of a clip as bytes (``output``), streamed (two frames in flight).
 
         Parameters
         ----------
@@ -247,8 +308,9 @@ class Renderer:
         pending = None
         for i, k in enumerate(ks):
             self._draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
+            self._convert()
             pbo = self.pbos[i % 2]
-            self.fbo_main.read_into(pbo, components=4, alignment=1)
+            self.fbo_read.read_into(pbo, components=4, alignment=1)
             if pending is not None:
                 yield pending.read()
             pending = pbo

@@ -502,3 +502,49 @@ void main() {{
     f_colour = vec4(({taps}).rgb * {1.0 / samples:.6f}, 1.0);
 }}
 """
+
+
+# Colour conversion for the encoder, on the GPU: the image is turned into the planar
+# yuv420p (I420) layout that libx264 takes, BT.709 limited range, packed four bytes per RGBA
+# texel (an output texture of width/4 x height*3/2). Rows 0..H-1 hold Y; then come U and V,
+# two chroma rows per texture row, each chroma sample the mean of a 2x2 pixel block. This
+# moves the conversion out of ffmpeg and cuts the read-back from 4 to 1.5 bytes a pixel.
+_YUV_COMMON = """
+#version 330
+uniform sampler2D u_image;     // RGBA, top row first
+uniform ivec2 u_size;          // image width, height
+out vec4 f_colour;
+const vec3 KY = vec3(0.2126, 0.7152, 0.0722);
+vec3 px(int x, int y) { return texelFetch(u_image, ivec2(x, y), 0).rgb; }
+"""
+# Y rows (drawn scissored to rows 0..H-1 of the output)
+YUV_Y_FS = _YUV_COMMON + """
+float luma(vec3 c) { return (16.0 + 219.0 * dot(c, KY)) / 255.0; }
+void main() {
+    int x = 4 * int(gl_FragCoord.x), y = int(gl_FragCoord.y);
+    f_colour = vec4(luma(px(x, y)), luma(px(x + 1, y)), luma(px(x + 2, y)), luma(px(x + 3, y)));
+}
+"""
+# U and V rows (drawn scissored to rows H..3H/2-1)
+YUV_UV_FS = _YUV_COMMON + """
+vec3 block(int cx, int cy) {   // mean of the 2x2 pixels under chroma sample (cx, cy)
+    int x = 2 * cx, y = 2 * cy;
+    return 0.25 * (px(x, y) + px(x + 1, y) + px(x, y + 1) + px(x + 1, y + 1));
+}
+void main() {
+    int i = int(gl_FragCoord.x);
+    int q = int(gl_FragCoord.y) - u_size.y;
+    int quarter = u_size.y / 4;
+    float red = q >= quarter ? 1.0 : 0.0;          // U plane first, then V
+    q -= int(red) * quarter;
+    int half_row = u_size.x / 8;                   // texels per chroma row
+    int cy = 2 * q + (i >= half_row ? 1 : 0);
+    int cx = 4 * (i - (i >= half_row ? half_row : 0));
+    vec3 c0 = block(cx, cy), c1 = block(cx + 1, cy), c2 = block(cx + 2, cy), c3 = block(cx + 3, cy);
+    // Cb = (B - Y) / 1.8556, Cr = (R - Y) / 1.5748, as dot products with the pixel
+    vec3 kb = (vec3(0.0, 0.0, 1.0) - KY) / 1.8556;
+    vec3 kr = (vec3(1.0, 0.0, 0.0) - KY) / 1.5748;
+    vec3 k = mix(kb, kr, red);
+    f_colour = (128.0 + 224.0 * vec4(dot(c0, k), dot(c1, k), dot(c2, k), dot(c3, k))) / 255.0;
+}
+"""

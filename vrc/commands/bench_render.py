@@ -26,6 +26,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--preset", default=D.VIDEO_PRESET, help="libx264 preset")
     parser.add_argument("--camera", default=D.CAMERA)
     parser.add_argument("--jobs", type=int, default=1, help="clips made at once (processes)")
+    parser.add_argument("--output", default="auto", choices=["auto", "yuv420p", "rgba"],
+                        help="frames handed to the encoder: I420 converted on the GPU, or "
+                             "RGBA converted by ffmpeg (auto: yuv420p where the size allows, "
+                             "as a build does)")
     parser.add_argument("--skip-render-only", action="store_true",
                         help="only time the end-to-end pipeline")
 
@@ -38,16 +42,17 @@ def _clip(args_tuple):
     import time
     from pathlib import Path
 
-    log, start, cycles, cond, w, h, aa, preset, camera, mode = args_tuple
+    log, start, cycles, cond, w, h, aa, preset, camera, mode, output = args_tuple
     from stimuli.animation import animate
     from stimuli.build import goal_width_of
     from stimuli.rcg import read_game
-    from stimuli.render.renderer import Renderer
+    from stimuli.render.renderer import Renderer, yuv_ok
     from stimuli.video import VideoWriter
 
     game = read_game(log)
     motion = animate(game, start, cycles, condition=cond)
-    r = Renderer(w, h, antialias=aa, goal_width=goal_width_of(game))
+    r = Renderer(w, h, antialias=aa, goal_width=goal_width_of(game),
+                 output=("yuv420p" if yuv_ok(w, h) else "rgba") if output == "auto" else output)
     list(r.frames(motion, camera, "l", frames=range(2)))      # warm up (shader compilation)
     c0 = os.times()
     t0 = time.perf_counter()
@@ -57,7 +62,8 @@ def _clip(args_tuple):
             n += 1
     else:
         with tempfile.TemporaryDirectory() as tmp:
-            with VideoWriter(Path(tmp) / "bench.mp4", w, h, preset=preset) as vw:
+            with VideoWriter(Path(tmp) / "bench.mp4", w, h, pix_fmt=r.output,
+                             preset=preset) as vw:
                 for fr in r.frames(motion, camera, "l"):
                     vw.write(fr)
                     n += 1
@@ -102,6 +108,7 @@ def run(args) -> int:
     start = int(sel.table["start_cycle"].iloc[0])
     print(f"log {Path(log).name}, cycles {start}..{start + cycles - 1}, {w}x{h}, "
           f"antialias {args.antialias}, preset {args.preset}, camera {args.camera}, "
+          f"frames to the encoder: {args.output}, "
           f"{os.cpu_count()} CPUs, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '(unset)')}")
     from stimuli.render.gl import describe
     print(f"OpenGL: {describe()['renderer']}")
@@ -116,7 +123,7 @@ def run(args) -> int:
     ok = True
     for mode in modes:
         tasks = [(log, start, cycles, conds[i % 4], w, h, args.antialias, args.preset,
-                  args.camera, "render" if mode == "render" else "encode")
+                  args.camera, "render" if mode == "render" else "encode", args.output)
                  for i in range(args.jobs)]
         t0 = time.perf_counter()
         with ctx.Pool(args.jobs) as pool:

@@ -1,0 +1,175 @@
+"""The stimulus set: a real build from the bundled logs (small: 320x180, 40 frames a clip),
+verification, resuming, bad input, and the Dask executor on a LocalCluster.
+
+Rendering happens in worker processes (jobs=2, Dask workers): no OpenGL context in pytest's.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from stimuli.build import CONDITIONS, build_stimulus_set, verify_stimulus_set
+from stimuli.errors import StimuliError
+
+ROOT = Path(__file__).resolve().parents[1]
+LOGS = sorted((ROOT / "data" / "logs").glob("*.rcg.gz"))
+KW = dict(cycles=20, resolution=(320, 180), jobs=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("set") / "stimuli"
+    manifest = build_stimulus_set(LOGS, out, sound=True, mux_sound=True, **KW)
+    return out, manifest
+
+
+def _copy(built, tmp_path) -> Path:
+    dst = tmp_path / "copy"
+    shutil.copytree(built[0], dst)
+    return dst
+
+
+@pytest.mark.gl
+def test_build_writes_a_complete_set(built):
+    out, m = built
+    assert verify_stimulus_set(out) == []
+    assert m == json.loads((out / "manifest.json").read_text())
+    assert m["format"] == "vrc-stimulus-set" and m["format_version"] == 1
+    s = m["settings"]
+    assert (s["cycles"], s["fps"], s["width"], s["height"], s["frames"]) == (20, 20, 320, 180, 40)
+    assert s["conditions"] == list(CONDITIONS) and set(s["colours"]) == {"A", "B"}
+    assert s["camera"]["kind"] == "corner" and "height" in s["camera"]
+    assert s["render"]["gl"]["renderer"]
+    assert m["software"]["numpy"] and m["software"]["ffmpeg"]
+    assert len(m["sequences"]) == 12 and len(m["clips"]) == 48
+    seqs = {q["sequence_id"]: q for q in m["sequences"]}
+    for q in m["sequences"]:
+        assert q["end_cycle"] - q["start_cycle"] == 20
+        assert q["team_a"] == q["defender"] and q["team_b"] == q["attacker"]
+        assert q["defender_side"] != q["attacker_side"]
+        assert q["log"] in {p.name for p in LOGS}
+    # all 12 ordered pairs of the 4 teams, each attacking each other team once
+    assert len({(q["attacker"], q["defender"]) for q in m["sequences"]}) == 12
+    for c in m["clips"]:
+        assert c["file"] == f"videos/{c['sequence_id']}_{c['condition']}.mp4"
+        assert (out / c["file"]).is_file() and c["sequence_id"] in seqs
+        assert (c["frames"], c["fps"], c["width"], c["height"], c["duration_s"]) == \
+            (40, 20, 320, 180, 2.0)
+        assert len(c["sha256"]) == 64 and len(c["frames_sha256"]) == 64
+        assert (out / c["sound"]["file"]).is_file() and (out / c["sound"]["video"]).is_file()
+    # the four conditions of a sequence differ in their frames (except where nobody moves)
+    by_seq = {}
+    for c in m["clips"]:
+        by_seq.setdefault(c["sequence_id"], set()).add(c["frames_sha256"])
+    assert max(len(v) for v in by_seq.values()) == 4
+    with open(out / "teams.csv") as f:
+        teams = list(csv.DictReader(f))
+    assert [t["rank"] for t in teams] == ["1", "2", "3", "4"]
+    assert {"team", "rank", "goals_for", "goals_against", "wins", "points"} <= set(teams[0])
+    assert [t["team"] for t in m["teams"]] == [t["team"] for t in teams]
+    with open(out / "selection.csv") as f:
+        assert len(list(csv.DictReader(f))) == 12
+    from PIL import Image
+    sheet = Image.open(out / "contact_sheet.png")
+    assert sheet.width > 4 * 320 and sheet.height > 12 * 180
+    assert not list(out.rglob("*.part"))
+
+
+@pytest.mark.gl
+def test_resume_keeps_good_clips_and_rerenders_the_rest(built, tmp_path):
+    out = _copy(built, tmp_path)
+    m0 = json.loads((out / "manifest.json").read_text())
+    damaged, removed = out / "videos" / "s03_run.mp4", out / "videos" / "s07_both.mp4"
+    with open(damaged, "ab") as f:
+        f.write(b"junk")
+    removed.unlink()
+    problems = verify_stimulus_set(out)
+    assert any("s03_run.mp4: SHA-256" in p for p in problems)
+    assert any("s07_both.mp4: missing" in p for p in problems)
+    keep = out / "videos" / "s01_none.mp4"
+    t_keep = keep.stat().st_mtime_ns
+    m1 = build_stimulus_set(LOGS, out, sound=True, mux_sound=True, **KW)
+    assert verify_stimulus_set(out) == []
+    assert keep.stat().st_mtime_ns == t_keep                     # untouched
+    # re-rendered clips are identical, frame for frame and byte for byte (deterministic)
+    old = {c["file"]: c for c in m0["clips"]}
+    for c in m1["clips"]:
+        assert c["frames_sha256"] == old[c["file"]]["frames_sha256"]
+        assert c["sha256"] == old[c["file"]]["sha256"]
+
+
+@pytest.mark.gl
+def test_a_failed_build_leaves_no_manifest(built, tmp_path):
+    out = _copy(built, tmp_path)
+    assert (out / "manifest.json").exists()
+    with pytest.raises(StimuliError, match="no player 'l11'"):
+        build_stimulus_set(LOGS, out, camera="player:l11", **KW)
+    assert not (out / "manifest.json").exists()
+    assert verify_stimulus_set(out)[0].endswith("missing (the set is incomplete or was never built)")
+    assert not list(out.rglob("*.part"))
+
+
+@pytest.mark.gl
+def test_verify_command(built, tmp_path):
+    out = _copy(built, tmp_path)
+    cmd = [sys.executable, "-m", "vrc", "stimuli", "verify", str(out)]
+    ok = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert ok.returncode == 0 and "ok (48 clips of 12 sequences)" in ok.stdout
+    m = json.loads((out / "manifest.json").read_text())
+    m["clips"][0]["frames"] = 41
+    m["clips"] = m["clips"][:-1]
+    (out / "manifest.json").write_text(json.dumps(m))
+    bad = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 1
+    assert "40 frames, the manifest says 41" in bad.stdout
+    assert f"sequence {m['sequences'][-1]['sequence_id']}: no clip for condition both" in bad.stdout
+
+
+def test_bad_input_stops_with_a_clear_message(tmp_path):
+    with pytest.raises(StimuliError, match="no such log file"):
+        build_stimulus_set([tmp_path / "missing.rcg.gz"], tmp_path / "o", **KW)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(StimuliError, match="not a folder"):
+        build_stimulus_set(LOGS, blocker, **KW)
+    with pytest.raises(StimuliError, match="not writable"):
+        build_stimulus_set(LOGS, "/proc/vrc-set", **KW)
+    with pytest.raises(StimuliError, match="resolution"):
+        build_stimulus_set(LOGS, tmp_path / "o", cycles=20, resolution="320x181")
+    with pytest.raises(StimuliError, match="unknown camera"):
+        build_stimulus_set(LOGS, tmp_path / "o", camera="drone", **KW)
+    # one game of two teams: 2 pairs; a window longer than any stretch of play: none usable
+    with pytest.raises(StimuliError, match="no window|do not give a complete set"):
+        build_stimulus_set(LOGS[:1], tmp_path / "o2", cycles=2900, resolution=(320, 180),
+                           progress=False)
+    assert not (tmp_path / "o2" / "manifest.json").exists()
+    res = subprocess.run([sys.executable, "-m", "vrc", "stimuli", "build", str(tmp_path / "no.rcg"),
+                          "--out", str(tmp_path / "o3")], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 2 and "no such log file" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.gl
+def test_dask_executor_gives_the_same_clips(built, tmp_path):
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        address = "dask://" + cluster.scheduler_address.split("://", 1)[1]
+        out = tmp_path / "dask"
+        m = build_stimulus_set(LOGS, out, cycles=20, resolution=(320, 180), progress=False,
+                               executor=address, conditions=("none",))
+    assert verify_stimulus_set(out) == []
+    assert len(m["clips"]) == 12
+    local = {c["file"]: c for c in built[1]["clips"]}
+    for c in m["clips"]:
+        assert c["frames_sha256"] == local[c["file"]]["frames_sha256"]
+    with pytest.raises(StimuliError, match="cannot connect"):
+        build_stimulus_set(LOGS, tmp_path / "d2", cycles=20, resolution=(320, 180),
+                           progress=False, executor="dask://127.0.0.1:9", conditions=("none",))

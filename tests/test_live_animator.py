@@ -1,0 +1,142 @@
+"""Incremental animation: chained windows against one long window, and the source +
+animation pipeline on a log clock and on a live UDP feed (10 Hz, 22 players)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from stimuli.animation import CONDITIONS, animate
+from stimuli.errors import StimuliError
+from stimuli.live.animator import STATE_DTYPE, Animator, LogSource, Pipeline, ServerSource, step_game
+from stimuli.live.latest import LatestBuffer
+from stimuli.live.replay import ReplayServer
+from stimuli.rcg import read_game
+
+LOG11 = "rcssserver-11v11/g03_HELIOS_A_3-vs-HELIOS_B_6.rcg.gz"
+
+
+@pytest.fixture(scope="module")
+def game11(shared_logs):
+    return read_game(shared_logs / LOG11)
+
+
+def test_step_game_counts_every_show(game11):
+    g = step_game(game11)
+    np.testing.assert_array_equal(g.time, np.arange(game11.n_frames))
+    np.testing.assert_array_equal(g.kicks["time"], game11.kicks["frame"])
+    assert (game11.time[1:] == game11.time[:-1]).any()      # stoppages exist in this log
+
+
+@pytest.mark.parametrize("condition", ["both", "none"])
+def test_chained_windows_match_one_window(game11, condition):
+    g = step_game(game11)
+    s0, n = 3000, 60
+    ref = animate(g, s0, n, condition)
+    a = Animator(lambda lo, hi: g, condition)
+    a.reset(s0)
+    frames = []
+    for s in range(s0 + 1, s0 + n + 1):               # one step per call, as live
+        frames += a.advance(s, g.n_frames)
+    assert len(frames) == 2 * n
+    np.testing.assert_allclose([f.step for f in frames], s0 + np.arange(2 * n) / 2)
+    slots = np.flatnonzero(frames[0].present)
+    assert len(slots) == 22
+    joints = np.stack([f.joints for f in frames])[:, slots]
+    np.testing.assert_allclose(np.stack([f.ball for f in frames]), ref.ball, atol=1e-5)
+    d = np.linalg.norm(joints - ref.joints, axis=-1)
+    if condition == "none":
+        assert d.max() < 1e-4
+    else:
+        # the gait phase is carried across seams: nearly everything identical ...
+        assert np.median(d) < 0.005 and np.percentile(d, 95) < 0.05
+    # ... and the seams add no jumps: per-frame joint motion as in the one long window
+    step = lambda x: np.linalg.norm(np.diff(x, axis=0), axis=-1)   # noqa: E731
+    assert np.percentile(step(joints), 99) <= np.percentile(step(ref.joints), 99) * 1.05 + 1e-3
+    assert step(joints).max() <= step(ref.joints).max() * 1.05 + 1e-3
+
+
+def test_animator_rejects_unknown_condition(game11):
+    with pytest.raises(StimuliError):
+        Animator(lambda lo, hi: game11, "dance")
+
+
+def _run(pipe, seconds, check=None):
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        pipe.tick(0.005)
+        if check is not None and check():
+            return True
+    return False
+
+
+def test_log_pipeline_clock_and_controls(shared_logs, game11):
+    buf = LatestBuffer(STATE_DTYPE)
+    try:
+        src = LogSource(shared_logs / LOG11, start_cycle=2000, speed=2.0)
+        first = int(np.searchsorted(game11.time, 2000))
+        pipe = Pipeline(src, buf, "both")
+        _run(pipe, 1.5)
+        seq, rec = buf.read()
+        assert seq > 10
+        # 1.5 s at speed 2 = about 30 steps after the start; the clock is followed closely
+        assert first + 20 <= rec["step"] <= first + 40
+        assert rec["cycle"] == game11.time[int(rec["step"])]
+        assert rec["present"].sum() == 22
+        assert rec["teams"][0].decode() == game11.team_names[0]
+        # players stand where the log says at step frames (kick shifts are at most 0.5 m)
+        k = int(rec["step"])
+        if rec["step"] == k:
+            pel = rec["joints"][:, 0, :2]
+            assert np.abs(pel - game11.pos[k]).max() < 0.8
+        pipe.control(("pause",))
+        _run(pipe, 0.3)
+        s1 = buf.read()[1]["step"]
+        _run(pipe, 0.5)
+        assert buf.read()[1]["step"] == s1 and buf.read()[1]["paused"]
+        pipe.control(("pause",))
+        pipe.control(("seek", -5.0))                # 5 s back = 50 steps
+        _run(pipe, 0.3)
+        assert abs(buf.read()[1]["step"] - (s1 - 50)) < 12
+        pipe.control(("condition", "none"))
+        _run(pipe, 0.5)
+        assert CONDITIONS[buf.read()[1]["condition"]] == "none"
+        pipe.control(("speed", 4.0))
+        _run(pipe, 0.3)
+        assert buf.read()[1]["speed"] == 4.0
+    finally:
+        buf.close()
+
+
+def test_live_pipeline_keeps_up_with_a_10hz_stream(shared_logs, game11):
+    buf = LatestBuffer(STATE_DTYPE)
+    with ReplayServer(shared_logs / LOG11, port=0, speed=1.0, start_cycle=3000) as srv:
+        srv.start(max_seconds=30)
+        src = ServerSource("127.0.0.1", srv.port)
+        pipe = Pipeline(src, buf, "both", lookahead=2)
+        try:
+            delays, lags, steps = [], [], set()
+            t_end = time.monotonic() + 5.0
+            last = None
+            while time.monotonic() < t_end:
+                pipe.tick(0.01)
+                seq, rec = buf.read()
+                if seq and rec["step"] >= 0 and rec["step"] != last:
+                    last = rec["step"]
+                    steps.add(float(rec["step"]))
+                    lags.append(rec["newest_step"] - rec["step"])
+                    if rec["step"] == int(rec["step"]):
+                        delays.append(time.monotonic() - rec["arrival"])
+            assert rec["present"].sum() == 22
+            assert rec["input_hz"] > 7
+            assert len(steps) > 50                 # about 20 frames a second
+            assert rec["anim_hz"] > 14
+            assert max(lags[5:]) <= 3.5            # never behind the input
+            assert np.median(delays) < 0.5         # the paper's goal (0.2 s look-ahead here)
+            n = src.n_steps
+            first = int(np.searchsorted(game11.time, 3000))
+            np.testing.assert_array_equal(src.game.cycle[:n], game11.time[first:first + n])
+        finally:
+            src.close()
+            buf.close()

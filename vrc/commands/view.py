@@ -1,0 +1,104 @@
+"""``vrc view``: the live 3D viewer (a log in real time, or a running rcssserver game)."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from stimuli.errors import StimuliError
+
+NAME = "view"
+HELP = "watch a game log or a running rcssserver game in 3D, in real time"
+DESCRIPTION = """Watch a game in 3D in real time (20 Hz animation), as the paper's system did.
+
+  vrc view LOG [--start CYCLE] [--speed 1.0]     play a game log
+  vrc view --server HOST[:PORT]                  connect to rcssserver's monitor port (6000)
+  vrc view --serve-log LOG [--port 6000]         play a log over UDP as a monitor server
+                                                 (for demos: then vrc view --server localhost)
+
+Keys: space pause, left/right seek -/+5 s, up/down speed, c or 1-4 camera (corner, broadcast,
+free orbit with the mouse, player view), tab next player, d animation detail
+(none/run/kick/both), s stamina bars, m sound, h help, q or escape quit.
+The status line shows the input, animation and render rates and the delay from a show's
+arrival to its display. Needs an X display (DISPLAY; e.g. Xvfb for headless checks with
+--frames N --screenshot FILE, which prints the measured figures as JSON)."""
+
+
+def _size(text: str):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise StimuliError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720") from None
+    if not (64 <= w <= 8192 and 64 <= h <= 8192):
+        raise StimuliError(f"--size {text!r}: width and height must be 64..8192 pixels")
+    return w, h
+
+
+def add_arguments(p):
+    p.add_argument("log", nargs="?", metavar="LOG", help="game log to play (.rcg, .rcg.gz)")
+    p.add_argument("--server", metavar="HOST[:PORT]",
+                   help="connect to a running rcssserver as a monitor (port 6000 by default)")
+    p.add_argument("--serve-log", metavar="LOG",
+                   help="serve LOG over UDP in the monitor protocol (no window)")
+    p.add_argument("--port", type=int, default=6000, help="port of --serve-log (default 6000)")
+    p.add_argument("--loop", action="store_true", help="--serve-log: start again at the end")
+    p.add_argument("--start", type=int, metavar="CYCLE", help="begin at this cycle")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (default 1.0)")
+    p.add_argument("--version", type=int, default=5, choices=(4, 5),
+                   help="monitor protocol version asked for with --server (default 5)")
+    p.add_argument("--camera", default="corner", choices=("corner", "broadcast", "free", "player"),
+                   help="initial camera (default corner)")
+    p.add_argument("--detail", default="both", choices=("none", "run", "kick", "both"),
+                   help="initial animation detail (default both)")
+    p.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT (default 1280x720)")
+    p.add_argument("--antialias", default="msaa4", choices=("msaa4", "msaa2", "none"),
+                   help="antialiasing of the 3D scene (default msaa4)")
+    p.add_argument("--stamina", action="store_true", help="start with the stamina bars on")
+    p.add_argument("--no-sound", action="store_true", help="no kick sound")
+    p.add_argument("--lookahead", type=int, default=2,
+                   help="live look-ahead in steps of 0.1 s (default 2 = 0.2 s)")
+    p.add_argument("--frames", type=int, metavar="N",
+                   help="headless check: draw N frames with players, then exit and print JSON figures")
+    p.add_argument("--seconds", type=float, help="exit after this many seconds")
+    p.add_argument("--screenshot", metavar="PNG", help="save the last drawn frame")
+
+
+def run(args) -> int:
+    sources = [x for x in (args.log, args.server, args.serve_log) if x]
+    if len(sources) != 1:
+        raise StimuliError("give exactly one of LOG, --server HOST[:PORT] or --serve-log LOG")
+    if args.speed <= 0:
+        raise StimuliError(f"--speed {args.speed}: must be positive")
+    if args.serve_log:
+        from stimuli.live.replay import ReplayServer
+
+        srv = ReplayServer(args.serve_log, "127.0.0.1", args.port, speed=args.speed,
+                           start_cycle=args.start or 0, loop=args.loop)
+        print(f"vrc view: serving {args.serve_log} on udp://{srv.host}:{srv.port} "
+              "(monitor protocol); waiting for a monitor, ctrl-c ends", file=sys.stderr)
+        try:
+            srv.run(max_seconds=args.seconds)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            srv.stop()
+        return 0
+    if not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
+        raise StimuliError("vrc view needs an X display: DISPLAY is not set (on a headless "
+                           "machine: Xvfb :95 & DISPLAY=:95 vrc view ...)")
+    from stimuli.live.feed import parse_address
+    from stimuli.live.viewer import Viewer
+
+    if args.server:
+        spec = {"server": parse_address(args.server), "version": args.version}
+    else:
+        spec = {"log": args.log, "start": args.start, "speed": args.speed}
+    spec["condition"] = args.detail
+    spec["lookahead"] = args.lookahead
+    with Viewer(spec, size=_size(args.size), camera=args.camera, sound=not args.no_sound,
+                antialias=args.antialias, stamina=args.stamina) as v:
+        stats = v.run(frames=args.frames, seconds=args.seconds, screenshot=args.screenshot,
+                      continuous=args.frames is not None)
+    if args.frames is not None or args.screenshot:
+        print(json.dumps(stats))
+    return 0
