@@ -55,6 +55,10 @@ BACKGROUND: tuple[float, float, float] = (-0.6, -0.6, -0.6)
 TEXT_COLOUR: tuple[float, float, float] = (0.9, 0.9, 0.9)
 #: Text height in 'height' units (fraction of the window height).
 TEXT_HEIGHT: float = 0.035
+#: Upper limit of the flip rate: without vsync (Xvfb, some drivers) flips would run as fast as
+#: the CPU allows and starve the video decoder; a flip sooner than 1/MAX_FLIP_HZ after the last
+#: one waits for the rest. Far above real refresh rates, so vsync'ed displays are not affected.
+MAX_FLIP_HZ: float | None = 250.0
 #: A flip log of at least this share of a clip's frames counts as a clean presentation (the
 #: tests assert it under Xvfb; on real hardware the frame log shows every drop).
 MIN_FRAME_SHARE: float = 0.90

@@ -68,17 +68,21 @@ class SimulatedParticipant:
     speed : response times are divided by this
     model : SimulatedModel
     abort_at : trial number during whose clip Esc is pressed and the quit confirmed (tests)
+    cancel_at : trial number on whose choice screen Esc is pressed and the quit declined (tests)
     """
 
     simulated = True
 
     def __init__(self, seed: int, n_teams: int, speed: float = 1.0,
-                 model: SimulatedModel | None = None, abort_at: int | None = None):
+                 model: SimulatedModel | None = None, abort_at: int | None = None,
+                 cancel_at: int | None = None):
         self.seed = int(seed)
         self.n_teams = int(n_teams)
         self.speed = float(speed)
         self.model = model or SimulatedModel()
         self.abort_at = abort_at
+        self.cancel_at = cancel_at
+        self._cancelled = False
         self.offset = float(np.random.default_rng([self.seed, 0]).normal(0, self.model.observer_sd))
         self._screen_id = None
         self._queue: deque = deque()
@@ -168,8 +172,16 @@ class SimulatedParticipant:
             return []
         if kind == "review":
             a = self.answers(trial)
-            return [("key", "r" if info["reviews"] < a.reviews else "space", short)]
+            again = info["reviews"] < a.reviews
+            if a.choice_device == "keys":
+                return [("key", "r" if again else "space", short)]
+            pos = info["buttons"]["again" if again else "continue"]
+            return [("move", pos, short), ("press", None, short), ("release", None, short)]
         if kind == "choice":
+            if (self.cancel_at is not None and trial is not None and trial.trial == self.cancel_at
+                    and not self._cancelled):
+                self._cancelled = True
+                return [("key", "escape", short)]
             a = self.answers(trial)
             if a.choice_device == "keys":
                 return [("key", a.choice.lower(), short)]
@@ -185,7 +197,10 @@ class SimulatedParticipant:
                 # window position ('height' units) of that tick
                 pos = np.asarray(slider._ratingToPos(value), float).reshape(-1)[:2]
                 pos = (float(pos[0]), float(pos[1]))
-                acts = [("move", pos, short), ("press", None, short), ("release", None, short)]
+                acts = [("move", pos, short), ("press", None, short), ("release", None, short),
+                        ("move", info["ok"], short), ("press", None, short),
+                        ("release", None, short)]      # confirm with the OK button
+                return acts
             else:
                 mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
                 acts = [("key", "right", short)]          # the first arrow puts the marker mid-scale

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -74,6 +75,51 @@ class Screen:
     info: dict = field(default_factory=dict)
 
 
+class Button:
+    """A clickable box with a label (for the mouse; every button also has a key)."""
+
+    def __init__(self, win, label: str, pos, size, fill, text_height: float):
+        self.rect = visual.Rect(win, width=size[0], height=size[1], pos=pos, units="height",
+                                fillColor=fill, lineColor=defaults.TEXT_COLOUR, lineWidth=3)
+        self.label = visual.TextStim(win, label, font=defaults.FONT, height=text_height, pos=pos,
+                                     units="height", color=(1, 1, 1), wrapWidth=size[0] * 0.95)
+
+    @property
+    def pos(self) -> tuple[float, float]:
+        return float(self.rect.pos[0]), float(self.rect.pos[1])
+
+    def draw(self) -> None:
+        self.rect.draw()
+        self.label.draw()
+
+
+class Clicks:
+    """Turns the mouse state, frame by frame, into button clicks.
+
+    A click is a press on a button and the release on the same button (as with any GUI
+    button); a mouse button still held from the screen before is ignored until released.
+    """
+
+    def __init__(self, mouse, buttons: dict):
+        self.mouse, self.buttons = mouse, buttons
+        self.held = bool(mouse.getPressed()[0])
+        self.armed = None
+
+    def update(self):
+        """The name of the button clicked in this frame, else None."""
+        down = bool(self.mouse.getPressed()[0])
+        inside = next((n for n, b in self.buttons.items() if b.rect.contains(self.mouse)), None)
+        if self.held:
+            self.held = down
+        elif down and self.armed is None:
+            self.armed = inside
+        elif not down and self.armed is not None:
+            armed, self.armed = self.armed, None
+            if inside == armed:
+                return armed
+        return None
+
+
 class Display:
     """The window plus the screens of the procedure.
 
@@ -96,11 +142,14 @@ class Display:
         # core.getTime(); t0 is the run's start on that clock.
         self.t0 = core.getTime()
         self.keys: list[tuple[str, float]] = []
+        self.interruptions = 0             # Esc pressed and the quit declined (per trial)
         self.screen = Screen("start", 0)
         self._ids = itertools.count(1)
         self.mouse = event.Mouse(win=win, visible=False)
         self.movie = None
         self._clip_path = None
+        self._min_flip_s = 1.0 / defaults.MAX_FLIP_HZ if defaults.MAX_FLIP_HZ else 0.0
+        self._last_flip = 0.0
         h = defaults.TEXT_HEIGHT
         self._text = visual.TextStim(win, "", font=defaults.FONT, height=h, wrapWidth=1.3,
                                      color=defaults.TEXT_COLOUR, units="height")
@@ -115,14 +164,17 @@ class Display:
                                           pos=(-0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
         self._anchor_hi = visual.TextStim(win, texts["anchor_high"], font=defaults.FONT, height=h * 0.8,
                                           pos=(0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
-        self._boxes = {}
-        for team, x in (("A", -0.3), ("B", 0.3)):
-            rect = visual.Rect(win, width=0.42, height=0.26, pos=(x, -0.05), units="height",
-                               fillColor=colours[team], lineColor=defaults.TEXT_COLOUR, lineWidth=3)
-            lab = visual.TextStim(win, texts[f"team_{team.lower()}"] + "\n" + self.role(team),
-                                  font=defaults.FONT, height=h, pos=(x, -0.05), units="height",
-                                  color=(1, 1, 1), wrapWidth=0.4)
-            self._boxes[team] = (rect, lab)
+        self._boxes = {t: Button(win, texts[f"team_{t.lower()}"] + "\n" + self.role(t), (x, -0.05),
+                                 (0.42, 0.26), colours[t], h)
+                       for t, x in (("A", -0.3), ("B", 0.3))}
+        grey = (-0.2, -0.2, -0.2)
+        self._review_buttons = {"again": Button(win, texts["again_button"], (-0.25, -0.12),
+                                                (0.4, 0.1), grey, h * 0.9),
+                                "continue": Button(win, texts["continue_button"], (0.25, -0.12),
+                                                   (0.4, 0.1), grey, h * 0.9)}
+        self._ok = Button(win, texts["ok_button"], (0, -0.28), (0.3, 0.09), grey, h * 0.9)
+        self._progress = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8,
+                                         pos=(0, -0.1), color=defaults.TEXT_COLOUR, units="height")
         self._swatches = {t: visual.Rect(win, width=0.05, height=0.05, units="height",
                                          fillColor=colours[t], lineColor=(1, 1, 1))
                           for t in ("A", "B")}
@@ -142,7 +194,11 @@ class Display:
         for s in stims:
             s.draw()
         self.responder.poll(self)
-        t = self.win.flip()
+        if self._min_flip_s:
+            wait = self._last_flip + self._min_flip_s - core.getTime()
+            if wait > 0:
+                time.sleep(wait)
+        t = self._last_flip = self.win.flip()
         if self.screen.onset is None:
             self.screen.onset = t
         self.keys = event.getKeys(timeStamped=True)
@@ -161,6 +217,9 @@ class Display:
         playing = self.movie is not None and self.movie.isPlaying
         if playing:
             self.movie.pause()
+        editable = self.win.currentEditable     # the debrief's text box must not get the Y/N
+        self.win.currentEditable = None
+        saved_text = self._text.text
         self.begin("confirm_quit", interrupted=saved.kind)
         self._text.text = self.texts["confirm_quit"]
         while True:
@@ -170,23 +229,23 @@ class Display:
                 raise Abort()
             if any(k in NO_KEYS for k in names):
                 break
+        # back to the interrupted screen (its times, e.g. an RT, include the pause)
+        self.interruptions += 1
+        self._text.text = saved_text
         self.screen = saved
         event.clearEvents()
+        self.win.currentEditable = editable
         if playing:
             self.movie.play()
 
     # --- screens -------------------------------------------------------------------------------
     def text_screen(self, kind: str, text: str, keys=("space",), min_s: float = 0.5,
-                    swatches: bool = False, **info) -> str:
+                    **info) -> str:
         """Show text until one of ``keys`` (accepted after ``min_s`` scaled seconds)."""
         self.begin(kind, **info)
         self._text.text = text
         self._hint.text = ""
         stims = [self._text]
-        if swatches:
-            for t, y in (("A", 0.08), ("B", 0.02)):
-                self._swatches[t].pos = (-0.72, y)
-            stims += list(self._swatches.values())
         while True:
             t = self.frame(*stims)
             if t - self.screen.onset < self.wait_s(min_s):
@@ -195,11 +254,17 @@ class Display:
                 if k in keys:
                     return k
 
-    def ready(self, trial) -> None:
+    def ready(self, trial, total: int | None = None) -> None:
+        """'Get ready' and where the participant is ('Clip 12 of 48') for READY_S seconds."""
         self.begin("ready", trial=trial)
         self._text.text = self.texts["ready"]
+        stims = [self._text]
+        if trial is not None and total:
+            self._progress.text = self.texts[f"progress_{trial.phase}"].format(
+                n=trial.phase_trial, total=total)
+            stims.append(self._progress)
         while True:
-            t = self.frame(self._text)
+            t = self.frame(*stims)
             if t - self.screen.onset >= self.wait_s(defaults.READY_S):
                 return
 
@@ -239,47 +304,47 @@ class Display:
         return log
 
     def ask_review(self, trial, reviews: int) -> bool:
-        self.begin("review", trial=trial, reviews=reviews)
-        self._text.text = self.texts["review"]
-        self._hint.text = self.texts["review_hint"]
         allowed = defaults.MAX_REVIEWS is None or reviews < defaults.MAX_REVIEWS
-        while True:
-            self.frame(self._text, self._hint)
-            for k, _ in self.keys:
-                if k == "r" and allowed:
-                    return True
-                if k in ("space", "return"):
-                    return False
+        buttons = dict(self._review_buttons) if allowed else {"continue": self._review_buttons["continue"]}
+        self.begin("review", trial=trial, reviews=reviews,
+                   buttons={n: b.pos for n, b in buttons.items()})
+        self._text.text = self.texts["review"]
+        self._text.pos = (0, 0.1)
+        self._hint.text = self.texts["review_hint"]
+        clicks = Clicks(self.mouse, buttons)
+        self.win.mouseVisible = True
+        try:
+            while True:
+                self.frame(self._text, self._hint, *buttons.values())
+                for k, _ in self.keys:
+                    if k == "r" and allowed:
+                        return True
+                    if k in ("space", "return"):
+                        return False
+                hit = clicks.update()
+                if hit is not None:
+                    return hit == "again"
+        finally:
+            self._text.pos = (0, 0)
+            self.win.mouseVisible = False
 
     def ask_choice(self, trial) -> tuple[str, float, str]:
         """Forced choice A/B by key or click: (choice, rt s, device)."""
-        self.begin("choice", trial=trial, boxes={t: tuple(r.pos) for t, (r, _) in self._boxes.items()})
+        self.begin("choice", trial=trial, boxes={t: b.pos for t, b in self._boxes.items()})
         self._text.text = self.texts["choice"]
         self._text.pos = (0, 0.25)
         self._hint.text = self.texts["choice_hint"]
         self.win.mouseVisible = True
-        stims = [self._text, self._hint] + [s for pair in self._boxes.values() for s in pair]
-        # A click counts like a button's: pressed on a team's box and released on the same box;
-        # a button still held from the screen before is ignored until it is released.
-        armed = None
-        held = bool(self.mouse.getPressed()[0])
+        clicks = Clicks(self.mouse, self._boxes)
         try:
             while True:
-                t = self.frame(*stims)
+                t = self.frame(self._text, self._hint, *self._boxes.values())
                 for k, kt in self.keys:
                     if k in ("a", "b"):
                         return k.upper(), kt - self.screen.onset, "keys"
-                down = bool(self.mouse.getPressed()[0])
-                inside = next((team for team, (rect, _) in self._boxes.items()
-                               if rect.contains(self.mouse)), None)
-                if held:
-                    held = down
-                elif down and armed is None:
-                    armed = inside
-                elif not down and armed is not None:
-                    if inside == armed:
-                        return armed, t - self.screen.onset, "mouse"
-                    armed = None
+                hit = clicks.update()
+                if hit is not None:
+                    return hit, t - self.screen.onset, "mouse"
         finally:
             self._text.pos = (0, 0)
             self.win.mouseVisible = False
@@ -288,7 +353,7 @@ class Display:
         """Grade 0..12 for one team by slider (mouse) or arrow keys; Return confirms."""
         s = self.slider
         s.reset()
-        self.begin(f"grade_{team.lower()}", trial=trial, team=team, slider=s)
+        self.begin(f"grade_{team.lower()}", trial=trial, team=team, slider=s, ok=self._ok.pos)
         self._text.text = self.texts["grade"].format(team=self.texts[f"team_{team.lower()}"],
                                                      role=self.role(team))
         self._text.pos = (0, 0.2)
@@ -298,9 +363,16 @@ class Display:
         self.win.mouseVisible = True
         value, device, last_rating = None, None, None
         mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
+        clicks = Clicks(self.mouse, {"ok": self._ok})
         try:
             while True:
-                t = self.frame(self._text, self._hint, sw, s, self._anchor_lo, self._anchor_hi)
+                stims = [self._text, self._hint, sw, s, self._anchor_lo, self._anchor_hi]
+                t = self.frame(*(stims + ([self._ok] if value is not None else [])))
+                hit = clicks.update()
+                if value is None:
+                    clicks.armed = None          # OK appears (and counts) once there is a grade
+                elif hit == "ok":
+                    return value, t - self.screen.onset, device
                 r = s.getRating()
                 if r is not None and r != last_rating:
                     value, device, last_rating = int(round(r)), "mouse", r

@@ -51,6 +51,7 @@ class SessionConfig:
     simulate: bool = False
     simulate_seed: int = defaults.SIM_SEED
     simulate_abort_at: int | None = None
+    simulate_cancel_at: int | None = None
     speed: float = 1.0
 
 
@@ -91,7 +92,11 @@ def _check_config(cfg: SessionConfig) -> None:
 
 
 def _open_store(cfg: SessionConfig, sset: StimulusSet) -> tuple[SessionStore, dict, list[Trial], list[str]]:
-    """The participant folder and its session.json (new, or the one to resume)."""
+    """The participant folder and its session.json (new, or the one to resume).
+
+    A new folder is checked here but only created by the caller (once the window is open), so
+    a session that cannot open its window leaves nothing behind.
+    """
     store = SessionStore(Path(cfg.data_dir) / cfg.participant)
     notes: list[str] = []
     if not cfg.resume:
@@ -100,7 +105,6 @@ def _open_store(cfg: SessionConfig, sset: StimulusSet) -> tuple[SessionStore, di
                 f"{store.folder}: participant {cfg.participant} already has data; nothing was "
                 f"changed. Continue that session with --resume, or choose another participant ID")
         trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
-        store.create()
         info = {
             "format": "vrc-session", "format_version": 1,
             "participant": cfg.participant, "session": cfg.session, "task": defaults.TASK,
@@ -172,13 +176,15 @@ def _open_window(cfg: SessionConfig):
     return win, screen
 
 
-def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run: int):
+def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run: int,
+               n_phase: int):
     """Show one trial; return its trials.csv row and its frames.csv rows."""
     from psychopy import core
     clip = sset.clip(trial.sequence_id, trial.condition)
     start_utc = _utc()
+    display.interruptions = 0
     display.load_clip(clip.path)
-    display.ready(trial)
+    display.ready(trial, total=n_phase)
     frames, first = [], None
     reviews = 0
     viewing = 0
@@ -220,6 +226,7 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
         "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
         "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
         "simulated": int(cfg.simulate), "speed": cfg.speed,
+        "interruptions": display.interruptions,
     }
     return row, frames
 
@@ -246,6 +253,10 @@ def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
     return stem
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     """Run (or resume) one participant's session; see the module docstring."""
     _check_config(cfg)
@@ -257,6 +268,19 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     from experiment.screens import Abort, Display, colour_name, load_texts
     texts = load_texts(cfg.lang, cfg.texts_dir)
     store, info, trials, notes = _open_store(cfg, sset)
+    try:
+        win, screen = _open_window(cfg)
+    except Exception as exc:
+        raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
+                           f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
+                           ) from None
+    if not cfg.resume:
+        try:
+            store.create()
+        except SessionError:
+            win.close()
+            raise
+    info["screen"] = screen
     for n in notes:
         log(f"note: {n}")
     done = store.completed_trials()
@@ -266,7 +290,7 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
                 "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
                 "lang": cfg.lang, "first_trial": remaining[0].trial if remaining else None,
-                "trials_done": 0, "notes": notes}
+                "trials_done": 0, "notes": notes, "screen": screen}
     info["runs"].append(run_info)
     info["status"] = "in_progress"
     info["software"] = _software()
@@ -277,21 +301,24 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     if cfg.simulate:
         from experiment.responders import SimulatedParticipant
         responder = SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed,
-                                         abort_at=cfg.simulate_abort_at)
+                                         abort_at=cfg.simulate_abort_at,
+                                         cancel_at=cfg.simulate_cancel_at)
     else:
         from experiment.responders import HumanResponder
         responder = HumanResponder()
 
     status, error, this_run = "aborted", None, 0
-    debrief_done = (store.debrief_path.is_file())
-    win = display = None
+    # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
+    import signal
+    try:
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:                 # not in the main thread: leave signals alone
+        old_term = None
+    debrief_done = store.debrief_path.is_file()
+    display = None
     try:
         from psychopy import logging as plog
         plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
-        win, screen = _open_window(cfg)
-        info["screen"] = screen
-        run_info["screen"] = screen
-        store.write_session(info)
         display = Display(win, texts, responder, sset.colours, cfg.speed)
         n_main = info["n_main"]
         if run == 1:
@@ -310,10 +337,13 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                   and (trial.phase_trial - 1) % cfg.break_every == 0):
                 display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
                                                                    total=n_main), min_s=2.0)
-            row, frames = _run_trial(display, trial, sset, cfg, run)
+            n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
+            row, frames = _run_trial(display, trial, sset, cfg, run, n_phase)
             store.append_trial(row)       # on disk (fsync) before anything else happens
             store.append_frames(frames)
             this_run += 1
+            log(f"  trial {trial.trial}/{len(trials)} saved ({trial.phase}; frames shown "
+                f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
         if not debrief_done:
             display.text_screen("debrief_intro", texts["debrief_intro"])
             answers = []
@@ -328,6 +358,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         status = "complete"
     except Abort:
         status = "aborted"
+    except KeyboardInterrupt:         # Ctrl+C in the terminal, or SIGTERM (see below)
+        status = "aborted"
+        run_info["notes"].append("interrupted from the terminal (Ctrl+C or SIGTERM)")
     except BaseException as exc:      # a crash: record it, keep the data, re-raise
         status, error = "error", f"{type(exc).__name__}: {exc}"
         raise
@@ -340,6 +373,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 win.close()
             except Exception:
                 pass
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
         n_done = len(store.completed_trials())
         if status == "complete" and n_done < len(trials):
             status = "aborted"

@@ -28,7 +28,7 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     "device_grade_b",
     "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
-    "trial_end_utc", "run", "simulated", "speed",
+    "trial_end_utc", "run", "simulated", "speed", "interruptions",
 )
 
 #: Columns of frames.csv.
@@ -252,6 +252,8 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
     "simulated": {"Description": "1 if a simulated participant answered (--simulate), else 0."},
     "speed": {"Description": "Playback speed factor (1 = native 20 frames per second; tests "
                              "use more)."},
+    "interruptions": {"Description": "How often Esc was pressed in this trial and the quit "
+                                     "declined (the times of that screen include the pause)."},
 }
 
 

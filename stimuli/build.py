@@ -44,6 +44,8 @@ FORMAT_VERSION = 1
 CONDITIONS = ("none", "run", "kick", "both")
 MANIFEST = "manifest.json"
 STATE_DIR = ".build"
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow",
+                "slower", "veryslow", "placebo")
 
 
 @dataclass(frozen=True)
@@ -273,6 +275,11 @@ def _check_writable(out: Path) -> None:
                            f"({exc.strerror or exc})") from exc
 
 
+def default_jobs() -> int:
+    """Clips rendered at once by default: 2 where there are at least 2 cores, else 1."""
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
 def parse_resolution(text) -> tuple[int, int]:
     """'1280x720' -> (1280, 720); both even and at least 16."""
     if isinstance(text, (tuple, list)):
@@ -321,7 +328,10 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
     out_dir : the set's folder (created; an existing set there is resumed).
     cycles : sequence length in simulation cycles (200 = 20 s = 400 frames).
     resolution : (width, height) or 'WxH'.
-    jobs : local worker processes (default 1: render in this process).
+    jobs : clips made at once by local worker processes (default :func:`default_jobs`: 2
+        on a machine with 2 or more cores - each renderer then rasterises in one thread and
+        its encoder runs beside it, which uses two cores better than one clip at a time; 1
+        renders in this process).
     camera : camera specification (see :mod:`stimuli.render.camera`).
     progress : show a progress bar.
     executor : ``'dask://HOST:PORT'`` to send the clip jobs to a Dask cluster.
@@ -336,10 +346,14 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
     parse_camera(camera)
     if antialias not in ("msaa4", "msaa2", "none"):
         raise StimuliError(f"antialias {antialias!r}: expected msaa4, msaa2 or none")
+    if preset not in X264_PRESETS:
+        raise StimuliError(f"preset {preset!r}: expected one of {', '.join(X264_PRESETS)}")
+    if not 0 <= int(crf) <= 51:
+        raise StimuliError(f"crf {crf}: expected 0 (lossless) ... 51")
     bad = [c for c in conditions if c not in CONDITIONS]
     if bad or not conditions:
         raise StimuliError(f"conditions {bad or conditions}: expected some of {', '.join(CONDITIONS)}")
-    jobs = 1 if jobs is None else int(jobs)
+    jobs = default_jobs() if jobs is None else int(jobs)
     if jobs < 1:
         raise StimuliError(f"--jobs {jobs}: expected at least 1")
     if mux_sound:

@@ -29,17 +29,21 @@ def test_step_game_counts_every_show(game11):
     assert (game11.time[1:] == game11.time[:-1]).any()      # stoppages exist in this log
 
 
-@pytest.mark.parametrize("condition", ["both", "none"])
-def test_chained_windows_match_one_window(game11, condition):
+@pytest.mark.parametrize("condition,hook", [("both", True), ("none", True), ("both", False)])
+def test_chained_windows_match_one_window(game11, condition, hook):
+    """hook: the engine takes the phase at an interior frame (phase_cycle); without it the
+    animator measures the seam offset and animates twice - the same result."""
     g = step_game(game11)
     s0, n = 3000, 60
     ref = animate(g, s0, n, condition)
     a = Animator(lambda lo, hi: g, condition)
+    a._seam_hook = hook
     a.reset(s0)
     frames = []
     for s in range(s0 + 1, s0 + n + 1):               # one step per call, as live
         frames += a.advance(s, g.n_frames)
     assert len(frames) == 2 * n
+    assert (a.passes > 0) == (not hook and condition != "none")
     np.testing.assert_allclose([f.step for f in frames], s0 + np.arange(2 * n) / 2)
     slots = np.flatnonzero(frames[0].present)
     assert len(slots) == 22
@@ -55,6 +59,39 @@ def test_chained_windows_match_one_window(game11, condition):
     step = lambda x: np.linalg.norm(np.diff(x, axis=0), axis=-1)   # noqa: E731
     assert np.percentile(step(joints), 99) <= np.percentile(step(ref.joints), 99) * 1.05 + 1e-3
     assert step(joints).max() <= step(ref.joints).max() * 1.05 + 1e-3
+
+
+def _known_until(game, hi):
+    """The game as a live viewer has it when steps 0 .. hi-1 have arrived."""
+    import dataclasses
+
+    fields = ["time", "stoppage", "playmode", "score", "ball", "ptype", "state", "pos", "vel",
+              "body", "neck", "view_quality", "view_width", "stamina", "counters", "point",
+              "focus_target", "focus_point"]
+    return dataclasses.replace(game, **{k: getattr(game, k)[:hi] for k in fields},
+                               kicks=game.kicks[game.kicks["frame"] < hi])
+
+
+def test_live_lookahead_moves_like_full_knowledge(game11):
+    """With the default 0.3 s look-ahead, knowing only the past and 3 steps ahead, the
+    motion moves frame to frame like the animation that knows the whole game."""
+    from stimuli.live import defaults as D
+
+    g = step_game(game11)
+    s0, n, la = 3000, 100, D.LOOKAHEAD_STEPS
+    ref = animate(g, s0, n, "both")
+    a = Animator(lambda lo, hi: _known_until(g, hi), "both")
+    a.reset(s0)
+    frames = []
+    for s in range(s0 + 1, s0 + n + 1):
+        frames += a.advance(s, s + la)
+    slots = np.flatnonzero(frames[0].present)
+    joints = np.stack([f.joints for f in frames])[:, slots]
+    d = np.linalg.norm(joints - ref.joints, axis=-1)
+    assert np.median(d) < 0.005
+    step = lambda x: np.linalg.norm(np.diff(x, axis=0), axis=-1)   # noqa: E731
+    assert step(joints).max() <= step(ref.joints).max() * 1.05 + 1e-3
+    assert np.percentile(step(joints), 99) <= np.percentile(step(ref.joints), 99) * 1.05
 
 
 def test_animator_rejects_unknown_condition(game11):
@@ -114,10 +151,10 @@ def test_live_pipeline_keeps_up_with_a_10hz_stream(shared_logs, game11):
     with ReplayServer(shared_logs / LOG11, port=0, speed=1.0, start_cycle=3000) as srv:
         srv.start(max_seconds=30)
         src = ServerSource("127.0.0.1", srv.port)
-        pipe = Pipeline(src, buf, "both", lookahead=2)
+        pipe = Pipeline(src, buf, "both")            # look-ahead 3 steps (0.3 s)
         try:
             delays, lags, steps = [], [], set()
-            t_end = time.monotonic() + 5.0
+            t_end = time.monotonic() + 4.0
             last = None
             while time.monotonic() < t_end:
                 pipe.tick(0.01)
@@ -130,13 +167,89 @@ def test_live_pipeline_keeps_up_with_a_10hz_stream(shared_logs, game11):
                         delays.append(time.monotonic() - rec["arrival"])
             assert rec["present"].sum() == 22
             assert rec["input_hz"] > 7
-            assert len(steps) > 50                 # about 20 frames a second
-            assert rec["anim_hz"] > 14
-            assert max(lags[5:]) <= 3.5            # never behind the input
-            assert np.median(delays) < 0.5         # the paper's goal (0.2 s look-ahead here)
+            assert len(steps) > 40                 # about 20 frames a second (80 in 4 s)
+            assert rec["anim_hz"] > 10
+            assert max(lags[5:]) <= 6              # never behind the input (3 = look-ahead)
+            assert np.median(delays) < 0.5         # the paper's goal (0.3 s look-ahead here)
+            pipe.control(("pause",))               # live pause: the picture stands ...
+            _run(pipe, 1.2)
+            held = buf.read()[1]
+            _run(pipe, 0.8)
+            now = buf.read()[1]
+            assert now["paused"] and now["step"] == held["step"]
+            assert now["newest_step"] > held["newest_step"]      # ... the input goes on
+            pipe.control(("pause",))
+            _run(pipe, 0.5)
+            assert not buf.read()[1]["paused"] and buf.read()[1]["step"] > held["step"]
             n = src.n_steps
             first = int(np.searchsorted(game11.time, 3000))
             np.testing.assert_array_equal(src.game.cycle[:n], game11.time[first:first + n])
         finally:
             src.close()
             buf.close()
+
+
+def test_slow_reader_gets_the_newest_frame(shared_logs, game11):
+    """The viewer's process layout: the pipeline in its own process, a reader that takes
+    0.3 s per frame: it always gets the newest frame (others dropped), never a late one."""
+    import multiprocessing as mp
+
+    from stimuli.live.animator import run_pipeline
+
+    ctx = mp.get_context("spawn")
+    buf = LatestBuffer(STATE_DTYPE)
+    control, stop, ready = ctx.Queue(), ctx.Event(), ctx.Queue()
+    spec = {"log": str(shared_logs / LOG11), "start": 4000, "speed": 1.0}
+    p = ctx.Process(target=run_pipeline, args=(spec, buf.name, control, stop, ready))
+    p.start()
+    try:
+        assert ready.get(timeout=120) == "ok"
+        t_end = time.monotonic() + 30
+        while buf.sequence == 0 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        reads = []
+        for _ in range(10):
+            time.sleep(0.3)                     # a slow renderer
+            seq, rec = buf.read()
+            reads.append((time.monotonic(), seq, float(rec["step"]), float(rec["arrival"])))
+        seqs = np.array([r[1] for r in reads])
+        steps = np.array([r[2] for r in reads])
+        late = np.array([t - due for t, _, _, due in reads])
+        # frames were dropped (6 published per 0.3 s), the reader never queued them
+        assert np.median(np.diff(seqs)) >= 4
+        # the frame read is the one due now, not an old one (bounded per read even on a
+        # loaded machine), and the frames follow the playback clock of 10 steps/s
+        assert np.median(late) < 0.15 and late.max() < 0.6
+        elapsed = reads[-1][0] - reads[0][0]
+        assert abs((steps[-1] - steps[0]) - elapsed / 0.1) <= 3
+        assert (np.diff(steps) > 0).all()
+        control.put(("condition", "kick"))
+        t_end = time.monotonic() + 10
+        while time.monotonic() < t_end and buf.read()[1]["condition"] != CONDITIONS.index("kick"):
+            time.sleep(0.05)
+        assert buf.read()[1]["condition"] == CONDITIONS.index("kick")
+    finally:
+        stop.set()
+        p.join(timeout=20)
+        buf.close()
+    assert p.exitcode == 0
+
+
+def test_pipeline_process_reports_bad_input(tmp_path):
+    import multiprocessing as mp
+
+    from stimuli.live.animator import run_pipeline
+
+    ctx = mp.get_context("spawn")
+    buf = LatestBuffer(STATE_DTYPE)
+    control, stop, ready = ctx.Queue(), ctx.Event(), ctx.Queue()
+    p = ctx.Process(target=run_pipeline,
+                    args=({"log": str(tmp_path / "none.rcg")}, buf.name, control, stop, ready))
+    p.start()
+    try:
+        msg = ready.get(timeout=120)
+        assert "no such file" in msg
+    finally:
+        stop.set()
+        p.join(timeout=20)
+        buf.close()

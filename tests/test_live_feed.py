@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from stimuli.errors import LogError, StimuliError
-from stimuli.game import PLAYMODE_INDEX
 from stimuli.live.feed import LiveGame, MonitorClient, parse_address, parse_show, split_messages
 from stimuli.live.replay import ReplayServer
 from stimuli.rcg import read_game

@@ -13,29 +13,34 @@ from stimuli.live.latest import LatestBuffer
 DTYPE = np.dtype([("seq", "i8"), ("payload", "f8", (2000,)), ("tail", "i8")])
 
 
-def _writer(name, n, done):
+def _writer(name, n, done, go):
     buf = LatestBuffer(DTYPE, name=name)
     rec = buf.record()
-    for i in range(1, n + 1):
+    go.wait(60)                          # the reader is reading
+    t_min = time.monotonic() + 1.0       # write at least n records and for at least 1 s
+    i = 0
+    while i < n or time.monotonic() < t_min:
+        i += 1
         rec["seq"] = i
         rec["payload"] = i
         rec["tail"] = i
         buf.write(rec)
-    done.set()
+    done.value = i
     buf.close()
 
 
 def test_reader_never_sees_a_torn_record():
     ctx = mp.get_context("spawn")
     buf = LatestBuffer(DTYPE)
-    done = ctx.Event()
+    done, go = ctx.Value("q", 0), ctx.Event()
     n = 20000
-    p = ctx.Process(target=_writer, args=(buf.name, n, done))
+    p = ctx.Process(target=_writer, args=(buf.name, n, done, go))
     p.start()
     try:
         seen = []
         t_end = time.monotonic() + 60
-        while not done.is_set() and time.monotonic() < t_end:
+        go.set()
+        while done.value == 0 and time.monotonic() < t_end:
             seq, rec = buf.read()
             if seq:
                 # every field written in one record: all equal, never a mix of two
@@ -43,7 +48,8 @@ def test_reader_never_sees_a_torn_record():
                 assert (rec["payload"] == rec["seq"]).all()
                 assert seq == rec["seq"]          # the counter names the record it guards
                 seen.append(int(rec["seq"]))
-        assert done.is_set()
+        n = done.value
+        assert n >= 20000
         seq, rec = buf.read()
         assert seq == n and rec["seq"] == n       # the newest, once the writer is done
         assert len(seen) > 10

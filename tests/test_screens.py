@@ -70,3 +70,22 @@ def test_injected_events_reach_slider_and_keys(window):
     inject.key(window, "return")
     window.flip()
     assert event.getKeys() == ["b", "return"]
+
+
+def test_texts_complete_in_every_language():
+    import string
+
+    from experiment import defaults
+    from experiment.screens import colour_name, load_texts
+    texts = {lang: load_texts(lang) for lang in defaults.LANGS}
+    keys = {lang: set(t) for lang, t in texts.items()}
+    assert all(k == keys["en"] for k in keys.values()), keys
+    fields = {"instructions": {"colour_a", "colour_b", "n_practice", "n_main", "clip_s"},
+              "break": {"done", "total"}, "resume": {"next", "total"}, "practice_done": {"n"},
+              "grade": {"team", "role"}, "team_a_role": {"colour"}, "team_b_role": {"colour"}}
+    for lang, t in texts.items():
+        for key, want in fields.items():
+            got = {f for _, f, _, _ in string.Formatter().parse(t[key]) if f}
+            assert got == want, (lang, key, got)
+    assert colour_name("#0072B2", texts["en"]) == "blue" and colour_name("#E69F00", texts["de"]) == "orange"
+    assert colour_name("#d02a1f", texts["de"]) == "rot"

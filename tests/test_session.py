@@ -104,6 +104,9 @@ def test_full_session(full_set, tmp_path, xdisplay):
     assert [(r["sequence_id"], r["condition"]) for r in rows] == [
         (t.sequence_id, t.condition) for t in expected]
     assert info["screen"]["size"] == [480, 270] and info["software"]["psychopy"] == "2026.2.5"
+    doc = (ROOT / "docs" / "session.md").read_text()
+    keys = set(info) | set(info["runs"][0]) | set(info["settings"]) | set(info["stimuli"])
+    assert not [k for k in keys if f"`{k}`" not in doc], "docs/session.md lacks keys"
     deb = json.loads((folder / "debrief.json").read_text())
     assert [a["answer"] for a in deb["answers"]] == list(defaults.SIM_DEBRIEF)  # typed in TextBox2
     with open(folder / "frames.csv", newline="") as fh:
@@ -162,21 +165,26 @@ def test_sigkill_and_resume(full_set, tmp_path, xdisplay):
 
 
 def test_escape_confirm_saves_and_quits(small_set, tmp_path, xdisplay):
-    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--simulate-abort-at", "4")
+    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--simulate-abort-at", "4",
+               "--lang", "de")
     assert res.returncode == 3, res.stderr[-3000:]
     assert "session aborted" in res.stdout and "--resume" in res.stdout
     folder = tmp_path / "E1"
     assert [r["trial"] for r in _rows(folder)] == ["1", "2", "3"]
     info = json.loads((folder / "session.json").read_text())
     assert info["status"] == "aborted" and info["runs"][0]["status"] == "aborted"
+    assert info["runs"][0]["lang"] == "de"
     assert not (folder / "debrief.json").exists()
     assert len(list(csv.reader(open(folder / "sub-E1_task-skill_beh.tsv")))) == 4
-    # resumed: the interrupted trial 4 is shown again; every trial exactly once
-    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--resume")
+    # resumed: the interrupted trial 4 is shown again; every trial exactly once. In trial 6 Esc
+    # is pressed on the choice screen and the quit declined: the trial goes on normally.
+    res = _run(small_set, tmp_path, "E1", "--practice", "1", "--resume", "--simulate-cancel-at", "6")
     assert res.returncode == 0, res.stderr[-3000:]
     rows = _rows(folder)
     assert [int(r["trial"]) for r in rows] == list(range(1, 10))
     assert [r["run"] for r in rows] == ["1"] * 3 + ["2"] * 6
+    _check_rows_against_model(rows, load_stimulus_set(small_set))
+    assert [int(r["interruptions"]) for r in rows] == [0] * 5 + [1] + [0] * 3
     info = json.loads((folder / "session.json").read_text())
     assert info["status"] == "complete" and [r["status"] for r in info["runs"]] == ["aborted", "complete"]
     # a complete session cannot be resumed
@@ -211,3 +219,23 @@ def test_refusals(small_set, tmp_path, xdisplay):
         fh.write(b"x")
     res = _run(bad, tmp_path, "R2")
     assert res.returncode == 2 and "s01_run.mp4" in res.stderr and not (tmp_path / "R2").exists()
+
+
+def test_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
+    folder = tmp_path / "T1"
+    proc = subprocess.Popen(_cmd(small_set, tmp_path, "T1", "--practice", "0"), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (
+            (folder / "trials.csv").exists() and len(_rows(folder)) >= 2):
+        assert proc.poll() is None
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err[-3000:]
+    assert "session aborted" in out and "--resume" in out
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "aborted" and "SIGTERM" in " ".join(info["runs"][0]["notes"])
+    n = len(_rows(folder))
+    assert 2 <= n < 8 and info["trials_done"] == n
+    assert (folder / "sub-T1_task-skill_beh.tsv").is_file()

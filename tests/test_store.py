@@ -71,3 +71,12 @@ def test_json_atomic_and_bids(tmp_path):
     assert rows[0]["grade_a"] == "7" and rows[0]["clip_onset_s"] == "n/a"
     side = json.loads(tsv.with_suffix(".json").read_text())
     assert side == bids_sidecar("1") and all(c in side for c in TRIAL_COLUMNS)
+
+
+def test_docs_explain_every_column():
+    from pathlib import Path
+
+    from experiment.store import FRAME_COLUMNS
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "trials.md").read_text()
+    missing = [c for c in TRIAL_COLUMNS + FRAME_COLUMNS if f"| `{c}` |" not in doc]
+    assert not missing, f"docs/trials.md lacks {missing}"

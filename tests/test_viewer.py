@@ -152,6 +152,18 @@ def test_keys(log_viewer):
     assert not v.sound.available and v.sound.reason    # no audio device here: one notice
 
 
+def test_resize(log_viewer):
+    v = log_viewer
+    v.window.set_size(480, 270)
+    t_end = time.monotonic() + 10
+    while time.monotonic() < t_end and v.renderer.width != 480:
+        v.run(frames=1, continuous=True)
+        time.sleep(0.1)
+    assert (v.renderer.width, v.renderer.height) == (480, 270)
+    img = v.screenshot()
+    assert img.shape == (270, 480, 3) and img.std() > 15
+
+
 def test_monitor_feed_end_to_end(xdisplay, shared_logs, tmp_path):
     """The --server path over real UDP on 127.0.0.1 against the replay server."""
     from stimuli.live.viewer import Viewer
@@ -200,3 +212,37 @@ def test_vrc_view_command(xdisplay, shared_logs, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "vrc", "view", str(shared_logs / LOG11)],
                          capture_output=True, text=True, timeout=60, env=nodisp)
     assert bad.returncode == 2 and "X display" in bad.stderr
+
+
+def test_waiting_for_a_server_and_mouse_orbit(xdisplay):
+    """No server yet: the window says so (and keeps asking); the mouse orbits the free camera."""
+    from stimuli.live.viewer import Viewer
+
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    with Viewer({"server": ("127.0.0.1", port)}, size=SIZE, sound=False,
+                notice=lambda m: None) as v:
+        v.run(seconds=1.5)
+        assert v.record is not None and v.record["step"] < 0
+        assert b"waiting for the server" in v.record["message"]
+        img = v.screenshot()
+        assert img[-24:].max() > 200                       # the status line says why
+        az, dist = v.orbit["azimuth"], v.orbit["distance"]
+        v._on_drag(100, 100, 40, -10, 1, 0)
+        v._on_scroll(100, 100, 0, 2)
+        assert v.camera == "free"
+        assert v.orbit["azimuth"] != az and v.orbit["distance"] < dist
+
+
+def test_vrc_view_bad_input(xdisplay, tmp_path):
+    env = {**os.environ, "DISPLAY": xdisplay}
+    for argv, text in ((["/nonexistent.rcg"], "no such file"),
+                       (["--server", "localhost:99999"], "port"),
+                       (["x.rcg", "--lookahead", "9"], "lookahead")):
+        out = subprocess.run([sys.executable, "-m", "vrc", "view", *argv], capture_output=True,
+                             text=True, timeout=120, env=env)
+        assert out.returncode == 2 and text in out.stderr, out.stderr
+        assert "Traceback" not in out.stderr

@@ -26,16 +26,17 @@ __all__ = ["animate", "CONDITIONS", "Motion"]
 
 
 def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
-            phase0=None) -> Motion:
+            phase0=None, phase_cycle=None) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
 
     Frame k shows cycle ``start_cycle + k / 2``. Players are those active (state != 0) in the
     window. ``condition`` is one of :data:`CONDITIONS`.
 
-    ``phase0`` (optional, (22,) per slot): the gait phase at the first frame of the extended
-    window (cycle ``start_cycle - PREROLL_CYCLES``), for chaining windows seamlessly (the live
-    viewer). The returned motion then carries, besides its fields, ``extended_phase`` (Fe, P)
-    and ``extended_start`` (the cycle of extended frame 0; frame k at + k/2); not saved.
+    ``phase0`` (optional, (22,) per slot): the gait phase at cycle ``phase_cycle`` (default:
+    the first frame of the extended window, cycle ``start_cycle - PREROLL_CYCLES``), for
+    chaining windows seamlessly (the live viewer). The returned motion then carries, besides
+    its fields, ``extended_phase`` (Fe, P) and ``extended_start`` (the cycle of extended frame
+    0; frame k at + k/2); not saved.
     """
     run_on, kick_on = condition_flags(condition)
     tl = build_timeline(game, start_cycle, cycles)
@@ -54,7 +55,10 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         turn[1:] = np.abs(hd.wrap(np.diff(heading, axis=0)))
         phase0 = ((tl.slots * 0.618034) % 1.0 if phase0 is None
                   else np.asarray(phase0, dtype=np.float64)[tl.slots])
-        params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0)
+        k0 = 0 if phase_cycle is None else int(np.clip(round(2 * (phase_cycle - tl.cycles[0])),
+                                                       0, fe - 1))
+        params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
+                                            phase_frame=k0)
         step = np.zeros(heading.shape)
         step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
         # faster than running (server moves, kick shifts): the feet glide along, also for
@@ -71,8 +75,9 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         glide = None
     pose["heading"] = heading.copy()
     anchors = None
+    kick_w = np.zeros((fe, p))
     if kick_on:
-        _, anchors = kk.apply_kicks(pose, ev, heading, root, radius)
+        kick_w, anchors = kk.apply_kicks(pose, ev, heading, root, radius)
         # turning towards a kick while the body turns anyway: keep the torso's turn rate human
         # (the feet keep their targets, so the contacts stay exact)
         limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0), D.MAX_KICK_TURN_DEG_PER_FRAME)
@@ -80,7 +85,12 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         for key in ("heading", "pelvis_yaw", "torso_yaw"):
             pose[key] = pose[key] + delta
     if run_on or kick_on:
-        gait.limit_foot_speed(pose, free=glide, anchors=anchors)
+        # server moves may jump; kicks turn and pitch the foot too: less for the ankle there
+        jumped = np.zeros((fe, p), bool)
+        jumped[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1)) > D.TELEPORT_M / 2
+        max_step = np.where(kick_w > 0, D.MAX_FOOT_STEP_KICK_M, D.MAX_FOOT_STEP_M)
+        gait.limit_foot_speed(pose, max_step=max_step, free=jumped, anchors=anchors)
+        gait.limit_foot_turn(pose, anchors=anchors)
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}

@@ -171,6 +171,8 @@ def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
     (forward swing), ``shoulder_abd`` (away from the body), ``elbow`` (flexion), all radians.
     Computed component by component (x, y, z as separate arrays) for speed.
     """
+    if dtype == np.float32:          # float32 throughout: half the memory traffic (4 um at 50 m)
+        pose = {k: np.asarray(v, np.float32) for k, v in pose.items()}
     pelvis = pose["pelvis"]
     n = pelvis.shape[0]
     out = np.empty((len(JOINT_NAMES), 3, n), dtype=dtype)
@@ -213,7 +215,7 @@ def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
         hip = np.stack([px - sgn * HIP_HALF_WIDTH * spy, py + sgn * HIP_HALF_WIDTH * cpy, pz], -1)
         fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
         cfy, sfy = np.cos(fyaw), np.sin(fyaw)
-        pole = np.stack([cfy, sfy, np.zeros(n)], -1)
+        pole = np.stack([cfy, sfy, np.zeros(n, cfy.dtype)], -1)
         knee, ankle = leg_ik(hip, pose[f"{side}_ankle"], pole)
         put(f"{side}_hip", hip[:, 0], hip[:, 1], hip[:, 2])
         put(f"{side}_knee", knee[:, 0], knee[:, 1], knee[:, 2])

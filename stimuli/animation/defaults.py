@@ -28,12 +28,14 @@ RUN_TABLE_LENGTH = 4.10       # the paper's 30 running keyframes move the player
 N_KEYFRAMES = 30              # keyframes per table (a right step, then a left step)
 WALK_TABLE_LENGTH = 1.30      # our walking table: two steps over 1.30 m
 MAX_STEPS_PER_S = 5.0         # human stepping limit (the fidelity check)
-CADENCE_CAP_STEPS_PER_S = 4.5 # the posture index never advances faster (a margin below 5)
+CADENCE_CAP_STEPS_PER_S = 4.2 # the posture index never advances faster (a margin below 5)
 STAND_SPEED = (0.25, 0.9)     # m/s: standing below the first, no standing weight above the second
 RUN_SPEED = (2.2, 3.4)        # m/s: walking below the first, running above the second
 TURN_STEP_M = 0.15            # turning on the spot by 1 rad counts like moving this far (steps)
-BLEND_HALF_WINDOW = 6         # frames: stand/walk/run weights are averaged over +-6 frames
+BLEND_HALF_WINDOW = 4         # frames: stand/walk/run weights are averaged over +-4 frames (+-2 cycles)
 MAX_FOOT_STEP_M = 0.50        # an ankle moves at most this far relative to the pelvis per frame
+MAX_FOOT_STEP_KICK_M = 0.42   # ... during kicks (the foot also turns and pitches)
+MAX_FOOT_TURN_DEG_PER_FRAME = 45.0  # a foot turns at most this much per frame
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 
 
@@ -54,7 +56,7 @@ KICK_PREP_FRAMES = 2          # the paper: 2 preparation frames, 1 contact, 1 fo
 KICK_FOLLOW_FRAMES = 1
 KICK_RAMP_IN = (0.35, 0.7)    # weights of the 2 frames before the preparation (smooth transition)
 KICK_RAMP_OUT = (0.7, 0.35)   # weights of the 2 frames after the follow-through
-SHIFT_RAMP = (0.06, 0.2, 0.4, 0.6, 0.8, 0.94)  # root-shift weights of the 6 frames before the kick
+SHIFT_RAMP = (0.1, 0.3, 0.55, 0.8)  # root-shift weights of the 4 frames before the kick
 MAX_SHIFT_M = 0.5             # the player is moved at most this far to make a kick possible
 MAX_LUNGE_M = 0.45            # the pelvis may lean towards the ball by at most this much more
 KICK_MAX_REACH_M = 2.0        # a ball further than this from the kicker at contact: kick not drawn
@@ -68,4 +70,4 @@ KICK_FOOT_TURN_DEG = 45.0     # the kicking foot points at most this far away fr
 KICK_SIDE_BIAS = 0.05         # ball this far or less left of the kick line: the right foot kicks
 
 # -- ground ------------------------------------------------------------------------------------
-ON_GROUND_M = 0.02            # a foot whose lowest point is below this height is on the ground
+ON_GROUND_M = 0.01            # a foot whose lowest point is below this height is on the ground

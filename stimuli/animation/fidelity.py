@@ -7,11 +7,12 @@ Definitions:
 - *kick window*: frames from 8 before a kick's contact to 8 after it (the root shift's ramp);
   "outside kicks" means outside the windows of the listed kicks and, when the game is given,
   of every logged kick (the root shift is the same in all conditions; a merged hyper-kick lasts
-  as long as its logged kicks);
-- *on the ground*: a foot whose lowest box corner is below 2 cm (``ON_GROUND_M``); its sliding
+  as long as its logged kicks); without the game, the window's first and last 16 frames and
+  24 frames after each listed contact count as kick frames too (approximate);
+- *on the ground*: a foot whose lowest box corner is below 1 cm (``ON_GROUND_M``); its sliding
   per frame is the smaller horizontal displacement of heel and toe (a rolling foot keeps one
   of them fixed), counted when it is on the ground in both frames;
-- *steps*: touchdowns (a foot lifted above 5 cm comes down below 2 cm); steps/s is the most
+- *steps*: touchdowns (a foot lifted above 4 cm comes down below 1 cm); steps/s is the most
   touchdowns of one player in any 1 s window;
 - *joint jump*: the largest change of a joint's position relative to the pelvis between two
   consecutive frames, teleports (server moves) excluded.
@@ -32,7 +33,7 @@ LIMITS = {
     "below_ground_cm_max": 1.0,
 }
 KICK_WINDOW = 8
-STEP_LIFT_M = 0.05                     # a step lifts the foot at least this high
+STEP_LIFT_M = 0.04                     # a step lifts the foot at least this high
 TOL_CM = 1e-3                          # float32 coordinates on a 105 m field: 4 micrometres
 
 
@@ -128,7 +129,7 @@ def measure(m: Motion, game=None) -> dict:
     low, heel, toe, _ = _foot_geometry(m)
     out["below_ground_cm_max"] = float(max(0.0, -low.min()) * 100.0)
     ground = low < D.ON_GROUND_M
-    # touchdowns with hysteresis: on the ground below 2 cm, in the air again above 5 cm
+    # touchdowns with hysteresis: on the ground below 1 cm, in the air again above 4 cm
     state = ground.copy()
     air = low > STEP_LIFT_M
     for k in range(1, state.shape[0]):
@@ -164,6 +165,17 @@ def measure(m: Motion, game=None) -> dict:
     in_kick = kick_mask(m, width=KICK_WINDOW)
     if game is not None:
         in_kick |= kick_mask(m, *_log_kick_frames(m, game), width=KICK_WINDOW)
+    else:
+        # without the log the kicks just outside the window and the length of merged
+        # hyper-kicks are unknown: spare the window's edges and 3 windows after each contact
+        edge = 2 * KICK_WINDOW
+        in_kick[:edge] = True
+        in_kick[-edge:] = True
+        for d in range(KICK_WINDOW, 3 * KICK_WINDOW + 1):
+            k = m.kicks[:, 0] + d
+            ok = k < m.n_frames
+            in_kick[k[ok], m.kicks[ok, 1]] = True
+    out["exact_kick_windows"] = game is not None
     # reference pose: each player's first frame outside kicks
     ref_frame = np.where((~in_kick).any(axis=0), (~in_kick).argmax(axis=0), 0)
     ref = local[ref_frame, np.arange(local.shape[1])]

@@ -60,8 +60,10 @@ class GaitTable:
             arr = self.arrays[key].reshape(k, -1)
             spans[key] = (sum(c.shape[1] for c in cols), arr.shape[1], self.arrays[key].ndim)
             cols.append(arr)
-        mat = np.concatenate(cols, axis=1)
-        v = mat[i0] * (1 - a) + mat[i1] * a
+        mat = np.concatenate(cols, axis=1).astype(np.float32)   # float32: half the traffic
+        a = a.astype(np.float32)
+        lo = mat[i0]
+        v = lo + (mat[i1] - lo) * a
         out = {}
         for key, (start, width, ndim) in spans.items():
             out[key] = v[..., start:start + width] if ndim == 2 else v[..., start]
@@ -145,7 +147,7 @@ RUN_TABLE = _build(
 
 WALK_TABLE = _build(
     "walk", D.WALK_TABLE_LENGTH, duty=0.62, td_x=0.30, heel_pitch=np.radians(-12.0),
-    heel_frac=0.15, toe_from=0.6, toe_pitch=np.radians(30.0), swing_h=0.09, swing_tangent=0.2,
+    heel_frac=0.15, toe_from=0.6, toe_pitch=np.radians(30.0), swing_h=0.08, swing_tangent=0.05,
     pelvis_mid=0.915, pelvis_amp=0.012, lean=np.radians(3.0), twist=np.radians(5.0),
     arm_amp=np.radians(17.0), arm_base=np.radians(2.0), elbow_mid=np.radians(20.0),
     elbow_amp=np.radians(8.0), lateral=0.10)
@@ -163,7 +165,7 @@ TOE_OUT = np.radians(np.array([6.0, -6.0]))   # feet turned slightly outwards
 
 
 def posture_advance(dist, stride):
-    """Advance of the phase (posture index / table length) per frame, capped at 4.5 steps/s."""
+    """Advance of the phase (posture index / table length) per frame, capped at 4.2 steps/s."""
     cap = D.CADENCE_CAP_STEPS_PER_S * D.FRAME_DT / 2.0   # two steps per gait cycle
     return np.minimum(dist / np.maximum(stride, 1e-3), cap)
 
@@ -230,12 +232,13 @@ def _table_per_foot(table, local, duty, phase):
     return out
 
 
-def gait_params(speed, dist, turn, travel_rel, phase0):
+def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0):
     """Blend standing, walking and running keyframes by speed for every frame and player.
 
     ``speed`` (F, P) m/s smoothed; ``dist`` (F, P) m covered since the previous frame;
     ``turn`` (F, P) |heading change| (rad) since the previous frame; ``travel_rel`` (F, P) the
-    direction of travel relative to the body (rad); ``phase0`` (P,) start phase.
+    direction of travel relative to the body (rad); ``phase0`` (P,) the phase at frame
+    ``phase_frame`` (default 0: the start phase; the live viewer chains windows at a later one).
     Returns (params dict, phase (F, P), stride (F, P)). ``params["contact"]`` (F, P, 2) says
     which foot is in its stance.
     """
@@ -248,7 +251,8 @@ def gait_params(speed, dist, turn, travel_rel, phase0):
     stride = sw * (1 - w_run) + sr * w_run
     adv = posture_advance(dist + D.TURN_STEP_M * turn, stride)
     adv[0] = 0.0
-    phase = (phase0[None, :] + np.cumsum(adv, axis=0)) % 1.0
+    cum = np.cumsum(adv, axis=0)
+    phase = (phase0[None, :] + cum - cum[int(phase_frame)][None, :]) % 1.0
     # both tables share the stance of the blended duty factor (time-warped to it)
     duty_now = WALK_TABLE.duty * (1 - w_run) + RUN_TABLE.duty * w_run
     local, contact, duty = _foot_phases(phase, duty_now)
@@ -309,7 +313,8 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
         "pelvis": np.concatenate([root, p["pelvis_z"][..., None]], -1),
         "pelvis_yaw": heading + p["pelvis_twist"],
         "torso_yaw": heading + p["torso_twist"],
-        "torso_lean": p["lean"].copy(),
+        # leaning into the run only when running forwards (upright when backing off)
+        "torso_lean": p["lean"] * (0.5 + 0.5 * np.cos(travel - heading)),
     }
     cols = np.arange(n)[None, :]
     for foot, side in ((0, "l"), (1, "r")):
@@ -339,9 +344,19 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
                 [-np.sin(hip_yaw), np.cos(hip_yaw)], -1), p["pelvis_z"][..., None]], -1)
             over = contact & (np.linalg.norm(ankle - hip, axis=-1) > body.LEG_REACH - 0.005)
             if over.any():
+                # it lets go: for the rest of that stance it slides along with the table's
+                # stance foot (which the hip reaches) instead of lifting off early, which
+                # would put in an extra step
                 last_over = _ffill_index(over)
                 forced = contact & (start >= 0) & (last_over >= start)
-                contact = contact & ~forced
+                flat_t = root + p["flat_x"][..., foot, None] * ut + p["lateral"][..., foot, None] * left
+                uf_t = np.stack([np.cos(fyaw_table), np.sin(fyaw_table)], -1)
+                free_ankle = np.concatenate([flat_t + p["pivot_dx"][..., foot, None] * uf_t,
+                                             p["ankle_z"][..., foot, None]], -1)
+                ankle = np.where(forced[..., None], free_ankle, ankle)
+                fyaw = np.where(forced, fyaw_table, fyaw)
+                uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
+                forced[:] = False
             # the swing foot takes the held foot's offset from the table along, fading to zero
             table = np.concatenate([root + p["flat_x"][..., foot, None] * ut
                                     + p["lateral"][..., foot, None] * left
@@ -397,7 +412,10 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
         return
     jump_ok = (np.zeros((f - 1, n), bool) if free is None else free[1:])[..., None]
     anc = np.zeros((f, n, 2), bool) if anchors is None else anchors
-    lim = max_step * 1.0001
+    ms = np.broadcast_to(np.asarray(max_step, float), (f, n))
+    # the limit of a move into frame k is that of frame k
+    max_k = ms[1:, :, None]
+    lim = max_k * 1.0001
     changed = False
     for _ in range(passes):
         step = rel[1:] - rel[:-1]
@@ -406,7 +424,7 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
         if not over.any():
             break
         changed = True
-        scale = (max_step / np.maximum(dist, 1e-12))[..., None]
+        scale = (max_k / np.maximum(dist, 1e-12))[..., None]
         fwd = over & ~anc[1:]
         bwd = over & anc[1:] & ~anc[:-1]
         nxt = rel[:-1] + step * scale
@@ -421,9 +439,41 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
         for k in range(1, f):
             st = rel[k, cols] - rel[k - 1, cols]
             d = np.sqrt((st * st).sum(-1))[..., None]
-            keep = anc[k, cols][..., None] | jump_ok[k - 1, cols][..., None] | (d <= lim)
+            mk = ms[k, cols][:, None, None]
+            keep = anc[k, cols][..., None] | jump_ok[k - 1, cols][..., None] | (d <= mk * 1.0001)
             rel[k, cols] = np.where(keep, rel[k, cols],
-                                    rel[k - 1, cols] + st * (max_step / np.maximum(d, 1e-12)))
+                                    rel[k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
     if changed:
         pose["l_ankle"] = pel + rel[:, :, 0]
         pose["r_ankle"] = pel + rel[:, :, 1]
+
+
+def limit_foot_turn(pose, max_deg=D.MAX_FOOT_TURN_DEG_PER_FRAME, anchors=None, passes=200):
+    """Let no foot turn (yaw) more than ``max_deg`` per frame, keeping ``anchors`` (F, P, 2)
+    exact (kick contacts): a kick's foot and the next kick's supporting foot may point far
+    apart. Vectorised passes like :func:`limit_foot_speed`."""
+    lim = np.radians(max_deg)
+    yaw = np.unwrap(np.stack([pose["l_foot_yaw"], pose["r_foot_yaw"]], -1), axis=0)
+    f = yaw.shape[0]
+    if f < 2:
+        return
+    anc = np.zeros(yaw.shape, bool) if anchors is None else anchors
+    changed = False
+    cols = np.arange(yaw.shape[1])
+    for _ in range(passes):
+        y, a = yaw[:, cols], anc[:, cols]
+        d = y[1:] - y[:-1]
+        over = np.abs(d) > lim * 1.0001
+        busy = over.any(axis=(0, 2))
+        if not busy.any():
+            break
+        changed = True
+        cols, y, a, d, over = cols[busy], y[:, busy], a[:, busy], d[:, busy], over[:, busy]
+        fwd = over & ~a[1:]
+        bwd = over & a[1:] & ~a[:-1]
+        c = np.clip(d, -lim, lim)
+        y[1:] = np.where(fwd, y[:-1] + c, y[1:])
+        y[:-1] = np.where(bwd, y[1:] - c, y[:-1])
+        yaw[:, cols] = y
+    if changed:
+        pose["l_foot_yaw"], pose["r_foot_yaw"] = yaw[..., 0], yaw[..., 1]

@@ -45,7 +45,7 @@ def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS):
     return wrap(rate_limit(mean)), r
 
 
-def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=60):
+def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=400):
     """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame.
 
     Each frame lags behind as little as the limit allows (a forward pass); computed as
@@ -56,14 +56,19 @@ def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=60)
     out = np.array(angle_rad, dtype=np.float64, copy=True)
     if out.shape[0] < 2:
         return out
+    cols = np.arange(out.shape[1])
     for _ in range(passes):
-        d = out[1:] - out[:-1]
+        sub = out[:, cols]
+        d = sub[1:] - sub[:-1]
         over = np.abs(d) > tol
-        if not over.any():
+        busy = over.any(axis=0)
+        if not busy.any():
             return out
+        cols, sub, d, over = cols[busy], sub[:, busy], d[:, busy], over[:, busy]
         # fix only the first violation of each run, so a lag carries on correctly
         first = over & ~np.vstack([np.zeros((1,) + over.shape[1:], bool), over[:-1]])
-        out[1:] = np.where(first, out[:-1] + np.clip(d, -lim, lim), out[1:])
+        sub[1:] = np.where(first, sub[:-1] + np.clip(d, -lim, lim), sub[1:])
+        out[:, cols] = sub
     d = out[1:] - out[:-1]
     cols = np.flatnonzero((np.abs(d) > tol).any(axis=0))
     x = np.asarray(angle_rad, dtype=np.float64)

@@ -336,9 +336,11 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     lim = np.radians(D.KICK_BODY_TURN_DEG)
     h_w = heading[fcl, pl]                                              # (E, W)
     h_c = heading[ev.frame, ev.player]
-    body_yaw = h_w + np.clip(wrap(ev.direction - h_c), -lim, lim)[:, None]
+    turn = np.clip(wrap(ev.direction - h_c), -lim, lim)             # fixed per kick
+    body_yaw = h_w + turn[:, None]
     flim = np.radians(D.KICK_FOOT_TURN_DEG)
-    foot_yaw = body_yaw + np.clip(wrap(ev.direction[:, None] - body_yaw), -flim, flim)
+    foot_off = np.clip(wrap(ev.direction - (h_c + turn)), -flim, flim)
+    foot_yaw = body_yaw + foot_off[:, None]
     kick_ankle = toe - body.yaw_pitch(foot_yaw, kpitch, body.TOE)
     support = ev.ball - D.SUPPORT_BACK * u - (sgn * D.SUPPORT_SIDE)[:, None] * n
     support = np.concatenate([support, np.full((ev.size, 1), body.ANKLE_HEIGHT)], -1)

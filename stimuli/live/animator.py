@@ -87,7 +87,8 @@ class Animator:
         self.next_step: int | None = None
         self.phase: np.ndarray | None = None
         self.calls = 0
-        self.passes = 0
+        self.passes = 0               # second passes (engines without phase_cycle)
+        self._seam_hook = True
         self.steps_done = 0
         self.seconds = 0.0
         self.radius = 0.085
@@ -98,6 +99,33 @@ class Animator:
                                f"{', '.join(CONDITIONS)}")
         self.condition = condition
         self.phase = None
+
+    def _animate(self, game, s, n):
+        """One window, its gait phase continuing the previous window's.
+
+        The first frames of a window see its edge (smoothing windows cut short), so the
+        gait there advances a little differently than in the previous window: the phase is
+        handed over at an interior frame, SEAM_CYCLES after the window's first frame, where
+        both windows agree (``animate(..., phase0, phase_cycle)``)."""
+        c0 = s - AD.PREROLL_CYCLES + D.SEAM_CYCLES
+        want = self._phase_at(c0)
+        if want is None:
+            return animate(game, s, n, self.condition)
+        if self._seam_hook:
+            try:
+                return animate(game, s, n, self.condition, phase0=want, phase_cycle=c0)
+            except TypeError:           # an engine without phase_cycle: two passes
+                self._seam_hook = False
+        # the phase is linear in phase0: measure the offset at the seam and animate again
+        base = self._phase_at(s - AD.PREROLL_CYCLES)
+        m = animate(game, s, n, self.condition, phase0=base)
+        if m.extended_phase is None:
+            return m
+        slots = np.array([slot_of(p[0], int(p[1:])) for p in m.players], dtype=np.int64)
+        delta = np.zeros(N_SLOTS)
+        delta[slots] = (want[slots] - m.extended_phase[2 * D.SEAM_CYCLES] + 0.5) % 1.0 - 0.5
+        self.passes += 1
+        return animate(game, s, n, self.condition, phase0=(base + delta) % 1.0)
 
     def _phase_at(self, cycle: float):
         """The last window's gait phase (22,) at ``cycle`` (None: start afresh)."""
@@ -126,25 +154,8 @@ class Animator:
         lo = max(0, s - D.HISTORY_STEPS)
         hi = min(known, upto + AD.POSTROLL_CYCLES + 1)
         game = self.game_of(lo, hi)
-        m = animate(game, s, n, self.condition, phase0=self._phase_at(s - AD.PREROLL_CYCLES))
+        m = self._animate(game, s, n)
         slots = np.array([slot_of(p[0], int(p[1:])) for p in m.players], dtype=np.int64)
-        if m.extended_phase is not None and self.phase is not None:
-            # The first frames of a window see its edge (smoothing windows cut short), so
-            # the gait there advances a little differently than in the previous window. The
-            # phase is linear in phase0: shift it so that it agrees with the previous window
-            # at an interior frame (after the edge), and animate again: seamless.
-            k0 = 2 * D.SEAM_CYCLES
-            c0 = m.extended_start + D.SEAM_CYCLES
-            want = self._phase_at(c0)
-            delta = np.zeros(N_SLOTS)
-            if want is not None:
-                delta[slots] = (want[slots] - m.extended_phase[k0] + 0.5) % 1.0 - 0.5
-            if np.abs(delta).max() > 1e-6:
-                base = self._phase_at(s - AD.PREROLL_CYCLES)
-                if base is None:
-                    base = (np.arange(N_SLOTS) * 0.618034) % 1.0
-                m = animate(game, s, n, self.condition, phase0=(base + delta) % 1.0)
-                self.passes += 1
         self.radius = float(m.ball_radius)
         if m.extended_phase is not None:
             full = np.tile((np.arange(N_SLOTS) * 0.618034) % 1.0, (len(m.extended_phase), 1))
@@ -322,6 +333,8 @@ class Pipeline:
         self.published = 0
         self.message = ""
         self.live_paused = False
+        self.last_record = None
+        self._held_t = 0.0
         if not source.live:
             self.anim.reset(int(source.clock_step()))
 
@@ -383,8 +396,6 @@ class Pipeline:
                 self._schedule_live(frames, now)
         else:
             step = src.clock_step(now)
-            if not src.paused:
-                self.in_rate.add(now, 0)
             # keep a chunk animated ahead of the clock
             while (self.anim.next_step is not None and self.anim.next_step < src.n_steps
                    and self.anim.next_step < step + D.PLAYBACK_CHUNK / 2 + 1):
@@ -413,14 +424,18 @@ class Pipeline:
 
     def _publish_due(self, now):
         src = self.source
+        if self.live_paused and self.last_record is not None and now - self._held_t > 0.5:
+            rec = self.last_record.copy()
+            rec["paused"], rec["input_hz"] = True, self.in_rate.hz(now)
+            rec["newest_step"] = rec["n_steps"] = src.n_steps
+            self.buffer.write(rec)
+            self._held_t = now
         latest = None
         while self.pending and self.pending[0][0] <= now:
             due, f, arrival = self.pending.popleft()
             if latest is not None:
                 self.kick_seq += latest[0].kicks       # a dropped frame's kick still sounds
             latest = (f, arrival)
-        if not src.live and not self.pending and src.paused:
-            pass
         if latest is None:
             return
         if self.live_paused:
@@ -455,6 +470,7 @@ class Pipeline:
                                f"skipped damaged message: {src.last_error}")
         rec["message"] = msg.encode()[:96]
         self.buffer.write(rec)
+        self.last_record = rec
         self.published += 1
 
     def publish_waiting(self, text: str):

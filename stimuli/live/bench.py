@@ -54,11 +54,14 @@ def render_rate(log, size=(1280, 720), antialias="msaa4", seconds=8.0, start=200
         return v.run(seconds=seconds, continuous=True)
 
 
-def animation_rate(log, seconds=10.0, start=2000, lookahead=2) -> dict:
+def animation_rate(log, seconds=10.0, start=2000, lookahead=None) -> dict:
     from stimuli.live.animator import STATE_DTYPE, Pipeline, ServerSource
     from stimuli.live.latest import LatestBuffer
     from stimuli.live.replay import ReplayServer
 
+    from stimuli.live import defaults as D
+
+    lookahead = D.LOOKAHEAD_STEPS if lookahead is None else lookahead
     buf = LatestBuffer(STATE_DTYPE)
     with ReplayServer(log, port=0, speed=1.0, start_cycle=start) as srv:
         srv.start(max_seconds=seconds + 10)

@@ -17,10 +17,13 @@ RECV_BYTES = 65536
 
 #: The server's simulation step: one show message per step.
 STEP_S = 0.1
-#: Look-ahead of the live animation in steps (2 = 0.2 s): the animator finalises step
+#: Look-ahead of the live animation in steps (3 = 0.3 s): the animator finalises step
 #: ``newest - LOOKAHEAD_STEPS`` so that smoothing and kick preparation can see ahead.
-#: The paper's delay is 0.2-0.5 s.
-LOOKAHEAD_STEPS = 2
+#: The paper's delay is 0.2-0.5 s. Measured against animating with the whole game known
+#: (11-vs-11 log, 100 steps): with 2 steps a kick's root shift can start late (a 1.3 m jump
+#: of one joint in one frame, 0.92 m at most with full knowledge); with 3 the per-frame
+#: motion is that of the full-knowledge animation (median joint difference 1 mm).
+LOOKAHEAD_STEPS = 3
 #: Steps of game history kept in each incremental animation window (before the first new
 #: step): covers the animation engine's pre-roll so the gait phase chains seamlessly.
 HISTORY_STEPS = 16

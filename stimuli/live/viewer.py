@@ -135,6 +135,7 @@ class Viewer:
         self.record = None
         self.seq = 0
         self.last_viewproj = None
+        self._status_drawn, self._status_msg = 0.0, None
         self._start_pipeline()
         try:
             self._open_window(visible, antialias)
@@ -199,9 +200,30 @@ class Viewer:
         w.on_mouse_drag = self._on_drag
         w.on_mouse_scroll = self._on_scroll
         w.on_close = self._on_close
-        w.on_resize = lambda width, height: True   # pyglet 1.5's default uses legacy GL
+        w.on_resize = self._on_resize              # (pyglet 1.5's default uses legacy GL)
+        self._resized = None
         w.on_draw = lambda: None
         self.closed = False
+
+    def _on_resize(self, width, height):
+        if (width, height) != (self.width, self.height):
+            self._resized = (time.monotonic(), width, height)
+        return True
+
+    def _apply_resize(self):
+        """A new render size once the window has kept its new size for 0.3 s."""
+        t, width, height = self._resized
+        if time.monotonic() - t < 0.3 or width < 64 or height < 64:
+            return
+        from stimuli.render.renderer import Renderer
+
+        self._resized = None
+        self.width, self.height = int(width), int(height)
+        self.renderer = Renderer(self.width, self.height, antialias=self.renderer.antialias,
+                                 ctx=self.ctx)
+        self.top = TextStrip(self.ctx, self.width, 40, 20)
+        self.bottom = TextStrip(self.ctx, self.width, 24, 13)
+        self.help = TextStrip(self.ctx, self.width, 24, 13)
 
     def _on_close(self):
         self.closed = True
@@ -292,8 +314,8 @@ class Viewer:
             return eye, centre, o["fov"]
         if kind == "broadcast":
             s = RD.CAMERA_SETTINGS["broadcast"]
-            eye = np.array([s["x"], -(RD.PITCH_LENGTH * 0 + RD.PITCH_WIDTH / 2 + s["distance"]),
-                            s["height"]])
+            # on the stand of the monitor's lower touch line (log y > 0), as the renderer's
+            eye = np.array([s["x"], -(RD.PITCH_WIDTH / 2 + s["distance"]), s["height"]])
             fov = float(cam._zoom(eye[None], target[None], aspect, s["view_span"],
                                   s["fov_min"], s["fov_max"])[0])
             self.view_label = "broadcast"
@@ -323,6 +345,11 @@ class Viewer:
             ball=np.asarray(rec["ball"], np.float64)[None], ball_radius=float(rec["ball_radius"]) or 0.085)
         boxes, ball = clip_geometry(motion, defender_side="l")   # left = colour A, right = B
         boxes = boxes[0]
+        if self.camera == "player" and len(present):
+            # one's own view: without one's own body in front of the eye
+            nb = len(self.seg_names)
+            me = self.player_index % len(present)
+            boxes = np.delete(boxes, np.s_[me * nb:(me + 1) * nb], axis=0)
         if self.show_stamina and len(present):
             boxes = np.concatenate([boxes, self._stamina_boxes(rec, present)])
         return boxes, ball[0]
@@ -349,8 +376,9 @@ class Viewer:
         mode = PLAYMODES[int(rec["playmode"])] if 0 <= int(rec["playmode"]) < len(PLAYMODES) else "?"
         cyc = int(rec["cycle"])
         mins, secs = divmod(cyc // 10, 60)
-        a = tuple(int(RD.TEAM_COLOURS["A"][i:i + 2], 16) for i in (1, 3, 5))
-        b = tuple(int(RD.TEAM_COLOURS["B"][i:i + 2], 16) for i in (1, 3, 5))
+        # the team colours, lightened to read well on the dark band
+        a, b = (tuple(int(0.55 * int(RD.TEAM_COLOURS[t][i:i + 2], 16) + 0.45 * 255)
+                      for i in (1, 3, 5)) for t in ("A", "B"))
         white = (240, 240, 240)
         w = self.width
         flags = []
@@ -377,7 +405,10 @@ class Viewer:
         msg = rec["message"].decode(errors="replace")
         if msg:
             status += f" | {msg}"
-        self.bottom.set([(status, 8, (230, 230, 230))])
+        now = time.monotonic()
+        if now - self._status_drawn >= 0.5 or msg != self._status_msg:   # legible, cheap
+            self.bottom.set([(status, 8, (230, 230, 230))])
+            self._status_drawn, self._status_msg = now, msg
         if self.show_help:
             self.help.set([("space pause  <- -> seek 5 s  up/down speed  c/1-4 camera  tab player"
                             "  d detail  s stamina  m sound  drag/scroll orbit  q quit", 8,
@@ -388,6 +419,8 @@ class Viewer:
         seq, rec = self.buffer.read()
         if seq == 0:
             return False
+        if self._resized is not None:
+            self._apply_resize()
         now = time.monotonic()
         dt = 0.05 if self._last_t is None else min(max(now - self._last_t, 0.0), 1.0)
         self._last_t = now

@@ -79,9 +79,12 @@ CAMERA_SETTINGS = {
 #: Near and far clip planes (metres).
 NEAR, FAR = 0.1, 600.0
 
-#: Video encoding (libx264 through the ffmpeg binary of imageio-ffmpeg).
+#: Video encoding (libx264 through the ffmpeg binary of imageio-ffmpeg). "superfast" costs
+#: about 11 ms of CPU a 1280x720 frame of these scenes against 17 ms for "veryfast" (files
+#: about twice as big at the same CRF); on a 2-core machine that is the difference between
+#: the encoder keeping up with the renderer or not. Any preset can be chosen per build.
 VIDEO_CODEC = "libx264"
-VIDEO_PRESET = "veryfast"
+VIDEO_PRESET = "superfast"
 VIDEO_CRF = 18
 PIXEL_FORMAT = "yuv420p"
 

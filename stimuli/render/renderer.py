@@ -23,7 +23,6 @@ from, converted on the GPU (BT.709, limited range; see ``scene.YUV_FS``), 1.5 by
 """
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 
 import numpy as np
@@ -182,8 +181,7 @@ class Renderer:
             self.fbo_read = self.fbo_main
             self.frame_bytes = width * height * 4
         self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
-        self.max_rects = int(os.environ.get('VRC_AA_RECTS', 6))
-        self.whole_clear = False
+        self.max_rects = 6         # more passes cost more than the area they save
         self.boxes_per_player = 15
         self.last_rects: list = []
 
@@ -257,13 +255,11 @@ class Renderer:
         if not rects:
             return
         self.fbo_ms.use()
-        if self.whole_clear:
-            self.fbo_ms.scissor = None
-            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         for rect in rects:
+            # clear only the rectangle: a whole clear makes llvmpipe touch (and later store)
+            # the whole multisampled image, which costs more than the rectangles themselves
             self.fbo_ms.scissor = rect
-            if not self.whole_clear:
-                self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
+            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
             self._draw_scene(vp, inv_vp, eye3, n, ball4)
         self.fbo_ms.scissor = None
         self.fbo_main.use()

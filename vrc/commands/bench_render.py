@@ -25,7 +25,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--antialias", default=D.ANTIALIAS, choices=["msaa4", "msaa2", "none"])
     parser.add_argument("--preset", default=D.VIDEO_PRESET, help="libx264 preset")
     parser.add_argument("--camera", default=D.CAMERA)
-    parser.add_argument("--jobs", type=int, default=1, help="clips made at once (processes)")
+    parser.add_argument("--jobs", default="1,2", metavar="N[,N...]",
+                        help="clips made at once (processes), one end-to-end run per value "
+                             "(default 1,2; a build uses 2 on a 2-core machine)")
     parser.add_argument("--output", default="auto", choices=["auto", "yuv420p", "rgba"],
                         help="frames handed to the encoder: I420 converted on the GPU, or "
                              "RGBA converted by ffmpeg (auto: yuv420p where the size allows, "
@@ -42,7 +44,9 @@ def _clip(args_tuple):
     import time
     from pathlib import Path
 
-    log, start, cycles, cond, w, h, aa, preset, camera, mode, output = args_tuple
+    log, start, cycles, cond, w, h, aa, preset, camera, mode, output, jobs = args_tuple
+    if jobs > 1 and "LP_NUM_THREADS" not in os.environ:      # as a build with --jobs does
+        os.environ["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
     from stimuli.animation import animate
     from stimuli.build import goal_width_of
     from stimuli.rcg import read_game
@@ -62,8 +66,9 @@ def _clip(args_tuple):
             n += 1
     else:
         with tempfile.TemporaryDirectory() as tmp:
+            threads = max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
             with VideoWriter(Path(tmp) / "bench.mp4", w, h, pix_fmt=r.output,
-                             preset=preset) as vw:
+                             preset=preset, threads=threads) as vw:
                 for fr in r.frames(motion, camera, "l"):
                     vw.write(fr)
                     n += 1
@@ -91,8 +96,12 @@ def run(args) -> int:
     w, h = parse_resolution(args.resolution)
     if args.frames < 2 or args.frames % 2:
         raise StimuliError(f"--frames {args.frames}: expected an even number >= 2")
-    if args.jobs < 1:
-        raise StimuliError(f"--jobs {args.jobs}: expected at least 1")
+    try:
+        job_counts = [int(v) for v in str(args.jobs).split(",")]
+    except ValueError:
+        job_counts = []
+    if not job_counts or min(job_counts) < 1:
+        raise StimuliError(f"--jobs {args.jobs}: expected counts >= 1, e.g. 1,2")
     log = args.log
     if log is None:
         found = sorted(glob.glob(str(Path(__file__).resolve().parents[2] / "data" / "logs"
@@ -118,15 +127,20 @@ def run(args) -> int:
     print(f"animation: {time.perf_counter() - t0:.3f} s for {args.frames} frames")
 
     conds = ["both", "none", "run", "kick"]
-    modes = ([] if args.skip_render_only else ["render"]) + ["end-to-end"]
+    runs = ([] if args.skip_render_only else [("render", 1)]) + \
+        [("end-to-end", n) for n in job_counts]
     ctx = mp.get_context("spawn")
-    ok = True
-    for mode in modes:
+    try:
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average unknown"
+    print(f"machine: {load} (other processes slow the wall-clock figures down; the CPU "
+          "figure is per frame, all processes of the pipeline together)")
+    for mode, jobs in runs:
         tasks = [(log, start, cycles, conds[i % 4], w, h, args.antialias, args.preset,
-                  args.camera, "render" if mode == "render" else "encode", args.output)
-                 for i in range(args.jobs)]
-        t0 = time.perf_counter()
-        with ctx.Pool(args.jobs) as pool:
+                  args.camera, "render" if mode == "render" else "encode", args.output,
+                  jobs) for i in range(jobs)]
+        with ctx.Pool(jobs) as pool:
             res = pool.map(_clip, tasks)
         total_wall = max(r[1] for r in res)
         frames = sum(r[0] for r in res)
@@ -134,11 +148,13 @@ def run(args) -> int:
         cpu_ms = 1000 * sum(r[2] for r in res) / frames
         rss = max(r[3] for r in res)
         rss_c = max(r[4] for r in res)
-        print(f"{mode:11s}: {fps:6.1f} frames/s ({frames} frames, {args.jobs} job(s), "
+        print(f"{mode:11s}: {fps:6.1f} frames/s ({frames} frames, {jobs} job(s), "
               f"{total_wall:.2f} s), CPU {cpu_ms:.1f} ms/frame, peak memory {rss:.0f} MB "
               f"(encoder {rss_c:.0f} MB)")
         if mode == "end-to-end":
             ok = fps >= TARGET_FPS
-            print(f"target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
-                  f"a 48-clip set of {args.frames} frames: {48 * args.frames / fps / 60:.1f} min")
+            ncpu = os.cpu_count() or 1
+            print(f"  target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
+                  f"a 48-clip set of {args.frames} frames: {48 * args.frames / fps / 60:.1f} min; "
+                  f"CPU-bound ceiling on {ncpu} idle cores: {1000 * ncpu / cpu_ms:.0f} frames/s")
     return 0

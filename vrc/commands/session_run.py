@@ -66,6 +66,9 @@ def add_arguments(p) -> None:
                    help="seed of the simulated participant's answers")
     p.add_argument("--simulate-abort-at", type=int, default=None, metavar="TRIAL",
                    help="the simulated participant presses Esc (and confirms) in this trial")
+    p.add_argument("--simulate-cancel-at", type=int, default=None, metavar="TRIAL",
+                   help="the simulated participant presses Esc in this trial's choice screen, "
+                        "then answers No (goes on)")
     p.add_argument("--speed", type=float, default=1.0, metavar="F",
                    help="play clips and waits F times faster (simulated sessions only)")
 
@@ -78,6 +81,7 @@ def run(args) -> int:
                         screen=args.screen, lang=args.lang, texts_dir=args.texts,
                         session=args.session, resume=args.resume, simulate=args.simulate,
                         simulate_seed=args.simulate_seed,
-                        simulate_abort_at=args.simulate_abort_at, speed=args.speed)
+                        simulate_abort_at=args.simulate_abort_at,
+                        simulate_cancel_at=args.simulate_cancel_at, speed=args.speed)
     result = run_session(cfg)
     return 0 if result.status == "complete" else 3

@@ -31,9 +31,9 @@ def add_arguments(parser) -> None:
                         help="frame size (default %(default)s)")
     parser.add_argument("--cycles", type=int, default=200,
                         help="sequence length in simulation cycles (default 200 = 20 s)")
-    parser.add_argument("--jobs", type=int, default=1, metavar="N",
-                        help="clips rendered in parallel by local processes (default 1; the "
-                             "encoder already runs beside the renderer)")
+    parser.add_argument("--jobs", type=int, default=None, metavar="N",
+                        help="clips made at once by local processes (default: 2 on a machine "
+                             "with 2 or more cores, else 1; 1 renders in this process)")
     parser.add_argument("--camera", default=D.CAMERA,
                         help="corner (default), broadcast, free:X,Y,Z,TX,TY,TZ[,FOV], "
                              "player:ID or top")

@@ -55,8 +55,8 @@ def add_arguments(p):
                    help="antialiasing of the 3D scene (default msaa4)")
     p.add_argument("--stamina", action="store_true", help="start with the stamina bars on")
     p.add_argument("--no-sound", action="store_true", help="no kick sound")
-    p.add_argument("--lookahead", type=int, default=2,
-                   help="live look-ahead in steps of 0.1 s (default 2 = 0.2 s)")
+    p.add_argument("--lookahead", type=int, default=3,
+                   help="live look-ahead in steps of 0.1 s (default 3 = 0.3 s; 1..5)")
     p.add_argument("--frames", type=int, metavar="N",
                    help="headless check: draw N frames with players, then exit and print JSON figures")
     p.add_argument("--seconds", type=float, help="exit after this many seconds")
@@ -67,6 +67,8 @@ def run(args) -> int:
     sources = [x for x in (args.log, args.server, args.serve_log) if x]
     if len(sources) != 1:
         raise StimuliError("give exactly one of LOG, --server HOST[:PORT] or --serve-log LOG")
+    if not 1 <= args.lookahead <= 5:
+        raise StimuliError(f"--lookahead {args.lookahead}: expected 1..5 steps (0.1-0.5 s)")
     if args.speed <= 0:
         raise StimuliError(f"--speed {args.speed}: must be positive")
     if args.serve_log:
