@@ -34,7 +34,7 @@ def main() -> int:
     w, h = (int(v) for v in a.size.split("x"))
     win = visual.Window((w, h), fullscr=a.fullscreen, units="height", checkTiming=False)
     rate = win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10, threshold=1)
-    print(f"window {list(win.size)} fullscreen={a.fullscreen} measured frame rate {rate}")
+    print(f"window {[int(v) for v in win.size]} fullscreen={a.fullscreen} measured frame rate {rate}")
     disp = Display(win, load_texts("en"), HumanResponder(), sset.colours)
     shares = []
     for clip in sset.clips[: a.clips]:

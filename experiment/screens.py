@@ -155,15 +155,16 @@ class Display:
                                      color=defaults.TEXT_COLOUR, units="height")
         self._hint = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8, pos=(0, -0.42),
                                      color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
-        self.slider = visual.Slider(win, ticks=list(range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1)),
-                                    labels=[str(v) for v in range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1)],
-                                    granularity=1, size=(1.2, 0.04), pos=(0, -0.05), units="height",
-                                    style="rating", font=defaults.FONT, labelHeight=h * 0.8,
-                                    color=defaults.TEXT_COLOUR, markerColor="Orange")
-        self._anchor_lo = visual.TextStim(win, texts["anchor_low"], font=defaults.FONT, height=h * 0.8,
-                                          pos=(-0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
-        self._anchor_hi = visual.TextStim(win, texts["anchor_high"], font=defaults.FONT, height=h * 0.8,
-                                          pos=(0.6, -0.16), color=defaults.TEXT_COLOUR, units="height")
+        grades = list(range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1))
+        self.slider = visual.Slider(win, ticks=grades, labels=[str(v) for v in grades],
+                                    granularity=1, size=(1.2, 0.04), pos=(0, -0.05),
+                                    units="height", style="rating", font=defaults.FONT,
+                                    labelHeight=h * 0.8, color=defaults.TEXT_COLOUR,
+                                    markerColor="Orange")
+        anchor = dict(font=defaults.FONT, height=h * 0.8, color=defaults.TEXT_COLOUR,
+                      units="height")
+        self._anchor_lo = visual.TextStim(win, texts["anchor_low"], pos=(-0.6, -0.16), **anchor)
+        self._anchor_hi = visual.TextStim(win, texts["anchor_high"], pos=(0.6, -0.16), **anchor)
         self._boxes = {t: Button(win, texts[f"team_{t.lower()}"] + "\n" + self.role(t), (x, -0.05),
                                  (0.42, 0.26), colours[t], h)
                        for t, x in (("A", -0.3), ("B", 0.3))}
@@ -305,7 +306,9 @@ class Display:
 
     def ask_review(self, trial, reviews: int) -> bool:
         allowed = defaults.MAX_REVIEWS is None or reviews < defaults.MAX_REVIEWS
-        buttons = dict(self._review_buttons) if allowed else {"continue": self._review_buttons["continue"]}
+        buttons = dict(self._review_buttons)
+        if not allowed:
+            buttons.pop("again")
         self.begin("review", trial=trial, reviews=reviews,
                    buttons={n: b.pos for n, b in buttons.items()})
         self._text.text = self.texts["review"]

@@ -91,7 +91,8 @@ def _check_config(cfg: SessionConfig) -> None:
                            "clips at their native 20 frames per second)")
 
 
-def _open_store(cfg: SessionConfig, sset: StimulusSet) -> tuple[SessionStore, dict, list[Trial], list[str]]:
+def _open_store(cfg: SessionConfig,
+                sset: StimulusSet) -> tuple[SessionStore, dict, list[Trial], list[str]]:
     """The participant folder and its session.json (new, or the one to resume).
 
     A new folder is checked here but only created by the caller (once the window is open), so
@@ -237,7 +238,8 @@ def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
     out = store.folder / defaults.PSYCHOPY_DIR
     out.mkdir(exist_ok=True)
     stem = out / f"{info['participant']}_{defaults.TASK}_run{run}"
-    exp = data.ExperimentHandler(name="vrc-skill", version=info["software"].get("virtual-robocup") or "",
+    version = info["software"].get("virtual-robocup") or ""
+    exp = data.ExperimentHandler(name="vrc-skill", version=version,
                                  extraInfo={"participant": info["participant"],
                                             "session": info["session"],
                                             "participant_seed": info["participant_seed"]},
@@ -344,6 +346,10 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             this_run += 1
             log(f"  trial {trial.trial}/{len(trials)} saved ({trial.phase}; frames shown "
                 f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
+            short = row["frames_shown"] < defaults.MIN_FRAME_SHARE * row["frames_expected"]
+            if short and cfg.speed == 1:
+                log(f"  warning: trial {trial.trial} showed only {row['frames_shown']} of "
+                    f"{row['frames_expected']} frames (busy or slow computer? see frames.csv)")
         if not debrief_done:
             display.text_screen("debrief_intro", texts["debrief_intro"])
             answers = []

@@ -27,8 +27,6 @@ import hashlib
 import json
 import os
 import platform
-import shutil
-import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
@@ -230,7 +228,21 @@ def software_versions() -> dict:
         out["ffmpeg"] = ffmpeg_version()
     except Exception:
         out["ffmpeg"] = None
+    out["stimuli_code_sha256"] = code_fingerprint()
     return out
+
+
+def code_fingerprint() -> str:
+    """SHA-256 over the source of every module that shapes a clip (reader, events, animation,
+    motion, renderer, video): a clip made by other code is not resumed."""
+    root = Path(__file__).resolve().parent
+    files = sorted(p for pat in ("*.py", "rcg/*.py", "animation/*.py", "render/*.py")
+                   for p in root.glob(pat))
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def _gl_info() -> dict:

@@ -5,9 +5,10 @@ A :class:`Motion` holds exactly the arrays of the ``.npz`` written by ``vrc stim
 :meth:`Motion.write_bvh` exports one BVH file per player (Blender: File > Import > Motion
 Capture (.bvh); Y up, metres, 20 frames per second).
 
-Coordinates: metres, x and y exactly as in the log, z up (a right-handed frame: seen from above
-with x to the right, y points up, so a player's left is ``(-sin h, cos h)`` for heading ``h``).
-Angles (``heading``, ``head_yaw``) in degrees in the log's convention.
+Coordinates: metres, x and y exactly as in the log, z up. The log's frame is the monitor's
+(y points down when seen from above), so a player facing heading ``h`` (degrees, the log's
+convention: +90 = +y) has his left at ``(sin h, -cos h)``; drawn as the monitor shows the
+field (e.g. the renderer's world (x, -y, z)) the figures are proper humans, left on the left.
 """
 from __future__ import annotations
 

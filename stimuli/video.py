@@ -13,7 +13,6 @@ track (the videos themselves have no audio track: PsychoPy plays those best).
 from __future__ import annotations
 
 import hashlib
-import os
 import queue
 import subprocess
 import threading

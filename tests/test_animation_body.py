@@ -93,7 +93,8 @@ def test_segment_frames_are_orthonormal_and_width_follows_the_heading():
     gram = np.einsum("nbji,nbjk->nbik", axes, axes)
     assert np.allclose(gram, np.eye(3), atol=1e-9)
     # the torso's width axis is the heading's left (it stands nearly upright)
-    left = np.c_[-np.sin(np.radians(heading)), np.cos(np.radians(heading)), np.zeros(200)]
+    # (in log coordinates a player's left is (sin h, -cos h): the log's y points down)
+    left = np.c_[np.sin(np.radians(heading)), -np.cos(np.radians(heading)), np.zeros(200)]
     torso = int(np.flatnonzero(body.SEGMENT_NAMES == "torso")[0])
     assert ((axes[:, torso, :, 1] * left).sum(1) > 0.9).all()
     # feet are never rolled: their width axis is horizontal

@@ -104,7 +104,8 @@ def test_foot_choice_keeps_the_legs_apart_and_shift_is_small(motions):
             if np.hypot(*after) < 0.1:
                 continue
             u = after / np.hypot(*after)
-            lat = (m.ball[frame, :2] - mid) @ np.array([-u[1], u[0]])
+            # the ball's side of the kick line (log coordinates: left of u is (u_y, -u_x))
+            lat = (m.ball[frame, :2] - mid) @ np.array([u[1], -u[0]])
             if abs(lat) > 0.15:
                 assert foot == (0 if lat > 0 else 1)       # the foot on the ball's side
                 checked += 1

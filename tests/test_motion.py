@@ -71,3 +71,12 @@ def test_bvh_reproduces_the_joints(motion, tmp_path):
             assert np.abs(pos[:, j] - want).max() < 1e-3, n
         # Y is up in the file: the head is above the pelvis
         assert (pos[:, names.index("head"), 1] > pos[:, names.index("pelvis"), 1]).all()
+
+
+def test_left_is_left_as_the_monitor_shows_it(motion):
+    # the log's y points down on the monitor: a player facing h has his left at (sin h, -cos h)
+    h = np.radians(motion.heading)
+    left = np.stack([np.sin(h), -np.cos(h)], -1)
+    for a, b in (("l_hip", "r_hip"), ("l_shoulder", "r_shoulder")):
+        d = motion.joint(a)[..., :2] - motion.joint(b)[..., :2]
+        assert ((d * left).sum(-1) > 0.1).mean() > 0.99

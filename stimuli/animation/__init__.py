@@ -25,6 +25,17 @@ from stimuli.motion import Motion
 __all__ = ["animate", "CONDITIONS", "Motion"]
 
 
+def to_physical(tl):
+    """A copy of timeline ``tl`` in the physical frame: y flipped, angles negated."""
+    import copy
+    t = copy.copy(tl)
+    t.pos = tl.pos * np.array([1.0, -1.0])
+    t.ball = tl.ball * np.array([1.0, -1.0, 1.0, -1.0])
+    t.body = -tl.body
+    t.neck = -tl.neck
+    return t
+
+
 def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
             phase0=None, phase_cycle=None) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
@@ -40,6 +51,10 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     """
     run_on, kick_on = condition_flags(condition)
     tl = build_timeline(game, start_cycle, cycles)
+    # The log's frame is left-handed as seen on the monitor (y points down): the engine works
+    # in the physical, right-handed frame (y flipped, angles negated), so that the figures
+    # are proper humans there (a player's left is on his left on the monitor), and flips back.
+    tl = to_physical(tl)
     radius = float(game.server_param.get("ball_size", 0.085) or 0.085)
     root_log = lerp_frames(tl.pos)
     body_frames = hd.frames_from_cycles_angle(np.radians(tl.body))
@@ -89,13 +104,12 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         jumped = np.zeros((fe, p), bool)
         jumped[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1)) > D.TELEPORT_M / 2
         max_step = np.where(kick_w > 0, D.MAX_FOOT_STEP_KICK_M, D.MAX_FOOT_STEP_M)
-        gait.limit_foot_speed(pose, max_step=max_step, free=jumped, anchors=anchors)
         gait.limit_foot_turn(pose, anchors=anchors)
+        gait.limit_foot_speed(pose, max_step=max_step, free=jumped, anchors=anchors)
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
-    joints = np.ascontiguousarray(body.pose_joints(flat, dtype=np.float32)).reshape(
-        b - a, p, len(body.JOINT_NAMES), 3)
+    joints = body.pose_joints(flat, dtype=np.float32).reshape(b - a, p, len(body.JOINT_NAMES), 3)
     if kick_on and ev.size:
         shown = (ev.frame >= a) & (ev.frame < b)
         kicks = np.stack([ev.frame[shown] - a, ev.player[shown], ev.foot[shown],
@@ -104,6 +118,11 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         kicks = np.zeros((0, 4), np.int64)
     f = b - a
     deg = lambda x: (np.degrees(hd.wrap(x)) + 180.0) % 360.0 - 180.0  # noqa: E731
+    joints[..., 1] *= -1.0
+    root = root * np.array([1.0, -1.0])
+    ball = ball * np.array([1.0, -1.0, 1.0])
+    pose["heading"] = -pose["heading"]
+    head_yaw = -head_yaw
     motion = Motion(
         time=np.arange(f) * D.FRAME_DT,
         cycle=tl.start + np.arange(f) / 2.0,

@@ -1,7 +1,10 @@
 """The articulated body: 15 box segments of a 1.80 m adult and vectorised forward kinematics.
 
-Frame convention (right-handed, z up): a player with heading ``h`` (radians, the log's angle)
-faces ``f = (cos h, sin h, 0)``; his left is ``z x f = (-sin h, cos h, 0)``. Local vectors are
+Frame convention: the engine computes in the physical right-handed frame (z up) in which a
+player with heading ``h`` faces ``f = (cos h, sin h, 0)`` and has his left at
+``z x f = (-sin h, cos h, 0)``; :func:`stimuli.animation.animate` flips y (and negates angles)
+on the way in and out, because the log's frame is the monitor's (y down). In log coordinates a
+player's left is therefore ``(sin h, -cos h)`` for the log heading ``h``. Local vectors are
 written (front, left, up).
 
 Joints (22): ``pelvis`` (centre between the hip joints), ``neck`` (neck base, top of the torso),
@@ -175,12 +178,12 @@ def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
         pose = {k: np.asarray(v, np.float32) for k, v in pose.items()}
     pelvis = pose["pelvis"]
     n = pelvis.shape[0]
-    out = np.empty((len(JOINT_NAMES), 3, n), dtype=dtype)
+    out = np.empty((n, len(JOINT_NAMES), 3), dtype=dtype)
     px, py, pz = pelvis[:, 0], pelvis[:, 1], pelvis[:, 2]
 
     def put(name, x, y, z):
-        o = out[J[name]]
-        o[0], o[1], o[2] = x, y, z
+        j = J[name]
+        out[:, j, 0], out[:, j, 1], out[:, j, 2] = x, y, z
 
     put("pelvis", px, py, pz)
     tyaw, lean = pose["torso_yaw"], pose["torso_lean"]
@@ -224,7 +227,7 @@ def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
         for name, off in (("heel", HEEL), ("toe", TOE)):
             ox, oy, oz = _frame_vec(cfy, sfy, cfp, sfp, off)
             put(f"{side}_{name}", ankle[:, 0] + ox, ankle[:, 1] + oy, ankle[:, 2] + oz)
-    return out.transpose(2, 0, 1)
+    return out
 
 
 # -- segment frames (shared by the BVH export, the fidelity checks and the renderer) -------------
@@ -240,12 +243,13 @@ def segment_frames(joints, heading_deg, head_yaw_deg=None):
     a = joints[..., SEGMENT_JOINTS[:, 0], :]
     b = joints[..., SEGMENT_JOINTS[:, 1], :]
     long, length = _unit(b - a)
+    # joints and angles in log coordinates: the player's left is (sin h, -cos h)
     h = np.radians(np.asarray(heading_deg, dtype=np.float64))
-    left = np.stack([-np.sin(h), np.cos(h), np.zeros_like(h)], -1)[..., None, :]
+    left = np.stack([np.sin(h), -np.cos(h), np.zeros_like(h)], -1)[..., None, :]
     left = np.broadcast_to(left, long.shape).copy()
     if head_yaw_deg is not None:
         hy = np.radians(np.asarray(head_yaw_deg, dtype=np.float64))
-        hl = np.stack([-np.sin(hy), np.cos(hy), np.zeros_like(hy)], -1)
+        hl = np.stack([np.sin(hy), -np.cos(hy), np.zeros_like(hy)], -1)
         for name in ("neck", "head"):
             left[..., int(np.flatnonzero(SEGMENT_NAMES == name)[0]), :] = hl
     # feet: the horizontal axis across the foot (their roll is zero; the foot may point

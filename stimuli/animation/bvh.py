@@ -1,6 +1,7 @@
 """BVH export of a :class:`stimuli.motion.Motion`: one file per player, for Blender & co.
 
-Biovision hierarchy, Y up (x -> x, z -> y, y -> -z: a proper rotation, so left stays left),
+Biovision hierarchy, Y up (log x -> X, z -> Y, y -> Z: the log's y points down on the
+monitor, so this maps the monitor's picture onto a right-handed Y-up world and left stays left),
 metres, 20 frames per second, Euler channels ``Zrotation Xrotation Yrotation``. The skeleton is
 the engine's (:mod:`stimuli.animation.body`) in its standing rest pose; each joint's rotation is
 that of the box it carries, taken from the joint positions (long axis joint a -> joint b, width
@@ -19,8 +20,9 @@ from scipy.spatial.transform import Rotation
 
 from stimuli.animation import body
 
-# Y-up axes: x stays, the log's z (up) becomes y, the log's y becomes -z.
-AXES = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+# Y-up axes of the physical world: the log's x stays, its z (up) becomes Y, and its y (which
+# points down on the monitor, i.e. -y of the physical right-handed frame) becomes Z.
+AXES = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
 _SEG = {name: i for i, name in enumerate(body.SEGMENT_NAMES.tolist())}
 
 # (BVH joint, parent, rotation source, end site offset or None). The rotation source is a

@@ -10,7 +10,9 @@ from __future__ import annotations
 FPS = 20                      # animation frames per second: one intermediate frame per cycle
 FRAME_DT = 1.0 / FPS          # seconds between animation frames
 CYCLE_DT = 0.1                # seconds per simulation cycle (rcssserver)
-LOOKAHEAD_CYCLES = 2          # cycles of look-ahead (and look-back) for smoothing: 0.2 s delay
+LOOKAHEAD_CYCLES = 2          # running, walking and orientation look 2 cycles ahead (and back);
+                              # a kick starts 3.5 cycles before it is logged (root shift ramp):
+                              # the animation lags the log by 0.35 s, 0.4 s with a frame drawn
 PREROLL_CYCLES = 10           # cycles animated before the first shown frame (gait phase, kicks)
 POSTROLL_CYCLES = 4           # cycles animated after the last shown frame (kicks, smoothing)
 GLIDE_M_PER_FRAME = 0.55      # faster than 11 m/s (server moves, kick shifts): feet are not held
@@ -33,8 +35,8 @@ STAND_SPEED = (0.25, 0.9)     # m/s: standing below the first, no standing weigh
 RUN_SPEED = (2.2, 3.4)        # m/s: walking below the first, running above the second
 TURN_STEP_M = 0.15            # turning on the spot by 1 rad counts like moving this far (steps)
 BLEND_HALF_WINDOW = 4         # frames: stand/walk/run weights are averaged over +-4 frames (+-2 cycles)
-MAX_FOOT_STEP_M = 0.50        # an ankle moves at most this far relative to the pelvis per frame
-MAX_FOOT_STEP_KICK_M = 0.42   # ... during kicks (the foot also turns and pitches)
+MAX_FOOT_STEP_M = 0.52        # a foot (its middle) moves at most this far relative to the pelvis per frame
+MAX_FOOT_STEP_KICK_M = 0.45   # ... during kicks (the foot turns and pitches more)
 MAX_FOOT_TURN_DEG_PER_FRAME = 45.0  # a foot turns at most this much per frame
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 

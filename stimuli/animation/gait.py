@@ -396,7 +396,7 @@ def keep_above_ground(pose):
 
 
 def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, passes=40):
-    """Let no ankle move more than ``max_step`` (m) relative to the pelvis between two frames.
+    """Let no foot move more than ``max_step`` (m) relative to the pelvis between two frames.
 
     Quick accelerations of the log (0 to 9 m/s within a cycle) or quick kicks would otherwise
     fling a foot. ``free`` (F, P) bool marks frames that may be jumped into (server moves);
@@ -406,7 +406,12 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
     are finished frame by frame.
     """
     pel = pose["pelvis"]
-    rel = np.stack([pose["l_ankle"] - pel, pose["r_ankle"] - pel], axis=2)   # (F, P, 2, 3)
+    # the foot also turns and pitches: limit the middle of the foot (heel and toe stay
+    # within a few cm of it) and move the ankle with it
+    mid = 0.5 * (body.TOE + body.HEEL)
+    toe_off = np.stack([body.yaw_pitch(pose[f"{s}_foot_yaw"], pose[f"{s}_foot_pitch"], mid)
+                        for s in "lr"], axis=2)
+    rel = np.stack([pose["l_ankle"] - pel, pose["r_ankle"] - pel], axis=2) + toe_off
     f, n = rel.shape[:2]
     if f < 2:
         return
@@ -444,36 +449,47 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
             rel[k, cols] = np.where(keep, rel[k, cols],
                                     rel[k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
     if changed:
-        pose["l_ankle"] = pel + rel[:, :, 0]
-        pose["r_ankle"] = pel + rel[:, :, 1]
+        pose["l_ankle"] = pel + rel[:, :, 0] - toe_off[:, :, 0]
+        pose["r_ankle"] = pel + rel[:, :, 1] - toe_off[:, :, 1]
 
 
-def limit_foot_turn(pose, max_deg=D.MAX_FOOT_TURN_DEG_PER_FRAME, anchors=None, passes=200):
+def limit_foot_turn(pose, max_deg=D.MAX_FOOT_TURN_DEG_PER_FRAME, anchors=None, passes=8):
     """Let no foot turn (yaw) more than ``max_deg`` per frame, keeping ``anchors`` (F, P, 2)
     exact (kick contacts): a kick's foot and the next kick's supporting foot may point far
-    apart. Vectorised passes like :func:`limit_foot_speed`."""
+    apart. A few vectorised passes, then frame by frame (forward, and backward towards the
+    anchors) for the feet that still turn too fast."""
     lim = np.radians(max_deg)
+    tol = lim * 1.0001
     yaw = np.unwrap(np.stack([pose["l_foot_yaw"], pose["r_foot_yaw"]], -1), axis=0)
     f = yaw.shape[0]
     if f < 2:
         return
     anc = np.zeros(yaw.shape, bool) if anchors is None else anchors
     changed = False
-    cols = np.arange(yaw.shape[1])
     for _ in range(passes):
-        y, a = yaw[:, cols], anc[:, cols]
-        d = y[1:] - y[:-1]
-        over = np.abs(d) > lim * 1.0001
-        busy = over.any(axis=(0, 2))
-        if not busy.any():
+        d = yaw[1:] - yaw[:-1]
+        over = np.abs(d) > tol
+        if not over.any():
             break
         changed = True
-        cols, y, a, d, over = cols[busy], y[:, busy], a[:, busy], d[:, busy], over[:, busy]
-        fwd = over & ~a[1:]
-        bwd = over & a[1:] & ~a[:-1]
+        fwd = over & ~anc[1:]
+        bwd = over & anc[1:] & ~anc[:-1]
         c = np.clip(d, -lim, lim)
-        y[1:] = np.where(fwd, y[:-1] + c, y[1:])
-        y[:-1] = np.where(bwd, y[1:] - c, y[:-1])
-        yaw[:, cols] = y
+        yaw[1:] = np.where(fwd, yaw[:-1] + c, yaw[1:])
+        yaw[:-1] = np.where(bwd, yaw[1:] - c, yaw[:-1])
+    else:
+        bad = (np.abs(np.diff(yaw, axis=0)) > tol).any(axis=0)          # (P, 2)
+        for pi, fi in zip(*np.nonzero(bad)):
+            y = yaw[:, pi, fi].tolist()
+            a = anc[:, pi, fi].tolist()
+            for k in range(1, f):                       # forward: lag behind, not past anchors
+                st = y[k] - y[k - 1]
+                if not a[k] and abs(st) > lim:
+                    y[k] = y[k - 1] + (lim if st > 0 else -lim)
+            for k in range(f - 1, 0, -1):               # backward: arrive at the anchors
+                st = y[k] - y[k - 1]
+                if not a[k - 1] and abs(st) > lim:
+                    y[k - 1] = y[k] - (lim if st > 0 else -lim)
+            yaw[:, pi, fi] = y
     if changed:
         pose["l_foot_yaw"], pose["r_foot_yaw"] = yaw[..., 0], yaw[..., 1]

@@ -45,15 +45,16 @@ def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS):
     return wrap(rate_limit(mean)), r
 
 
-def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=400):
+def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=8):
     """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame.
 
-    Each frame lags behind as little as the limit allows (a forward pass); computed as
-    vectorised passes that each fix the violations they find, finished frame by frame for the
-    players whose turns are still too fast after ``passes``."""
+    Each frame lags behind as little as the limit allows (a forward pass). A few vectorised
+    passes settle the short fast turns; players still turning too fast afterwards (long
+    pirouettes) are finished frame by frame from their first violation on."""
     lim = np.radians(max_deg_per_frame)
     tol = lim * 1.0001
-    out = np.array(angle_rad, dtype=np.float64, copy=True)
+    x = np.asarray(angle_rad, dtype=np.float64)
+    out = np.array(x, copy=True)
     if out.shape[0] < 2:
         return out
     cols = np.arange(out.shape[1])
@@ -69,11 +70,22 @@ def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=400
         first = over & ~np.vstack([np.zeros((1,) + over.shape[1:], bool), over[:-1]])
         sub[1:] = np.where(first, sub[:-1] + np.clip(d, -lim, lim), sub[1:])
         out[:, cols] = sub
-    d = out[1:] - out[:-1]
-    cols = np.flatnonzero((np.abs(d) > tol).any(axis=0))
-    x = np.asarray(angle_rad, dtype=np.float64)
-    for k in range(1, out.shape[0]):
-        out[k, cols] = out[k - 1, cols] + np.clip(x[k, cols] - out[k - 1, cols], -lim, lim)
+    d = np.abs(np.diff(out[:, cols], axis=0)) > tol
+    for c, bad in zip(cols.tolist(), d.T):
+        if not bad.any():
+            continue
+        k0 = int(np.argmax(bad)) + 1
+        xs, o = x[:, c].tolist(), out[:, c].tolist()
+        prev = o[k0 - 1]
+        for k in range(k0, len(xs)):
+            step = xs[k] - prev
+            if step > lim:
+                step = lim
+            elif step < -lim:
+                step = -lim
+            prev += step
+            o[k] = prev
+        out[:, c] = o
     return out
 
 
