@@ -54,8 +54,10 @@ def rm_correlation(long: pd.DataFrame) -> dict:
     """Repeated-measures correlation of grade with skill within observers (pingouin rm_corr)."""
     import pingouin as pg
 
-    if long["participant"].nunique() < 2:
-        return {"r": math.nan, "p": math.nan, "dof": 0, "ci_low": math.nan, "ci_high": math.nan}
+    if long["participant"].nunique() < 3:
+        # pingouin's rm_corr (like R's rmcorr) needs at least three observers
+        return {"r": math.nan, "p": math.nan, "dof": 0, "ci_low": math.nan, "ci_high": math.nan,
+                "note": "not computed: the repeated-measures correlation needs at least 3 participants"}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = pg.rm_corr(data=long, x="skill", y="grade", subject="participant")

@@ -291,7 +291,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
                 "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
                 "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
-                "lang": cfg.lang, "first_trial": remaining[0].trial if remaining else None,
+                "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
+                "first_trial": remaining[0].trial if remaining else None,
                 "trials_done": 0, "notes": notes, "screen": screen}
     info["runs"].append(run_info)
     info["status"] = "in_progress"
@@ -400,8 +401,11 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
              f"done ({this_run} in this run)",
              f"data: {store.folder}  ({', '.join(files)})"]
     if status != "complete":
+        extra = "".join([f" --lang {cfg.lang}" if cfg.lang != defaults.LANG else "",
+                         f" --texts {cfg.texts_dir}" if cfg.texts_dir else "",
+                         " --windowed" if not cfg.fullscreen else ""])
         lines.append(f"to continue: vrc session run --stimuli {cfg.stimuli} --participant "
-                     f"{cfg.participant} --data {cfg.data_dir} --resume")
+                     f"{cfg.participant} --data {cfg.data_dir}{extra} --resume")
     for line in lines:
         log(line)
     return SessionResult(folder=store.folder, status=status, run=run, trials_this_run=this_run,

@@ -83,3 +83,14 @@ def test_rm_corr_ci_unrounded_matches_pingouin_and_rmcorr():
     # the values of R's rmcorr quoted in pingouin's documentation
     assert rc["r"] == pytest.approx(-0.50677, abs=1e-5) and rc["dof"] == 38
     assert round(rc["ci_low"], 2) == -0.71 and round(rc["ci_high"], 2) == -0.23
+
+
+def test_rm_corr_needs_three_observers():
+    import pandas as pd
+
+    from analysis.skill import rm_correlation
+
+    long = pd.DataFrame({"participant": ["a"] * 4 + ["b"] * 4, "skill": [1, 2, 3, 4] * 2,
+                         "grade": [2, 4, 5, 9, 1, 3, 6, 8]})
+    res = rm_correlation(long)
+    assert res["r"] != res["r"] and "at least 3" in res["note"]

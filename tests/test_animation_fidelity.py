@@ -2,9 +2,6 @@
 the bundled logs, from a 1-vs-1 log and from the 11-vs-11 log, in all four conditions."""
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from stimuli.animation import CONDITIONS, animate, fidelity
 from stimuli.attacks import select_sequences
 from stimuli.rcg import read_game, read_games

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from animation_synth import line, synthetic_game
-from stimuli.animation import animate, body, defaults as D, fidelity, gait
+from stimuli.animation import animate, defaults as D, fidelity, gait
 
 
 def test_running_table_is_the_papers_30_keyframes_over_4_10_m():

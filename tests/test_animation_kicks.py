@@ -94,7 +94,6 @@ def test_foot_choice_keeps_the_legs_apart_and_shift_is_small(motions):
     checked = 0
     for g, start, ms in motions:
         m = ms["both"]
-        pos = {}
         for frame, p, foot, cycle in m.kicks:
             slot = int(np.flatnonzero([slot_name(s) == m.players[p] for s in range(22)])[0])
             a, b = g.pos[_log_cycle(g, cycle - 1), slot], g.pos[_log_cycle(g, cycle), slot]

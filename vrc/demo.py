@@ -51,6 +51,10 @@ def x_display():
         os.environ.pop("DISPLAY", None)
 
 
+def _num(x, fmt: str) -> str:
+    return "n/a" if x is None or x != x else format(x, fmt)
+
+
 def _session_status(folder: Path) -> str | None:
     f = folder / "session.json"
     if not f.exists():
@@ -112,13 +116,14 @@ def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers
     print(f"session data : {sessions}  ({participant} ran through the real PsychoPy window; "
           f"{others} more simulated observers)")
     print(f"report       : {report / 'report.html'}  (and report.md, results.json, figures)")
-    print(f"ANOVA        : F({a['ddof1']:g}, {a['ddof2']:g}) = {a['F']:.2f}, p = {a['p_unc']:.3f}; "
-          f"Greenhouse-Geisser eps = {a['eps_gg']:.2f}, p = {a['p_gg']:.3f}; "
-          f"generalised eta^2 = {a['ges']:.3f}   (paper: F(3, 21) = 3.28, p = .041)")
+    from analysis.report import apa_anova
+
+    print(f"ANOVA        : {apa_anova(a)}   (paper: F(3, 21) = 3.28, p = .041)")
     c = res["correlation"]
-    print(f"skill        : r = {c['r']:.2f}, p = {c['p']:.2g}, n = {c['n']}; rm_corr r = "
-          f"{res['rm_corr']['r']:.2f}   (paper: r = .51)")
-    print(f"higher-ranked team graded higher: {100 * res['higher_ranked_higher_grade']:.1f} % "
-          f"(ties {100 * res['ties']:.1f} %)   (paper: 75.1 %)")
+    print(f"skill        : r = {_num(c['r'], '.2f')}, p = {_num(c['p'], '.2g')}, n = {c['n']}; "
+          f"rm_corr r = {_num(res['rm_corr']['r'], '.2f')}   (paper: r = .51, p < .0001)")
+    print(f"higher-ranked team graded higher: {_num(res['higher_ranked_higher_grade'], '.1%')} "
+          f"(ties {_num(res['ties'], '.1%')}); forced choice named it: "
+          f"{_num(res['choice_agrees_with_rank'], '.1%')}   (paper: 75.1 %)")
     print("\nstep times: " + "; ".join(f"{k}: {v:.0f} s" for k, v in times.items()))
     return 0

@@ -36,6 +36,15 @@ def to_physical(tl):
     return t
 
 
+def _joints_in_chunks(flat: dict, n: int, chunk: int = 32768) -> np.ndarray:
+    """Forward kinematics in blocks of rows small enough to stay in the CPU cache."""
+    out = np.empty((n, len(body.JOINT_NAMES), 3), np.float32)
+    for i in range(0, n, chunk):
+        part = {k: v[i:i + chunk] for k, v in flat.items()}
+        out[i:i + chunk] = body.pose_joints(part, dtype=np.float32)
+    return out
+
+
 def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
             phase0=None, phase_cycle=None) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
@@ -109,7 +118,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
-    joints = body.pose_joints(flat, dtype=np.float32).reshape(b - a, p, len(body.JOINT_NAMES), 3)
+    joints = _joints_in_chunks(flat, (b - a) * p).reshape(b - a, p, len(body.JOINT_NAMES), 3)
     if kick_on and ev.size:
         shown = (ev.frame >= a) & (ev.frame < b)
         kicks = np.stack([ev.frame[shown] - a, ev.player[shown], ev.foot[shown],

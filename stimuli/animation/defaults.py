@@ -23,7 +23,6 @@ TELEPORT_M = 2.5              # a jump longer than this within one cycle is a se
 HEADING_WEIGHTS = (1, 2, 3, 4, 5, 4, 3, 2, 1)
 MAX_TURN_DEG_PER_FRAME = 25.0  # the drawn body turns at most 500 deg/s (a quick human half turn)
 MAX_KICK_TURN_DEG_PER_FRAME = 30.0  # ... and with a kick's turn added (catches up with the body)
-NECK_LIMIT_DEG = 100.0        # the drawn head never turns further than this from the torso
 
 # -- locomotion --------------------------------------------------------------------------------
 RUN_TABLE_LENGTH = 4.10       # the paper's 30 running keyframes move the player 4.10 m

@@ -204,7 +204,6 @@ def _foot_phases(phase, duty_now):
     The duty factor is frozen at each touchdown, so that a speed change cannot make a foot
     land twice in one step."""
     local = (phase[..., None] - FOOT_OFFSET) % 1.0
-    f = phase.shape[0]
     td = np.ones(local.shape, bool)
     td[1:] = local[1:] < local[:-1]
     duty = np.empty(local.shape)
@@ -265,10 +264,14 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0):
     run["ankle_z"] = body.ANKLE_HEIGHT + (run["ankle_z"] - body.ANKLE_HEIGHT) * lift
     for t, dct in ((WALK_TABLE, walk), (RUN_TABLE, run)):
         dct["lateral"] = np.broadcast_to(t.lateral, dct["flat_x"].shape)
-    p = _blend(walk, run, w_run)
-    stand = {k: np.broadcast_to(np.asarray(v, float), p[k].shape) for k, v in STAND.items()}
-    stand["lateral"] = np.broadcast_to(STAND_LATERAL, p["lateral"].shape)
-    p = _blend(p, stand, w_stand)
+    # blended in float32 (offsets of a metre or so: micrometre precision)
+    f32 = np.float32
+    walk = {k: np.asarray(v, f32) for k, v in walk.items()}
+    run = {k: np.asarray(v, f32) for k, v in run.items()}
+    p = _blend(walk, run, w_run.astype(f32))
+    stand = {k: np.broadcast_to(np.asarray(v, f32), p[k].shape) for k, v in STAND.items()}
+    stand["lateral"] = np.broadcast_to(STAND_LATERAL.astype(f32), p["lateral"].shape)
+    p = _blend(p, stand, w_stand.astype(f32))
     p["contact"] = contact.astype(float)
     return p, phase, stride
 
@@ -317,52 +320,46 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
         "torso_lean": p["lean"] * (0.5 + 0.5 * np.cos(travel - heading)),
     }
     cols = np.arange(n)[None, :]
+    # sideways the feet step wider apart, so that they pass each other less
+    wide = 1.0 + 0.8 * np.abs(np.sin(travel - heading))
+    brk = np.zeros((f, n), bool) if breaks is None else breaks
+    epoch = np.cumsum(brk, axis=0)
     for foot, side in ((0, "l"), (1, "r")):
-        fyaw = heading + TOE_OUT[foot]
-        flat = root + p["flat_x"][..., foot, None] * ut + p["lateral"][..., foot, None] * left
+        # the table's foot, following the root
+        fyaw_t = heading + TOE_OUT[foot]
+        uf_t = np.stack([np.cos(fyaw_t), np.sin(fyaw_t)], -1)
+        flat_t = (root + p["flat_x"][..., foot, None] * ut
+                  + (p["lateral"][..., foot] * wide)[..., None] * left)
+        table = np.concatenate([flat_t + p["pivot_dx"][..., foot, None] * uf_t,
+                                p["ankle_z"][..., foot, None]], -1)
         contact = p["contact"][..., foot] > 0.5
+        ankle, fyaw = table, fyaw_t
         if hold:
-            brk = np.zeros((f, n), bool) if breaks is None else breaks
-            epoch = np.cumsum(brk, axis=0)
+            # the stance foot stays where (and as) it touched down
             start = _ffill_index(contact & (~np.vstack([np.zeros((1, n), bool), contact[:-1]])
                                             | brk))
             held = contact & (start >= 0)
             s = np.where(held, start, 0)
-            flat = np.where(held[..., None], flat[s, cols], flat)
-            fyaw_table = fyaw
-            fyaw = np.where(held, fyaw[s, cols], fyaw)
-        uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
-        ankle = np.concatenate([flat + p["pivot_dx"][..., foot, None] * uf,
-                                p["ankle_z"][..., foot, None]], -1)
-        forced = np.zeros((f, n), bool)
-        if hold:
+            flat = np.where(held[..., None], flat_t[s, cols], flat_t)
+            fyaw = np.where(held, fyaw_t[s, cols], fyaw_t)
+            uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
+            ankle = np.concatenate([flat + p["pivot_dx"][..., foot, None] * uf,
+                                    p["ankle_z"][..., foot, None]], -1)
             # a held foot the hip can no longer reach (the body sped up during the stance)
-            # lifts off early: the rest of that stance becomes swing
+            # lets go: for the rest of that stance it slides along with the table's stance
+            # foot (which the hip reaches) rather than lifting off early (an extra step)
             hip_yaw = out["pelvis_yaw"]
             side_sign = 1.0 if foot == 0 else -1.0
             hip = np.concatenate([root + side_sign * body.HIP_HALF_WIDTH * np.stack(
                 [-np.sin(hip_yaw), np.cos(hip_yaw)], -1), p["pelvis_z"][..., None]], -1)
             over = contact & (np.linalg.norm(ankle - hip, axis=-1) > body.LEG_REACH - 0.005)
             if over.any():
-                # it lets go: for the rest of that stance it slides along with the table's
-                # stance foot (which the hip reaches) instead of lifting off early, which
-                # would put in an extra step
-                last_over = _ffill_index(over)
-                forced = contact & (start >= 0) & (last_over >= start)
-                flat_t = root + p["flat_x"][..., foot, None] * ut + p["lateral"][..., foot, None] * left
-                uf_t = np.stack([np.cos(fyaw_table), np.sin(fyaw_table)], -1)
-                free_ankle = np.concatenate([flat_t + p["pivot_dx"][..., foot, None] * uf_t,
-                                             p["ankle_z"][..., foot, None]], -1)
-                ankle = np.where(forced[..., None], free_ankle, ankle)
-                fyaw = np.where(forced, fyaw_table, fyaw)
-                uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
-                forced[:] = False
+                let_go = contact & (start >= 0) & (_ffill_index(over) >= start)
+                ankle = np.where(let_go[..., None], table, ankle)
+                fyaw = np.where(let_go, fyaw_t, fyaw)
             # the swing foot takes the held foot's offset from the table along, fading to zero
-            table = np.concatenate([root + p["flat_x"][..., foot, None] * ut
-                                    + p["lateral"][..., foot, None] * left
-                                    + p["pivot_dx"][..., foot, None] * uf,
-                                    p["ankle_z"][..., foot, None]], -1)
             err = ankle - table
+            yerr = _wrap(fyaw - fyaw_t)
             last = _ffill_index(contact)
             nxt = _bfill_index(contact)
             swing = ~contact & (last >= 0)
@@ -372,11 +369,7 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
             same = epoch[lst, cols] == epoch          # no server move since the lift-off
             fade = np.where(swing & same, 1.0 - _smooth(u), 0.0)
             ankle = np.where(swing[..., None], table + err[lst, cols] * fade[..., None], ankle)
-            # an early lift-off swings through the air, not along the ground
-            lift = np.where(forced, 0.08 * np.sin(np.pi * np.clip(u, 0, 1)), 0.0)
-            ankle[..., 2] += lift
-            yerr = _wrap(fyaw - fyaw_table)
-            fyaw = np.where(swing, fyaw_table + yerr[lst, cols] * fade, fyaw)
+            fyaw = np.where(swing, fyaw_t + yerr[lst, cols] * fade, fyaw)
         out[f"{side}_ankle"] = ankle
         out[f"{side}_foot_yaw"] = fyaw
         out[f"{side}_foot_pitch"] = p["pitch"][..., foot].copy()

@@ -126,9 +126,3 @@ def _window_mean(x, weights):
     for i, wi in enumerate(w):
         out += wi * xp[i:i + f]
     return out
-
-
-def head_limits(head_yaw, body_yaw, limit_deg=D.NECK_LIMIT_DEG):
-    """The drawn head direction: the log's, but at most ``limit_deg`` away from the body."""
-    lim = np.radians(limit_deg)
-    return body_yaw + np.clip(wrap(head_yaw - body_yaw), -lim, lim)

@@ -14,7 +14,7 @@ import numpy as np
 
 from stimuli.animation import defaults as D
 from stimuli.errors import StimuliError
-from stimuli.game import N_SLOTS, Game, slot_name
+from stimuli.game import Game, slot_name
 
 
 @dataclass

@@ -37,8 +37,14 @@ def run(args) -> int:
     for p, why in res["participants_left_out"].items():
         print(f"left out of the ANOVA: {p}: {why}")
     c = res["correlation"]
-    print(f"grades vs skill: r = {c['r']:.3f}, {fmt_p(c['p'])}, n = {c['n']}; rm_corr r = "
-          f"{res['rm_corr']['r']:.3f}; higher-ranked team higher grade "
-          f"{100 * res['higher_ranked_higher_grade']:.1f} % (ties {100 * res['ties']:.1f} %)")
+    print(f"grades vs skill: r = {_num(c['r'])}, {fmt_p(c['p'])}, n = {c['n']}; rm_corr r = "
+          f"{_num(res['rm_corr']['r'])}; higher-ranked team higher grade "
+          f"{_num(res['higher_ranked_higher_grade'], 100, '.1f')} % "
+          f"(ties {_num(res['ties'], 100, '.1f')} %)")
     print(f"report: {args.out}/report.html, {args.out}/report.md, {args.out}/results.json")
     return 0
+
+
+def _num(x, scale: float = 1.0, fmt: str = ".3f") -> str:
+    """A statistic for the terminal; 'n/a' where it could not be computed (None/NaN in JSON)."""
+    return "n/a" if x is None or x != x else format(scale * x, fmt)
