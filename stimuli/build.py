@@ -288,8 +288,13 @@ def _check_writable(out: Path) -> None:
 
 
 def default_jobs() -> int:
-    """Clips rendered at once by default: 2 where there are at least 2 cores, else 1."""
-    return 2 if (os.cpu_count() or 1) >= 2 else 1
+    """Clips made at once by default: one per 4 cores, at least 1.
+
+    One clip already keeps two cores busy (renderer with llvmpipe's threads + the encoder
+    process); on the 2-core reference machine ``vrc bench render`` measured one clip at a
+    time faster than two (36-38 against 27 frames/s end to end, with other load present).
+    """
+    return max(1, (os.cpu_count() or 1) // 4)
 
 
 def parse_resolution(text) -> tuple[int, int]:
@@ -340,10 +345,8 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
     out_dir : the set's folder (created; an existing set there is resumed).
     cycles : sequence length in simulation cycles (200 = 20 s = 400 frames).
     resolution : (width, height) or 'WxH'.
-    jobs : clips made at once by local worker processes (default :func:`default_jobs`: 2
-        on a machine with 2 or more cores - each renderer then rasterises in one thread and
-        its encoder runs beside it, which uses two cores better than one clip at a time; 1
-        renders in this process).
+    jobs : clips made at once by local worker processes (default :func:`default_jobs`; 1
+        renders in this process, its encoder running beside it in its own process).
     camera : camera specification (see :mod:`stimuli.render.camera`).
     progress : show a progress bar.
     executor : ``'dask://HOST:PORT'`` to send the clip jobs to a Dask cluster.

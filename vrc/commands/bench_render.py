@@ -27,7 +27,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--camera", default=D.CAMERA)
     parser.add_argument("--jobs", default="1,2", metavar="N[,N...]",
                         help="clips made at once (processes), one end-to-end run per value "
-                             "(default 1,2; a build uses 2 on a 2-core machine)")
+                             "(default 1,2; a build makes one clip at a time on up to 7 cores)")
     parser.add_argument("--output", default="auto", choices=["auto", "yuv420p", "rgba"],
                         help="frames handed to the encoder: I420 converted on the GPU, or "
                              "RGBA converted by ffmpeg (auto: yuv420p where the size allows, "

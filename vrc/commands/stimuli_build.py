@@ -18,7 +18,7 @@ build leaves none.
 
 examples:
   vrc stimuli build data/logs/*.rcg.gz --out stimuli-set
-  vrc stimuli build data/logs/*.rcg.gz --out small --resolution 640x360 --jobs 2
+  vrc stimuli build data/logs/*.rcg.gz --out small --resolution 640x360 --cycles 100
   vrc stimuli build LOGS... --out set --executor dask://scheduler:8786"""
 
 
@@ -32,8 +32,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cycles", type=int, default=200,
                         help="sequence length in simulation cycles (default 200 = 20 s)")
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
-                        help="clips made at once by local processes (default: 2 on a machine "
-                             "with 2 or more cores, else 1; 1 renders in this process)")
+                        help="clips made at once by local processes (default: one per 4 "
+                             "cores, at least 1; 1 renders in this process, the encoder "
+                             "beside it)")
     parser.add_argument("--camera", default=D.CAMERA,
                         help="corner (default), broadcast, free:X,Y,Z,TX,TY,TZ[,FOV], "
                              "player:ID or top")
