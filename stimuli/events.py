@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from stimuli.game import (GOAL_DTYPE, KICK, KICK_DTYPE, KICKOFF_DTYPE, N_SLOTS, PLAYMODE_INDEX,
+from stimuli.game import (GOAL_DTYPE, KICK, KICK_DTYPE, KICKOFF_DTYPE, PLAYMODE_INDEX,
                           SLOT_SIDE, STATE_BITS, TACKLE, TACKLE_DTYPE, Game)
 
 _GOAL_L, _GOAL_R = PLAYMODE_INDEX["goal_l"], PLAYMODE_INDEX["goal_r"]

@@ -2,9 +2,6 @@
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -31,26 +28,7 @@ def data_logs() -> Path:
 @pytest.fixture(scope="session")
 def xdisplay():
     """A real X display: the current one, or an Xvfb started for the test session."""
-    if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
-        return
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.fail("window tests need Xvfb (apt-get install xvfb); `make test` installs it as root")
-    for num in range(91, 120):
-        if not Path(f"/tmp/.X{num}-lock").exists():
-            break
-    disp = f":{num}"
-    proc = subprocess.Popen([xvfb, disp, "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(100):
-        if Path(f"/tmp/.X11-unix/X{num}").exists():
-            break
-        time.sleep(0.05)
-    os.environ["DISPLAY"] = disp
-    try:
+    from stimuli.xdisplay import x_display
+
+    with x_display(1280, 720) as disp:
         yield disp
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        os.environ.pop("DISPLAY", None)

@@ -281,3 +281,14 @@ def test_still_command_writes_a_png(tmp_path):
     res = subprocess.run([sys.executable, "-m", "vrc", "stimuli", "still", str(LOG), "--cycle",
                           "999999", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 2 and "outside the log" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_bodies_are_not_mirrored_in_the_world_frame():
+    # a player's left hip must be on his left in the (right-handed) world the renderer draws
+    m = _motion(cycles=20)
+    names = list(m.joint_names)
+    w = scene.to_world(m.joints)
+    side = w[:, :, names.index("l_hip"), :2] - w[:, :, names.index("r_hip"), :2]
+    h = np.radians(m.heading)
+    left = np.stack([np.sin(h), np.cos(h)], -1)      # world left of log heading h
+    assert (np.sum(side * left, -1) > 0).mean() > 0.99

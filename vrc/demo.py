@@ -8,12 +8,10 @@ observers are kept, so a second run re-renders nothing that is unchanged.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,34 +19,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _vrc(*args: str) -> list[str]:
     return [sys.executable, "-m", "vrc", *args]
-
-
-@contextmanager
-def x_display():
-    """The current display, or an Xvfb for the duration of the demo."""
-    if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
-        return
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        raise RuntimeError("no display and no Xvfb: install xvfb (apt-get install xvfb xauth) or run with a screen")
-    for num in range(77, 120):
-        if not Path(f"/tmp/.X{num}-lock").exists():
-            break
-    disp = f":{num}"
-    proc = subprocess.Popen([xvfb, disp, "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(200):
-        if Path(f"/tmp/.X11-unix/X{num}").exists():
-            break
-        time.sleep(0.05)
-    os.environ["DISPLAY"] = disp
-    try:
-        yield disp
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        os.environ.pop("DISPLAY", None)
 
 
 def _num(x, fmt: str) -> str:
@@ -93,6 +63,8 @@ def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers
                "--data", str(sessions), "--simulate", "--speed", str(speed), "--windowed"]
         if status is not None:
             cmd.append("--resume")
+        from stimuli.xdisplay import x_display
+
         with x_display():
             step("2. simulated participant in the PsychoPy session", _vrc(*cmd))
 

@@ -12,35 +12,11 @@
 """
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 
-from stimuli.errors import StimuliError
-
-
-def _ensure_display():
-    """Use $DISPLAY, else start an Xvfb (returned, to be terminated by the caller)."""
-    if os.environ.get("DISPLAY"):
-        return None
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        raise StimuliError("vrc bench view needs an X display: set DISPLAY or install xvfb")
-    for num in range(95, 130):
-        if not Path(f"/tmp/.X{num}-lock").exists():
-            break
-    proc = subprocess.Popen([xvfb, f":{num}", "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(100):
-        if Path(f"/tmp/.X11-unix/X{num}").exists():
-            break
-        time.sleep(0.05)
-    os.environ["DISPLAY"] = f":{num}"
-    return proc
+from stimuli.xdisplay import x_display
 
 
 def render_rate(log, size=(1280, 720), antialias="msaa4", seconds=8.0, start=2000,
@@ -137,8 +113,7 @@ def delay(log, size=(1280, 720), seconds=10.0, start=2000, antialias="msaa4") ->
 
 
 def run_all(log, seconds=8.0, size=(1280, 720), antialias=("msaa4", "none"), out=print) -> dict:
-    xvfb = _ensure_display()
-    try:
+    with x_display():
         res = {"log": str(log), "size": f"{size[0]}x{size[1]}"}
         for aa in antialias:
             r = render_rate(log, size, aa, seconds)
@@ -159,8 +134,3 @@ def run_all(log, seconds=8.0, size=(1280, 720), antialias=("msaa4", "none"), out
             f"{d['delay_s_p95']:.3f} s, max {d['delay_s_max']:.3f} s over "
             f"{d['steps_displayed']} displayed frames (goal < 0.5 s)")
         return res
-    finally:
-        if xvfb is not None:
-            xvfb.terminate()
-            xvfb.wait(timeout=10)
-            os.environ.pop("DISPLAY", None)

@@ -69,7 +69,6 @@ def _parse(data: bytes, path: str, lenient: bool) -> dict:
         return parse_binary(data, path, lenient=lenient)
     try:
         text = data.decode("utf-8")
-        del data  # halves the peak memory of a large log
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
         col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
@@ -77,6 +76,7 @@ def _parse(data: bytes, path: str, lenient: bool) -> dict:
             raise LogError(path, f"byte 0x{data[exc.start]:02x} is not text; expected a UTF-8 "
                            "text log", line=line, column=col) from None
         text = data.decode("utf-8", errors="replace")
+    del data  # halves the peak memory of a large log
     lines = text.split("\n")
     del text
     if version == "JSON":
