@@ -36,7 +36,7 @@ SESSION_TRIAL_COLUMNS: tuple[str, ...] = (
     "device_grade_b",
     "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
-    "trial_end_utc", "run", "simulated", "speed",
+    "trial_end_utc", "run", "simulated", "speed", "interruptions",
 )
 
 #: Values of the ``phase`` column; only ``main`` trials enter the analysis.

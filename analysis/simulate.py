@@ -214,7 +214,7 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
                     "frames_shown": frames, "frames_dropped": 0, "flips": frames,
                     "stimulus_file": file, "stimulus_sha256": clips.get(file, ""),
                     "trial_start_utc": _utc(t0, start), "trial_end_utc": _utc(t0, clock),
-                    "run": 1, "simulated": 1, "speed": 1.0,
+                    "run": 1, "simulated": 1, "speed": 1.0, "interruptions": 0,
                 })
         out = data_dir / pid
         out.mkdir(parents=True)

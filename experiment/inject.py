@@ -10,6 +10,7 @@ presses and clicks would give them; nothing in the session code knows it is simu
 from __future__ import annotations
 
 import pyglet
+import pyglet.window.mouse  # not imported by `import pyglet` alone
 
 _KEY_NAMES = {"space": "SPACE", "return": "RETURN", "escape": "ESCAPE", "left": "LEFT",
               "right": "RIGHT", "up": "UP", "down": "DOWN"}
