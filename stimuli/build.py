@@ -288,13 +288,16 @@ def _check_writable(out: Path) -> None:
 
 
 def default_jobs() -> int:
-    """Clips made at once by default: one per 4 cores, at least 1.
+    """Clips made at once by default: one per core up to 4 cores, then one per 2 cores.
 
-    One clip already keeps two cores busy (renderer with llvmpipe's threads + the encoder
-    process); on the 2-core reference machine ``vrc bench render`` measured one clip at a
-    time faster than two (36-38 against 27 frames/s end to end, with other load present).
+    A single clip leaves the cores idle while its renderer waits for the encoder and the other
+    way round; two clips at a time fill them. On the idle 2-core reference machine
+    ``vrc bench render --jobs 1,2`` measured 34.2 frames/s end to end with one clip at a
+    time and 42.5 with two (with other heavy load present the order can reverse: pass
+    ``--jobs 1`` on a busy machine).
     """
-    return max(1, (os.cpu_count() or 1) // 4)
+    n = os.cpu_count() or 1
+    return n if n <= 4 else n // 2
 
 
 def parse_resolution(text) -> tuple[int, int]:

@@ -13,12 +13,14 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from vrc.cli import main
+    import subprocess
+    import sys
 
     names = sorted(i.name[len("bench_"):] for i in pkgutil.iter_modules(_commands.__path__)
                    if i.name.startswith("bench_") and i.name != "bench_all")
     worst = 0
     for name in names:
         print(f"\n== vrc bench {name} ==", flush=True)
-        worst = max(worst, main(["bench", name]))
+        # each benchmark in its own process: no state (GL contexts, pyglet's display) carries over
+        worst = max(worst, subprocess.call([sys.executable, "-m", "vrc", "bench", name]))
     return worst

@@ -32,9 +32,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cycles", type=int, default=200,
                         help="sequence length in simulation cycles (default 200 = 20 s)")
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
-                        help="clips made at once by local processes (default: one per 4 "
-                             "cores, at least 1; 1 renders in this process, the encoder "
-                             "beside it)")
+                        help="clips made at once by local processes (default: one per core "
+                             "up to 4 cores, then one per 2 cores; 1 renders in this process, "
+                             "the encoder beside it; use 1 on a busy machine)")
     parser.add_argument("--camera", default=D.CAMERA,
                         help="corner (default), broadcast, free:X,Y,Z,TX,TY,TZ[,FOV], "
                              "player:ID or top")
