@@ -9,11 +9,17 @@ presses and clicks would give them; nothing in the session code knows it is simu
 """
 from __future__ import annotations
 
+import importlib
+
 import pyglet
-import pyglet.window.mouse  # not imported by `import pyglet` alone
 
 _KEY_NAMES = {"space": "SPACE", "return": "RETURN", "escape": "ESCAPE", "left": "LEFT",
               "right": "RIGHT", "up": "UP", "down": "DOWN"}
+
+
+def _mouse():
+    # pyglet.window is a lazy proxy that does not expose submodules it has not imported yet
+    return importlib.import_module("pyglet.window.mouse")
 
 
 def _handle(win):
@@ -60,11 +66,11 @@ def move(win, pos) -> tuple[int, int]:
 
 def press(win, button: str = "left") -> None:
     h = _handle(win)
-    b = getattr(pyglet.window.mouse, button.upper())
+    b = getattr(_mouse(), button.upper())
     h.dispatch_event("on_mouse_press", h._mouse_x, h._mouse_y, b, 0)
 
 
 def release(win, button: str = "left") -> None:
     h = _handle(win)
-    b = getattr(pyglet.window.mouse, button.upper())
+    b = getattr(_mouse(), button.upper())
     h.dispatch_event("on_mouse_release", h._mouse_x, h._mouse_y, b, 0)

@@ -22,7 +22,9 @@ def start_xvfb(width: int = 1920, height: int = 1080, timeout: float = 20.0) -> 
                            "or run on a machine with a screen")
     read_fd, write_fd = os.pipe()
     proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", f"{width}x{height}x24",
-                             "-nolisten", "tcp"], pass_fds=(write_fd,),
+                             # -noreset: no server reset (refusing connections for a moment)
+                             # each time the last client, e.g. a child process, disconnects
+                             "-noreset", "-nolisten", "tcp"], pass_fds=(write_fd,),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(write_fd)
     try:
