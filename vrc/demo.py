@@ -36,7 +36,7 @@ def _session_status(folder: Path) -> str | None:
 
 
 def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers: int = 8,
-             speed: float = 20.0, jobs: int | None = None, resolution: str = "1280x720") -> int:
+             speed: float = 10.0, jobs: int | None = None, resolution: str = "1280x720") -> int:
     out = Path(out)
     stim, sessions, report = out / "stimuli", out / "sessions", out / "report"
     times: dict[str, float] = {}

@@ -15,7 +15,7 @@ def add_arguments(p):
     p.add_argument("--out", type=Path, default=ROOT / "demo-out", help="output folder (default demo-out/)")
     p.add_argument("--logs", type=Path, nargs="+", default=None, help="game logs (default data/logs/*.rcg.gz)")
     p.add_argument("--observers", type=int, default=8, help="observers in total (default 8, as in the paper)")
-    p.add_argument("--speed", type=float, default=20.0, help="playback speed-up of the simulated session (default 20)")
+    p.add_argument("--speed", type=float, default=10.0, help="playback speed-up of the simulated session (default 10)")
     p.add_argument("--jobs", type=int, default=None, help="render processes (default: all cores)")
     p.add_argument("--resolution", default="1280x720", help="clip resolution WxH (default 1280x720)")
 
