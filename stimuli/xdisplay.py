@@ -1,15 +1,15 @@
 """A real X display for windows on a headless machine: the current one, or a private Xvfb.
 
-Used by the test fixtures, ``vrc demo`` and the viewer benchmark. Xvfb picks a free display
-number itself (``-displayfd``), so several runs on one machine never collide.
+Used by the test fixtures, ``vrc demo`` and the viewer benchmark.
 """
 from __future__ import annotations
 
 import os
-import select
 import shutil
 import subprocess
+import time
 from contextlib import contextmanager
+from pathlib import Path
 
 from stimuli.errors import StimuliError
 
@@ -20,21 +20,23 @@ def start_xvfb(width: int = 1920, height: int = 1080, timeout: float = 20.0) -> 
     if xvfb is None:
         raise StimuliError("no X display and no Xvfb: install it (apt-get install xvfb xauth) "
                            "or run on a machine with a screen")
-    read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", f"{width}x{height}x24",
-                             # -noreset: no server reset (refusing connections for a moment)
-                             # each time the last client, e.g. a child process, disconnects
-                             "-noreset", "-nolisten", "tcp"], pass_fds=(write_fd,),
+    for num in range(91, 200):
+        if not Path(f"/tmp/.X{num}-lock").exists() and not Path(f"/tmp/.X11-unix/X{num}").exists():
+            break
+    else:
+        raise StimuliError("no free X display number in :91..:199 for Xvfb")
+    # -noreset: no server reset (refusing connections for a moment) each time the last client,
+    # e.g. a child process, disconnects
+    proc = subprocess.Popen([xvfb, f":{num}", "-screen", "0", f"{width}x{height}x24", "-noreset",
+                             "-nolisten", "tcp"], stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    try:
-        ready, _, _ = select.select([read_fd], [], [], timeout)
-        num = os.read(read_fd, 64).decode().strip() if ready else ""
-    finally:
-        os.close(read_fd)
-    if not num:
-        proc.kill()
-        raise StimuliError(f"Xvfb did not start within {timeout:.0f} s")
+    deadline = time.monotonic() + timeout
+    while not Path(f"/tmp/.X11-unix/X{num}").exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise StimuliError(f"Xvfb did not start on :{num} within {timeout:.0f} s")
+        time.sleep(0.05)
+    time.sleep(0.2)  # the socket appears just before the server accepts connections
     return proc, f":{num}"
 
 
