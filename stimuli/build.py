@@ -393,6 +393,7 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
 
     # never leave a manifest that could claim clips this build may not finish
     manifest_path = out / MANIFEST
+    old_manifest = manifest_path.read_bytes() if manifest_path.is_file() else None
     if manifest_path.exists():
         try:
             manifest_path.unlink()
@@ -500,7 +501,27 @@ def build_stimulus_set(logs, out_dir, *, cycles: int = 200, resolution=D.RESOLUT
         "clips": [{k: v for k, v in c.items() if k not in ("key", "gl")} for c in clips],
         "contact_sheet": sheet,
     }
+    manifest = _keep_creation_time(old_manifest, manifest)
     _atomic_write(manifest_path, json.dumps(manifest, indent=2, default=_json_default).encode())
+    return manifest
+
+
+def _keep_creation_time(old_bytes: bytes | None, manifest: dict) -> dict:
+    """A resumed build that changed nothing leaves the manifest byte for byte as it was, so a
+    session started on this set (it records the manifest's hash) can still be resumed."""
+    try:
+        old = json.loads(old_bytes) if old_bytes else None
+    except ValueError:
+        old = None
+    if not isinstance(old, dict):
+        return manifest
+
+    def text(m):  # compared as text: NaN values never compare equal as numbers
+        return json.dumps({k: v for k, v in m.items() if k != "created"}, sort_keys=True,
+                          default=_json_default)
+
+    if text(old) == text(manifest):
+        return {**manifest, "created": old.get("created", manifest["created"])}
     return manifest
 
 
