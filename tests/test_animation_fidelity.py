@@ -80,3 +80,14 @@ def test_the_checks_catch_violations(data_logs):
     assert any(s.startswith("run:") for s in fidelity.check(fidelity.measure(run, g)))
     # the stance feet of the running conditions are planted (the neutral pose glides)
     assert fidelity.measure(m, g)["slide_cm_median"] < 2.0 < fidelity.measure(none, g)["slide_cm_median"]
+
+
+def test_a_whole_game_as_one_motion(data_logs):
+    """Every limit over a whole bundled game (6000 cycles) animated in one piece: a foul whose
+    free kick moves the kicker in the kick's cycle, sprints out of kicks and kick-offs."""
+    g = read_game(data_logs / "g02_Passer_0-vs-HELIOS_base_49.rcg.gz")
+    first = int(g.time[g.cycle_frames()][0])
+    for cond in ("both", "run"):
+        m = animate(g, first, g.last_cycle - first + 1, cond)
+        fig = fidelity.measure(m, g)
+        assert fidelity.check(fig) == [], (cond, fig)

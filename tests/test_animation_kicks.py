@@ -132,3 +132,32 @@ def test_conditions_share_root_and_ball(motions):
             assert ms[c].condition == c
         assert ms["none"].kicks.shape == (0, 4) and ms["run"].kicks.shape == (0, 4)
         assert np.array_equal(ms["kick"].kicks, ref.kicks) and len(ref.kicks)
+
+
+def test_no_kick_is_drawn_where_the_server_moves_the_kicker(data_logs):
+    """g02, cycle 1309: a charge foul; the server moves l4 2.9 m for the free kick in the very
+    cycle that logs his kick. That kick has no place to be drawn; his next one (1311) does."""
+    g = read_game(data_logs / "g02_Passer_0-vs-HELIOS_base_49.rcg.gz")
+    assert any(int(k["time"]) == 1309 and slot_name(int(k["slot"])) == "l4" for k in g.kicks)
+    m = animate(g, 1300, 40, "both")
+    l4 = list(m.players).index("l4")
+    drawn = {int(k[3]) for k in m.kicks if k[1] == l4}
+    assert 1309 not in drawn and 1311 in drawn
+
+
+def test_the_supporting_foot_steps_off_last_after_a_kick(data_logs, shared_logs):
+    """After a kick the kicking foot comes down first and the supporting foot lifts off at the
+    end of the kick's window: not both feet landing in one frame. The 20 s windows are those
+    where the gait, running on through the kick, used to land both feet at once (11-vs-11 r4,
+    l9, l11; g01 r5 twice)."""
+    from stimuli.animation import defaults as D, fidelity
+
+    g11 = read_game(shared_logs / "rcssserver-11v11/g03_HELIOS_A_3-vs-HELIOS_B_6.rcg.gz")
+    g01 = read_game(data_logs / "g01_Chaser_6-vs-Zoner_32.rcg.gz")
+    for g, start in ((g11, 1700), (g11, 3300), (g11, 3900), (g01, 2700), (g01, 4700)):
+        m = animate(g, start, 200, "both")
+        low = fidelity._foot_geometry(m)[0]                     # (F, P, 2)
+        landing = (low[1:] < D.ON_GROUND_M) & (low[:-1] > fidelity.STEP_LIFT_M)
+        assert not (landing[..., 0] & landing[..., 1]).any(), (g.path, start)
+        # ... and aligning the gait keeps the fidelity limits
+        assert fidelity.check(fidelity.measure(m, g)) == [], (g.path, start)

@@ -35,7 +35,7 @@ def test_chained_windows_match_one_window(game11, condition, hook):
     animator measures the seam offset and animates twice - the same result."""
     g = step_game(game11)
     s0, n = 3000, 60
-    ref = animate(g, s0, n, condition)
+    ref = animate(g, s0, n, condition, align_kicks=False)     # as the viewer animates
     a = Animator(lambda lo, hi: g, condition)
     a._seam_hook = hook
     a.reset(s0)
@@ -79,7 +79,7 @@ def test_live_lookahead_moves_like_full_knowledge(game11):
 
     g = step_game(game11)
     s0, n, la = 3000, 100, D.LOOKAHEAD_STEPS
-    ref = animate(g, s0, n, "both")
+    ref = animate(g, s0, n, "both", align_kicks=False)
     a = Animator(lambda lo, hi: _known_until(g, hi), "both")
     a.reset(s0)
     frames = []

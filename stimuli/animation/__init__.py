@@ -36,17 +36,17 @@ def to_physical(tl):
     return t
 
 
-def _joints_in_chunks(flat: dict, n: int, chunk: int = 32768) -> np.ndarray:
+def _joints_in_chunks(flat: dict, n: int, chunk: int = 8192, flip_y: bool = False) -> np.ndarray:
     """Forward kinematics in blocks of rows small enough to stay in the CPU cache."""
     out = np.empty((n, len(body.JOINT_NAMES), 3), np.float32)
     for i in range(0, n, chunk):
         part = {k: v[i:i + chunk] for k, v in flat.items()}
-        out[i:i + chunk] = body.pose_joints(part, dtype=np.float32)
+        body.pose_joints(part, dtype=np.float32, out=out[i:i + chunk], flip_y=flip_y)
     return out
 
 
 def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
-            phase0=None, phase_cycle=None) -> Motion:
+            phase0=None, phase_cycle=None, align_kicks=True) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
 
     Frame k shows cycle ``start_cycle + k / 2``. Players are those active (state != 0) in the
@@ -57,6 +57,11 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     chaining windows seamlessly (the live viewer). The returned motion then carries, besides
     its fields, ``extended_phase`` (Fe, P) and ``extended_start`` (the cycle of extended frame
     0; frame k at + k/2); not saved.
+
+    ``align_kicks`` (default True): the gait adjusts its phase in the 0.6 s before each kick
+    so that the supporting foot steps off last (see :func:`stimuli.animation.gait.gait_params`).
+    The live viewer, which learns of a kick only 0.3 s ahead and chains short windows, turns
+    it off so that its windows agree with each other.
     """
     run_on, kick_on = condition_flags(condition)
     tl = build_timeline(game, start_cycle, cycles)
@@ -81,8 +86,18 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
                   else np.asarray(phase0, dtype=np.float64)[tl.slots])
         k0 = 0 if phase_cycle is None else int(np.clip(round(2 * (phase_cycle - tl.cycles[0])),
                                                        0, fe - 1))
+        # kick windows (in every condition with running, so that 'run' and 'both' step alike),
+        # none reaching back across a server move of the kicker (kick-offs)
+        align = None
+        if align_kicks and ev.size:
+            moved = np.zeros((fe, p), bool)
+            moved[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1)) > D.TELEPORT_M / 2
+            since = gait._ffill_index(moved)[ev.frame, ev.player]
+            align = (np.maximum(ev.frame - D.KICK_PREP_FRAMES - len(D.KICK_RAMP_IN)
+                                - D.KICK_ALIGN_FRAMES, since),
+                     ev.end + len(D.KICK_RAMP_OUT), ev.player, 1 - ev.foot)
         params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
-                                            phase_frame=k0)
+                                            phase_frame=k0, align=align)
         step = np.zeros(heading.shape)
         step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
         # faster than running (server moves, kick shifts): the feet glide along, also for
@@ -118,7 +133,8 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     gait.keep_above_ground(pose)
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
-    joints = _joints_in_chunks(flat, (b - a) * p).reshape(b - a, p, len(body.JOINT_NAMES), 3)
+    # back to the log's frame (y flipped) as the joints are written
+    joints = _joints_in_chunks(flat, (b - a) * p, flip_y=True).reshape(b - a, p, len(body.JOINT_NAMES), 3)
     if kick_on and ev.size:
         shown = (ev.frame >= a) & (ev.frame < b)
         kicks = np.stack([ev.frame[shown] - a, ev.player[shown], ev.foot[shown],
@@ -127,7 +143,6 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         kicks = np.zeros((0, 4), np.int64)
     f = b - a
     deg = lambda x: (np.degrees(hd.wrap(x)) + 180.0) % 360.0 - 180.0  # noqa: E731
-    joints[..., 1] *= -1.0
     root = root * np.array([1.0, -1.0])
     ball = ball * np.array([1.0, -1.0, 1.0])
     pose["heading"] = -pose["heading"]

@@ -111,6 +111,13 @@ def yaw_pitch(yaw, pitch, v):
     return np.stack([x * cy - y * sy, x * sy + y * cy, z], axis=-1)
 
 
+def yaw_pitch_xyz(yaw, pitch, v):
+    """:func:`yaw_pitch` for a constant local vector ``v`` (3 floats), as three arrays (x, y, z)
+    shaped like ``yaw`` (faster than a trailing axis of 3)."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    return _frame_vec(cy, sy, cp, sp, v)
+
+
 def rot_yaw_pitch(yaw, pitch):
     """(N, 3, 3) matrices of :func:`yaw_pitch` (columns: front, left, up)."""
     cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
@@ -133,21 +140,35 @@ def leg_ik(hip, ankle, pole):
     ``pole`` (N, 3) is the direction the knee points to (the foot's forward direction). An
     ankle target out of reach is pulled onto the reachable sphere along the hip-ankle line.
     """
-    u, d = _unit(ankle - hip)
+    knee, reached = leg_ik_xyz(tuple(hip.T), tuple(ankle.T), tuple(pole.T))
+    return np.stack(knee, -1), np.stack(reached, -1)
+
+
+def leg_ik_xyz(hip, ankle, pole):
+    """:func:`leg_ik` on coordinates given as tuples (x, y, z) of (N,) arrays (faster)."""
+    hx, hy, hz = hip
+    ux, uy, uz = ankle[0] - hx, ankle[1] - hy, ankle[2] - hz
+    d = np.sqrt(ux * ux + uy * uy + uz * uz)
+    inv = 1.0 / np.maximum(d, 1e-9)
+    ux, uy, uz = ux * inv, uy * inv, uz * inv
     d_c = np.clip(d, 0.12, LEG_REACH)
-    ankle_r = hip + u * d_c[:, None]
-    p = pole - (pole * u).sum(-1, keepdims=True) * u
-    p, pn = _unit(p)
+    reached = (hx + ux * d_c, hy + uy * d_c, hz + uz * d_c)
+    px, py, pz = pole
+    dot = px * ux + py * uy + pz * uz
+    qx, qy, qz = px - dot * ux, py - dot * uy, pz - dot * uz
+    qn = np.sqrt(qx * qx + qy * qy + qz * qz)
     # leg pointing along the pole (rare: a very high kick): bend towards up instead
-    bad = pn < 1e-4
+    bad = qn < 1e-4
     if bad.any():
-        up = np.zeros_like(u[bad]); up[:, 2] = 1.0
-        q = up - (up * u[bad]).sum(-1, keepdims=True) * u[bad]
-        p[bad] = _unit(q)[0]
-    cos_a = np.clip((THIGH ** 2 + d_c ** 2 - SHANK ** 2) / (2 * THIGH * d_c), -1.0, 1.0)
-    sin_a = np.sqrt(1.0 - cos_a ** 2)
-    knee = hip + THIGH * (cos_a[:, None] * u + sin_a[:, None] * p)
-    return knee, ankle_r
+        qx, qy, qz = (np.where(bad, -uz * ux, qx), np.where(bad, -uz * uy, qy),
+                      np.where(bad, 1.0 - uz * uz, qz))
+        qn = np.sqrt(qx * qx + qy * qy + qz * qz)
+    inv = 1.0 / np.maximum(qn, 1e-9)
+    cos_a = np.clip((THIGH ** 2 + d_c * d_c - SHANK ** 2) / (2 * THIGH * d_c), -1.0, 1.0)
+    sin_a = np.sqrt(1.0 - cos_a * cos_a)
+    a, b = THIGH * cos_a, THIGH * sin_a * inv
+    knee = (hx + a * ux + b * qx, hy + a * uy + b * qy, hz + a * uz + b * qz)
+    return knee, reached
 
 
 def foot_lowest_offset(pitch):
@@ -166,24 +187,29 @@ def _frame_vec(cy, sy, cp, sp, v):
     return x * cy - v[1] * sy, x * sy + v[1] * cy, z
 
 
-def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
+def pose_joints(pose: dict, dtype=np.float64, out=None, flip_y=False) -> np.ndarray:
     """Joints (N, J, 3) of poses given as flat parameter arrays (N = frames x players).
 
     Keys: ``pelvis`` (N, 3); ``pelvis_yaw``, ``torso_yaw``, ``torso_lean`` (rad); per side
     (``l_``/``r_``): ``ankle`` (N, 3) target, ``foot_yaw``, ``foot_pitch``, ``shoulder_flex``
     (forward swing), ``shoulder_abd`` (away from the body), ``elbow`` (flexion), all radians.
-    Computed component by component (x, y, z as separate arrays) for speed.
+    ``out`` (N, J, 3) receives the joints when given; ``flip_y`` negates y on the way out
+    (the engine's physical frame back to the log's). Computed component by component (x, y,
+    z as separate arrays) for speed.
     """
     if dtype == np.float32:          # float32 throughout: half the memory traffic (4 um at 50 m)
         pose = {k: np.asarray(v, np.float32) for k, v in pose.items()}
     pelvis = pose["pelvis"]
     n = pelvis.shape[0]
-    out = np.empty((n, len(JOINT_NAMES), 3), dtype=dtype)
+    if out is None:
+        out = np.empty((n, len(JOINT_NAMES), 3), dtype=dtype)
+    ys = -1.0 if flip_y else 1.0
     px, py, pz = pelvis[:, 0], pelvis[:, 1], pelvis[:, 2]
 
     def put(name, x, y, z):
         j = J[name]
-        out[:, j, 0], out[:, j, 1], out[:, j, 2] = x, y, z
+        out[:, j, 0], out[:, j, 2] = x, z
+        out[:, j, 1] = y if ys > 0 else -y
 
     put("pelvis", px, py, pz)
     tyaw, lean = pose["torso_yaw"], pose["torso_lean"]
@@ -215,18 +241,19 @@ def pose_joints(pose: dict, dtype=np.float64) -> np.ndarray:
         put(f"{side}_elbow", *el)
         put(f"{side}_wrist", *wr)
         put(f"{side}_fingers", *(wr[i] + HAND * fa[i] for i in range(3)))
-        hip = np.stack([px - sgn * HIP_HALF_WIDTH * spy, py + sgn * HIP_HALF_WIDTH * cpy, pz], -1)
+        hip = (px - sgn * HIP_HALF_WIDTH * spy, py + sgn * HIP_HALF_WIDTH * cpy, pz)
         fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
         cfy, sfy = np.cos(fyaw), np.sin(fyaw)
-        pole = np.stack([cfy, sfy, np.zeros(n, cfy.dtype)], -1)
-        knee, ankle = leg_ik(hip, pose[f"{side}_ankle"], pole)
-        put(f"{side}_hip", hip[:, 0], hip[:, 1], hip[:, 2])
-        put(f"{side}_knee", knee[:, 0], knee[:, 1], knee[:, 2])
-        put(f"{side}_ankle", ankle[:, 0], ankle[:, 1], ankle[:, 2])
+        tgt = pose[f"{side}_ankle"]
+        knee, ankle = leg_ik_xyz(hip, (tgt[:, 0], tgt[:, 1], tgt[:, 2]),
+                                 (cfy, sfy, np.zeros_like(cfy)))
+        put(f"{side}_hip", *hip)
+        put(f"{side}_knee", *knee)
+        put(f"{side}_ankle", *ankle)
         cfp, sfp = np.cos(fpitch), np.sin(fpitch)
         for name, off in (("heel", HEEL), ("toe", TOE)):
             ox, oy, oz = _frame_vec(cfy, sfy, cfp, sfp, off)
-            put(f"{side}_{name}", ankle[:, 0] + ox, ankle[:, 1] + oy, ankle[:, 2] + oz)
+            put(f"{side}_{name}", ankle[0] + ox, ankle[1] + oy, ankle[2] + oz)
     return out
 
 

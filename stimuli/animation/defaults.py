@@ -36,6 +36,7 @@ TURN_STEP_M = 0.15            # turning on the spot by 1 rad counts like moving 
 BLEND_HALF_WINDOW = 4         # frames: stand/walk/run weights are averaged over +-4 frames (+-2 cycles)
 MAX_FOOT_STEP_M = 0.52        # a foot (its middle) moves at most this far relative to the pelvis per frame
 MAX_FOOT_STEP_KICK_M = 0.45   # ... during kicks (the foot turns and pitches more)
+MAX_JOINT_STEP_M = 0.57       # ... and so that its heel and toe (turning about it) move at most this far
 MAX_FOOT_TURN_DEG_PER_FRAME = 45.0  # a foot turns at most this much per frame
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 
@@ -57,6 +58,8 @@ KICK_PREP_FRAMES = 2          # the paper: 2 preparation frames, 1 contact, 1 fo
 KICK_FOLLOW_FRAMES = 1
 KICK_RAMP_IN = (0.35, 0.7)    # weights of the 2 frames before the preparation (smooth transition)
 KICK_RAMP_OUT = (0.7, 0.35)   # weights of the 2 frames after the follow-through
+KICK_ALIGN_FRAMES = 8         # the gait adjusts its phase over the kick window and this many
+                              # frames before it, so that the supporting foot steps off last
 SHIFT_RAMP = (0.1, 0.3, 0.55, 0.8)  # root-shift weights of the 4 frames before the kick
 MAX_SHIFT_M = 0.5             # the player is moved at most this far to make a kick possible
 MAX_LUNGE_M = 0.45            # the pelvis may lean towards the ball by at most this much more

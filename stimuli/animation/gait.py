@@ -185,16 +185,6 @@ def _smoothstep(x, lo, hi):
     return _smooth((x - lo) / (hi - lo))
 
 
-def _blend(a, b, w):
-    """a*(1-w) + b*w for dicts of arrays; ``w`` (F, P) broadcast over a foot axis."""
-    out = {}
-    for k in a:
-        va, vb = a[k], b[k]
-        ww = w[..., None] if np.ndim(va) > w.ndim or np.ndim(vb) > w.ndim else w
-        out[k] = va * (1 - ww) + vb * ww
-    return out
-
-
 FOOT_OFFSET = np.array([0.5, 0.0])   # phase at which each foot (left, right) touches down
 
 
@@ -220,26 +210,94 @@ def _warp(local, duty, table):
                     table.duty + (local - duty) / (1.0 - duty) * (1.0 - table.duty))
 
 
-def _table_per_foot(table, local, duty, phase):
-    """Evaluate ``table`` with each foot at its own warped phase; arms and body at ``phase``."""
-    foot_keys = ("flat_x", "pivot_dx", "ankle_z", "pitch")
-    out = table.at(phase, [k for k in table.arrays if k not in foot_keys])
-    per = [table.at((_warp(local[..., foot], duty[..., foot], table) + FOOT_OFFSET[foot]) % 1.0,
-                    foot_keys) for foot in (0, 1)]
-    for k in foot_keys:
-        out[k] = np.stack([per[0][k][..., 0], per[1][k][..., 1]], -1)
-    return out
+FOOT_KEYS = ("flat_x", "pivot_dx", "ankle_z", "pitch")            # follow each foot's phase
+BODY_AT = ("shoulder_flex", "elbow", "abd", "pelvis_z", "lean", "pelvis_twist", "torso_twist")
+PER_FOOT = FOOT_KEYS + ("shoulder_flex", "elbow", "abd", "lateral", "contact")
 
 
-def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0):
+class _Column:
+    """One keyframe column of a table, ready for inbetweening: values and steps to the next
+    keyframe (float32), or the constant when it does not change."""
+
+    def __init__(self, values):
+        v = np.asarray(values, np.float64)
+        self.const = float(v[0]) if np.ptp(v) == 0 else None
+        self.v0 = v.astype(np.float32)
+        self.dv = (np.roll(v, -1) - v).astype(np.float32)
+
+    def at(self, i0, a):
+        if self.const is not None:
+            return self.const
+        return self.v0.take(i0) + self.dv.take(i0) * a
+
+
+def _columns(table):
+    """{key: [column]} (one column per foot for per-foot keys) of ``table``."""
+    return {k: ([_Column(v[:, 0]), _Column(v[:, 1])] if v.ndim == 2 else [_Column(v)])
+            for k, v in table.arrays.items()}
+
+
+_COLS = {t.name: _columns(t) for t in (WALK_TABLE, RUN_TABLE)}
+
+
+def _keyframe_index(phase, k=D.N_KEYFRAMES):
+    """Keyframe below ``phase`` in [0, 1) and the proximity weight of the one above."""
+    x = phase * np.float32(k)
+    i0 = np.minimum(x.astype(np.int64), k - 1)          # phase >= 0: truncation = floor
+    return i0, x - i0.astype(np.float32)
+
+
+def _align_to_kicks(adv, phase, duty_now, align, phase_frame):
+    """Extra phase advance (F, P) that brings each kick's supporting foot to its lift-off at the
+    end of the kick's window, spread over the window.
+
+    After a kick the kicking foot comes down and the supporting foot steps off, as a person
+    runs on out of a kick; a gait whose phase ran on regardless would have the feet the other
+    way round (the kicking foot lands while the supporting foot is lifted, two touchdowns in one
+    frame). ``align`` = (start, end, player, foot) arrays: the window's first and last frame
+    and the supporting foot. The spread keeps the advance between 0 and the cadence cap (so
+    it is a slightly slower or faster step in the condition without kick animation, never a
+    jump); a window where neither way fits is left alone."""
+    cap = D.CADENCE_CAP_STEPS_PER_S * D.FRAME_DT / 2.0
+    extra = np.zeros_like(adv)
+    f = adv.shape[0]
+    start, end, player, foot = (np.asarray(a, np.int64) for a in align)
+    order = np.lexsort((start, player))
+    offset, last_end = {}, {}
+    for i in order.tolist():
+        pl, s, e = int(player[i]), int(start[i]), int(min(end[i], f - 1))
+        s = max(s, last_end.get(pl, -1), int(phase_frame))
+        n = e - s
+        if n < 4:
+            continue
+        cur = (phase[e, pl] + offset.get(pl, 0.0)) % 1.0
+        want = (FOOT_OFFSET[foot[i]] + duty_now[e, pl]) % 1.0
+        c = (want - cur) % 1.0
+        a = adv[s + 1:e + 1, pl]
+        # faster where there is room below the cap, slower where the gait advances at all
+        room = {True: np.maximum(cap - a, 0.0), False: np.maximum(a, 0.0)}
+        for cand in sorted((c, c - 1.0), key=abs):
+            r = room[cand > 0]
+            if abs(cand) <= r.sum():
+                extra[s + 1:e + 1, pl] += cand * r / max(r.sum(), 1e-12)
+                offset[pl] = offset.get(pl, 0.0) + cand
+                break
+        last_end[pl] = e
+    return extra
+
+
+def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None):
     """Blend standing, walking and running keyframes by speed for every frame and player.
 
     ``speed`` (F, P) m/s smoothed; ``dist`` (F, P) m covered since the previous frame;
     ``turn`` (F, P) |heading change| (rad) since the previous frame; ``travel_rel`` (F, P) the
     direction of travel relative to the body (rad); ``phase0`` (P,) the phase at frame
     ``phase_frame`` (default 0: the start phase; the live viewer chains windows at a later one).
-    Returns (params dict, phase (F, P), stride (F, P)). ``params["contact"]`` (F, P, 2) says
-    which foot is in its stance.
+    ``align`` (optional): kick windows (start, end, player, supporting foot) at whose end the
+    supporting foot lifts off (:func:`_align_to_kicks`).
+    Returns (params dict, phase (F, P), stride (F, P)). Per-foot parameters (:data:`PER_FOOT`)
+    are (2, F, P) arrays, left foot first; ``params["contact"]`` says which foot is in its
+    stance.
     """
     side = 1.0 - (1.0 - D.SIDEWAYS_STRIDE) * np.abs(np.sin(travel_rel))
     # gait weights change gradually (at most ~1/7 per frame), whatever the log's speed does
@@ -254,33 +312,65 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0):
     phase = (phase0[None, :] + cum - cum[int(phase_frame)][None, :]) % 1.0
     # both tables share the stance of the blended duty factor (time-warped to it)
     duty_now = WALK_TABLE.duty * (1 - w_run) + RUN_TABLE.duty * w_run
+    if align is not None and len(align[0]):
+        adv = adv + _align_to_kicks(adv, phase, duty_now, align, phase_frame)
+        cum = np.cumsum(adv, axis=0)
+        phase = (phase0[None, :] + cum - cum[int(phase_frame)][None, :]) % 1.0
     local, contact, duty = _foot_phases(phase, duty_now)
-    walk = _table_per_foot(WALK_TABLE, local, duty, phase)
-    run = _table_per_foot(RUN_TABLE, local, duty, phase)
-    walk["flat_x"] = walk["flat_x"] * (sw / WALK_TABLE.length)[..., None]
-    run["flat_x"] = run["flat_x"] * (sr / RUN_TABLE.length)[..., None]
-    # a slow run lifts the heels less than a sprint
-    lift = np.sqrt(np.clip(sr / RUN_TABLE.length, 0, 1))[..., None]
-    run["ankle_z"] = body.ANKLE_HEIGHT + (run["ankle_z"] - body.ANKLE_HEIGHT) * lift
-    for t, dct in ((WALK_TABLE, walk), (RUN_TABLE, run)):
-        dct["lateral"] = np.broadcast_to(t.lateral, dct["flat_x"].shape)
-    # blended in float32 (offsets of a metre or so: micrometre precision)
+    # the result is walk * c_walk + run * c_run + stand * c_stand (the weights of blending
+    # walk with run by w_run, then that with standing by w_stand), computed per parameter
+    # column on (F, P) float32 arrays (offsets of a metre or so: micrometre precision)
     f32 = np.float32
-    walk = {k: np.asarray(v, f32) for k, v in walk.items()}
-    run = {k: np.asarray(v, f32) for k, v in run.items()}
-    p = _blend(walk, run, w_run.astype(f32))
-    stand = {k: np.broadcast_to(np.asarray(v, f32), p[k].shape) for k, v in STAND.items()}
-    stand["lateral"] = np.broadcast_to(STAND_LATERAL.astype(f32), p["lateral"].shape)
-    p = _blend(p, stand, w_stand.astype(f32))
-    p["contact"] = contact.astype(float)
+    c_stand = w_stand.astype(f32)
+    c_run = (w_run * (1.0 - w_stand)).astype(f32)
+    c_walk = (1.0 - w_stand).astype(f32) - c_run
+
+    def mix(walk, run, stand):
+        return walk * c_walk + run * c_run + np.float32(stand) * c_stand
+
+    cw, cr = _COLS["walk"], _COLS["run"]
+    p = {}
+    # arms and body follow the common phase
+    i0, a = _keyframe_index(phase.astype(f32))
+    for k in BODY_AT:
+        stand = np.ravel(STAND[k])
+        vals = [mix(w.at(i0, a), r.at(i0, a), st) for w, r, st in zip(cw[k], cr[k], stand)]
+        p[k] = np.stack(vals) if len(vals) == 2 else vals[0]
+    # each foot follows its own (time-warped) phase; the stride scales the flat-foot position,
+    # and a slow run lifts the heels less than a sprint
+    scale_w = (sw / WALK_TABLE.length).astype(f32)
+    scale_r = (sr / RUN_TABLE.length).astype(f32)
+    lift = np.sqrt(np.clip(scale_r, 0, 1))
+    feet = {k: np.empty((2,) + phase.shape, f32) for k in FOOT_KEYS}
+    for foot in (0, 1):
+        idx = []
+        for t in (WALK_TABLE, RUN_TABLE):
+            fp = (_warp(local[..., foot], duty[..., foot], t) + FOOT_OFFSET[foot]) % 1.0
+            idx.append(_keyframe_index(fp.astype(f32)))
+        for k in FOOT_KEYS:
+            walk = cw[k][foot].at(*idx[0])
+            run = cr[k][foot].at(*idx[1])
+            if k == "flat_x":
+                walk, run = walk * scale_w, run * scale_r
+            elif k == "ankle_z":
+                run = body.ANKLE_HEIGHT + (run - body.ANKLE_HEIGHT) * lift
+            feet[k][foot] = mix(walk, run, STAND[k][foot])
+    p.update(feet)
+    p["lateral"] = np.stack([mix(WALK_TABLE.lateral[i], RUN_TABLE.lateral[i], STAND_LATERAL[i])
+                             for i in (0, 1)])
+    p["contact"] = np.ascontiguousarray(np.moveaxis(contact, -1, 0))
     return p, phase, stride
 
 
 def neutral_params(shape):
-    """The fixed neutral pose (conditions 'none' and 'kick'): standing, relative to the root."""
-    p = {k: np.broadcast_to(np.asarray(v, float), shape + np.shape(v)).copy()
-         for k, v in STAND.items()}
-    p["lateral"] = np.broadcast_to(STAND_LATERAL, shape + (2,)).copy()
+    """The fixed neutral pose (conditions 'none' and 'kick'): standing, relative to the root.
+    Laid out as :func:`gait_params` returns it."""
+    p = {}
+    for k, v in STAND.items():
+        v = np.asarray(v, float)
+        p[k] = (np.broadcast_to(v[:, None, None], (2,) + shape).copy() if v.ndim
+                else np.full(shape, float(v)))
+    p["lateral"] = np.broadcast_to(STAND_LATERAL[:, None, None], (2,) + shape).copy()
     return p
 
 
@@ -302,80 +392,100 @@ def _bfill_index(mask):
     return np.minimum.accumulate(idx[::-1], axis=0)[::-1]
 
 
+def _take(a, idx):
+    """``a[idx[f, p], p]`` for (F, P) arrays: one gather along time per column (flat indices)."""
+    return a.ravel().take(idx)
+
+
 def world_pose(p, root, heading, travel, hold=True, breaks=None):
     """World pose parameters (dict of (F, P[, 3]) arrays) from blended gait parameters.
 
     The flat foot moves along the direction of ``travel`` (rad), sideways offsets follow the body
     ``heading`` (rad). With ``hold`` the stance foot stays exactly where it touched down;
     ``breaks`` (F, P) bool marks frames after which nothing is held (server moves).
+    Computed per coordinate on (F, P) arrays (numpy is far slower on short trailing axes).
     """
     f, n = heading.shape
-    ut = np.stack([np.cos(travel), np.sin(travel)], -1)
-    left = np.stack([-np.sin(heading), np.cos(heading)], -1)
+    f32 = np.float32
+    rx, ry = np.ascontiguousarray(root[..., 0]), np.ascontiguousarray(root[..., 1])
+    # directions in float32: the trigonometry is several times faster, and the offsets are
+    # at most a metre (sub-micrometre error)
+    tr32, hd32 = travel.astype(f32), heading.astype(f32)
+    ct, st = np.cos(tr32), np.sin(tr32)
+    ch, sh = np.cos(hd32), np.sin(hd32)
+    rel = tr32 - hd32
+    pelvis_z = np.asarray(p["pelvis_z"], f32)
     out = {
-        "pelvis": np.concatenate([root, p["pelvis_z"][..., None]], -1),
+        "pelvis": np.stack([rx, ry, pelvis_z], -1),
         "pelvis_yaw": heading + p["pelvis_twist"],
         "torso_yaw": heading + p["torso_twist"],
         # leaning into the run only when running forwards (upright when backing off)
-        "torso_lean": p["lean"] * (0.5 + 0.5 * np.cos(travel - heading)),
+        "torso_lean": p["lean"] * (0.5 + 0.5 * np.cos(rel)),
     }
     cols = np.arange(n)[None, :]
     # sideways the feet step wider apart, so that they pass each other less
-    wide = 1.0 + 0.8 * np.abs(np.sin(travel - heading))
+    wide = 1.0 + 0.8 * np.abs(np.sin(rel))
     brk = np.zeros((f, n), bool) if breaks is None else breaks
-    epoch = np.cumsum(brk, axis=0)
+    epoch = np.cumsum(brk, axis=0, dtype=np.int32)
+    if hold:
+        hip_yaw = out["pelvis_yaw"].astype(f32)
+        hcs, hsn = np.cos(hip_yaw), np.sin(hip_yaw)
+        frame = np.arange(f)[:, None]
+        reach2 = (body.LEG_REACH - 0.005) ** 2
     for foot, side in ((0, "l"), (1, "r")):
         # the table's foot, following the root
         fyaw_t = heading + TOE_OUT[foot]
-        uf_t = np.stack([np.cos(fyaw_t), np.sin(fyaw_t)], -1)
-        flat_t = (root + p["flat_x"][..., foot, None] * ut
-                  + (p["lateral"][..., foot] * wide)[..., None] * left)
-        table = np.concatenate([flat_t + p["pivot_dx"][..., foot, None] * uf_t,
-                                p["ankle_z"][..., foot, None]], -1)
-        contact = p["contact"][..., foot] > 0.5
-        ankle, fyaw = table, fyaw_t
+        cf, sf = np.cos(fyaw_t.astype(f32)), np.sin(fyaw_t.astype(f32))
+        fx, pdx = p["flat_x"][foot], p["pivot_dx"][foot]
+        lat = p["lateral"][foot] * wide
+        ox, oy = fx * ct - lat * sh, fx * st + lat * ch          # flat foot from the root
+        tx, ty = rx + (ox + pdx * cf), ry + (oy + pdx * sf)       # the table's ankle
+        az = np.ascontiguousarray(p["ankle_z"][foot])
+        contact = p["contact"][foot] > 0.5
+        ax, ay, fyaw = tx, ty, fyaw_t
         if hold:
             # the stance foot stays where (and as) it touched down
-            start = _ffill_index(contact & (~np.vstack([np.zeros((1, n), bool), contact[:-1]])
-                                            | brk))
+            down = contact.copy()
+            down[1:] &= ~contact[:-1]
+            start = _ffill_index(down | brk)
             held = contact & (start >= 0)
-            s = np.where(held, start, 0)
-            flat = np.where(held[..., None], flat_t[s, cols], flat_t)
-            fyaw = np.where(held, fyaw_t[s, cols], fyaw_t)
-            uf = np.stack([np.cos(fyaw), np.sin(fyaw)], -1)
-            ankle = np.concatenate([flat + p["pivot_dx"][..., foot, None] * uf,
-                                    p["ankle_z"][..., foot, None]], -1)
+            idx = np.where(held, start, frame) * n + cols
+            fyaw = _take(fyaw_t, idx)
+            cfh, sfh = np.cos(fyaw.astype(f32)), np.sin(fyaw.astype(f32))
+            ax = _take(rx + ox, idx) + pdx * cfh
+            ay = _take(ry + oy, idx) + pdx * sfh
             # a held foot the hip can no longer reach (the body sped up during the stance)
             # lets go: for the rest of that stance it slides along with the table's stance
             # foot (which the hip reaches) rather than lifting off early (an extra step)
-            hip_yaw = out["pelvis_yaw"]
-            side_sign = 1.0 if foot == 0 else -1.0
-            hip = np.concatenate([root + side_sign * body.HIP_HALF_WIDTH * np.stack(
-                [-np.sin(hip_yaw), np.cos(hip_yaw)], -1), p["pelvis_z"][..., None]], -1)
-            over = contact & (np.linalg.norm(ankle - hip, axis=-1) > body.LEG_REACH - 0.005)
+            sgn = 1.0 if foot == 0 else -1.0
+            dx = ax - (rx - sgn * body.HIP_HALF_WIDTH * hsn)
+            dy = ay - (ry + sgn * body.HIP_HALF_WIDTH * hcs)
+            dz = az - pelvis_z
+            over = contact & (dx * dx + dy * dy + dz * dz > reach2)
             if over.any():
-                let_go = contact & (start >= 0) & (_ffill_index(over) >= start)
-                ankle = np.where(let_go[..., None], table, ankle)
+                let_go = held & (_ffill_index(over) >= start)
+                ax, ay = np.where(let_go, tx, ax), np.where(let_go, ty, ay)
                 fyaw = np.where(let_go, fyaw_t, fyaw)
             # the swing foot takes the held foot's offset from the table along, fading to zero
-            err = ankle - table
-            yerr = _wrap(fyaw - fyaw_t)
             last = _ffill_index(contact)
             nxt = _bfill_index(contact)
             swing = ~contact & (last >= 0)
             lst = np.where(swing, last, 0)
             span = np.where(nxt < f, nxt - lst, 8)
-            u = np.clip((np.arange(f)[:, None] - lst) / np.maximum(span, 1), 0, 1)
-            same = epoch[lst, cols] == epoch          # no server move since the lift-off
+            u = np.clip((frame - lst) / np.maximum(span, 1), 0, 1)
+            li = lst * n + cols
+            same = _take(epoch, li) == epoch                      # no server move since the lift-off
             fade = np.where(swing & same, 1.0 - _smooth(u), 0.0)
-            ankle = np.where(swing[..., None], table + err[lst, cols] * fade[..., None], ankle)
-            fyaw = np.where(swing, fyaw_t + yerr[lst, cols] * fade, fyaw)
-        out[f"{side}_ankle"] = ankle
+            ex, ey = _take(ax - tx, li) * fade, _take(ay - ty, li) * fade
+            ey_yaw = _take(_wrap(fyaw - fyaw_t), li) * fade
+            ax, ay = np.where(swing, tx + ex, ax), np.where(swing, ty + ey, ay)
+            fyaw = np.where(swing, fyaw_t + ey_yaw, fyaw)
+        out[f"{side}_ankle"] = np.stack([ax, ay, az], -1)
         out[f"{side}_foot_yaw"] = fyaw
-        out[f"{side}_foot_pitch"] = p["pitch"][..., foot].copy()
-        out[f"{side}_shoulder_flex"] = p["shoulder_flex"][..., foot].copy()
-        out[f"{side}_elbow"] = p["elbow"][..., foot].copy()
-        out[f"{side}_shoulder_abd"] = p["abd"][..., foot].copy()
+        out[f"{side}_foot_pitch"] = np.array(p["pitch"][foot])
+        out[f"{side}_shoulder_flex"] = np.array(p["shoulder_flex"][foot])
+        out[f"{side}_elbow"] = np.array(p["elbow"][foot])
+        out[f"{side}_shoulder_abd"] = np.array(p["abd"][foot])
         out[f"{side}_contact"] = contact
     return out
 
@@ -395,55 +505,79 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
     fling a foot. ``free`` (F, P) bool marks frames that may be jumped into (server moves);
     ``anchors`` (F, P, 2) bool marks feet that must stay exactly where they are (kick
     contacts): before an anchor the foot is pulled towards it instead. Vectorised passes over
-    all frames (each fixes the violations it finds); columns still violating after ``passes``
-    are finished frame by frame.
+    all frames (each fixes the violations it finds, later passes only on the feet that still
+    have some); feet still violating after ``passes`` are finished frame by frame.
     """
     pel = pose["pelvis"]
-    # the foot also turns and pitches: limit the middle of the foot (heel and toe stay
-    # within a few cm of it) and move the ankle with it
-    mid = 0.5 * (body.TOE + body.HEEL)
-    toe_off = np.stack([body.yaw_pitch(pose[f"{s}_foot_yaw"], pose[f"{s}_foot_pitch"], mid)
-                        for s in "lr"], axis=2)
-    rel = np.stack([pose["l_ankle"] - pel, pose["r_ankle"] - pel], axis=2) + toe_off
-    f, n = rel.shape[:2]
+    f, n = pel.shape[:2]
     if f < 2:
         return
-    jump_ok = (np.zeros((f - 1, n), bool) if free is None else free[1:])[..., None]
-    anc = np.zeros((f, n, 2), bool) if anchors is None else anchors
-    ms = np.broadcast_to(np.asarray(max_step, float), (f, n))
-    # the limit of a move into frame k is that of frame k
-    max_k = ms[1:, :, None]
-    lim = max_k * 1.0001
-    changed = False
+    # the foot also turns and pitches: limit the middle of the foot (heel and toe stay
+    # within a few cm of it) and move the ankle with it. Per coordinate, columns = (foot, player)
+    mid = 0.5 * (body.TOE + body.HEEL)
+    rel = np.empty((3, f, 2, n))
+    turn = np.empty((f, 2, n))       # how far heel or toe move about the middle per frame
+    for i, s in enumerate("lr"):
+        yaw, pitch = pose[f"{s}_foot_yaw"], pose[f"{s}_foot_pitch"]
+        off = body.yaw_pitch_xyz(yaw, pitch, mid)
+        ank = pose[f"{s}_ankle"]
+        for c in range(3):
+            rel[c, :, i, :] = ank[..., c] - pel[..., c] + off[c]
+        turn[:, i] = 0.0
+        for end in (body.TOE - mid, body.HEEL - mid):
+            e = body.yaw_pitch_xyz(yaw, pitch, end)
+            d = np.sqrt(sum((c[1:] - c[:-1]) ** 2 for c in e))
+            np.maximum(turn[1:, i], d, out=turn[1:, i])
+    rel = rel.reshape(3, f, 2 * n)
+    before = rel.copy()
+    tile = lambda a: np.broadcast_to(a[:, None, :], (a.shape[0], 2, n)).reshape(a.shape[0], 2 * n)  # noqa: E731
+    jump_ok = np.zeros((f - 1, 2 * n), bool) if free is None else tile(free[1:])
+    anc = (np.zeros((f, 2 * n), bool) if anchors is None
+           else np.ascontiguousarray(anchors.transpose(0, 2, 1)).reshape(f, 2 * n))
+    # the middle's limit leaves room for the heel's and toe's own turn (joints at most
+    # MAX_JOINT_STEP_M), but never below half the limit
+    ms = tile(np.broadcast_to(np.asarray(max_step, float), (f, n)))
+    ms = np.maximum(np.minimum(ms, D.MAX_JOINT_STEP_M - turn.reshape(f, 2 * n)), 0.5 * ms)
+    cols = np.arange(2 * n)
+    sub, m_k, j_ok, an = rel, ms[1:], jump_ok, anc      # the limit of a move into frame k is frame k's
+    changed, finished = False, False
     for _ in range(passes):
-        step = rel[1:] - rel[:-1]
-        dist = np.sqrt((step * step).sum(-1))
-        over = (dist > lim) & ~jump_ok
-        if not over.any():
+        step = sub[:, 1:] - sub[:, :-1]
+        dist = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
+        over = (dist > m_k * 1.0001) & ~j_ok
+        busy = over.any(axis=0)
+        if not busy.any():
+            finished = True
             break
         changed = True
-        scale = (max_k / np.maximum(dist, 1e-12))[..., None]
-        fwd = over & ~anc[1:]
-        bwd = over & anc[1:] & ~anc[:-1]
-        nxt = rel[:-1] + step * scale
-        prv = rel[1:] - step * scale
-        rel[1:] = np.where(fwd[..., None], nxt, rel[1:])
-        rel[:-1] = np.where(bwd[..., None], prv, rel[:-1])
-    else:
-        # long chains (rare): finish the offending players sequentially
-        step = rel[1:] - rel[:-1]
-        dist = np.sqrt((step * step).sum(-1))
-        cols = np.flatnonzero(((dist > lim) & ~jump_ok).any(axis=(0, 2)))
+        if not busy.all():              # go on with the feet that still violate
+            if sub is not rel:
+                rel[:, :, cols] = sub
+            cols = cols[busy]
+            sub, step, dist, over = rel[:, :, cols], step[:, :, busy], dist[:, busy], over[:, busy]
+            m_k, j_ok, an = ms[1:, cols], jump_ok[:, cols], anc[:, cols]
+        scale = m_k / np.maximum(dist, 1e-12)
+        fwd = over & ~an[1:]
+        bwd = over & an[1:] & ~an[:-1]
+        nxt = sub[:, :-1] + step * scale
+        prv = sub[:, 1:] - step * scale
+        sub[:, 1:] = np.where(fwd, nxt, sub[:, 1:])
+        sub[:, :-1] = np.where(bwd, prv, sub[:, :-1])
+    if sub is not rel:
+        rel[:, :, cols] = sub
+    if not finished:
+        # long chains (rare): finish the offending feet frame by frame
         for k in range(1, f):
-            st = rel[k, cols] - rel[k - 1, cols]
-            d = np.sqrt((st * st).sum(-1))[..., None]
-            mk = ms[k, cols][:, None, None]
-            keep = anc[k, cols][..., None] | jump_ok[k - 1, cols][..., None] | (d <= mk * 1.0001)
-            rel[k, cols] = np.where(keep, rel[k, cols],
-                                    rel[k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
+            st = rel[:, k, cols] - rel[:, k - 1, cols]
+            d = np.sqrt((st * st).sum(0))
+            mk = ms[k, cols]
+            keep = anc[k, cols] | jump_ok[k - 1, cols] | (d <= mk * 1.0001)
+            rel[:, k, cols] = np.where(keep, rel[:, k, cols],
+                                       rel[:, k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
     if changed:
-        pose["l_ankle"] = pel + rel[:, :, 0] - toe_off[:, :, 0]
-        pose["r_ankle"] = pel + rel[:, :, 1] - toe_off[:, :, 1]
+        delta = (rel - before).reshape(3, f, 2, n)
+        for i, s in enumerate("lr"):
+            pose[f"{s}_ankle"] = pose[f"{s}_ankle"] + np.stack([delta[c, :, i] for c in range(3)], -1)
 
 
 def limit_foot_turn(pose, max_deg=D.MAX_FOOT_TURN_DEG_PER_FRAME, anchors=None, passes=8):

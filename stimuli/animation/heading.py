@@ -45,47 +45,44 @@ def circular_smooth(angle_rad, weights=D.HEADING_WEIGHTS):
     return wrap(rate_limit(mean)), r
 
 
-def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME, passes=8):
+def rate_limit(angle_rad, max_deg_per_frame=D.MAX_TURN_DEG_PER_FRAME):
     """Follow an (unwrapped) angle sequence turning at most ``max_deg_per_frame`` per frame.
 
-    Each frame lags behind as little as the limit allows (a forward pass). A few vectorised
-    passes settle the short fast turns; players still turning too fast afterwards (long
-    pirouettes) are finished frame by frame from their first violation on."""
+    Each frame lags behind as little as the limit allows (a forward pass along axis 0). Where
+    the input turns slowly enough the output is the input, so the pass only walks the episodes
+    from a too-fast step until the output has caught up again (a few frames each, found with
+    numpy), not whole columns."""
     lim = np.radians(max_deg_per_frame)
     tol = lim * 1.0001
     x = np.asarray(angle_rad, dtype=np.float64)
     out = np.array(x, copy=True)
-    if out.shape[0] < 2:
+    f = x.shape[0]
+    if f < 2:
         return out
-    cols = np.arange(out.shape[1])
-    for _ in range(passes):
-        sub = out[:, cols]
-        d = sub[1:] - sub[:-1]
-        over = np.abs(d) > tol
-        busy = over.any(axis=0)
-        if not busy.any():
-            return out
-        cols, sub, d, over = cols[busy], sub[:, busy], d[:, busy], over[:, busy]
-        # fix only the first violation of each run, so a lag carries on correctly
-        first = over & ~np.vstack([np.zeros((1,) + over.shape[1:], bool), over[:-1]])
-        sub[1:] = np.where(first, sub[:-1] + np.clip(d, -lim, lim), sub[1:])
-        out[:, cols] = sub
-    d = np.abs(np.diff(out[:, cols], axis=0)) > tol
-    for c, bad in zip(cols.tolist(), d.T):
-        if not bad.any():
-            continue
-        k0 = int(np.argmax(bad)) + 1
-        xs, o = x[:, c].tolist(), out[:, c].tolist()
-        prev = o[k0 - 1]
-        for k in range(k0, len(xs)):
-            step = xs[k] - prev
-            if step > lim:
-                step = lim
-            elif step < -lim:
-                step = -lim
-            prev += step
-            o[k] = prev
-        out[:, c] = o
+    over = np.abs(np.diff(x, axis=0)) > tol
+    cols, rows = np.nonzero(over.reshape(f - 1, -1).T)    # sorted by column, then frame
+    if rows.size == 0:
+        return out
+    xt, ot = x.reshape(f, -1).T, out.reshape(f, -1).T       # views: a column is contiguous-ish
+    bounds = np.searchsorted(cols, np.arange(xt.shape[0] + 1))
+    for c in np.unique(cols).tolist():
+        xs, o = xt[c], ot[c]
+        done = 0                                   # frames before this are final
+        for k in (rows[bounds[c]:bounds[c + 1]] + 1).tolist():
+            if k < done:
+                continue
+            prev = float(o[k - 1])
+            while k < f:
+                step = xs[k] - prev
+                if step > tol:
+                    prev += lim
+                elif step < -tol:
+                    prev -= lim
+                else:
+                    break                          # caught up: the output is the input again
+                o[k] = prev
+                k += 1
+            done = k + 1
     return out
 
 

@@ -126,10 +126,12 @@ def find_kicks(tl: Timeline, kicks: np.ndarray, ball: np.ndarray, root: np.ndarr
         return KickEvents(z, z, z, z, z, z, np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)),
                           np.zeros((0, 2)))
     e = np.array(ev, dtype=np.int64)
-    # a kick right after a server move (kick-offs, set plays) is out of any reach: not drawn
+    # a kick right after a server move (kick-offs, set plays) is out of any reach, and one in
+    # the cycle the server moves the kicker (a foul's free kick) has no place: not drawn
     fr = 2 * (e[:, 1] - c0) - 1
     near = np.hypot(*(ball[fr, :2] - root[fr, e[:, 0]]).T) <= D.KICK_MAX_REACH_M
-    e = e[near]
+    moved = np.hypot(*(root[fr + 1, e[:, 0]] - root[fr - 1, e[:, 0]]).T) > D.TELEPORT_M
+    e = e[near & ~moved]
     if e.size == 0:
         return find_kicks(tl, kicks[:0], ball, root, heading)
     player, t_first, t_last, merged = e[:, 0], e[:, 1], e[:, 2], e[:, 3]

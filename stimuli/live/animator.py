@@ -4,7 +4,8 @@ The game arrives one step (show) at a time. :class:`Animator` animates the steps
 windows as they become final and chains the windows seamlessly: each window starts its gait
 at the phase the previous window reached (``animate(..., phase0=...)``), and the engine's
 pre-roll and post-roll (the look-ahead) cover the seams, so the stitched motion is the one a
-single long window would give.
+single long window would give. The gait's alignment to coming kicks (which needs 0.6 s of
+warning) is off here (``align_kicks=False``): live, a kick is known only 0.2-0.3 s ahead.
 
 Live (``--server``): step ``s`` is animated when step ``s + LOOKAHEAD_STEPS`` has arrived
 (0.2 s look-ahead: the kick preparation and the smoothing see the future, as in the paper),
@@ -110,22 +111,24 @@ class Animator:
         c0 = s - AD.PREROLL_CYCLES + D.SEAM_CYCLES
         want = self._phase_at(c0)
         if want is None:
-            return animate(game, s, n, self.condition)
+            return animate(game, s, n, self.condition, align_kicks=False)
         if self._seam_hook:
             try:
-                return animate(game, s, n, self.condition, phase0=want, phase_cycle=c0)
+                return animate(game, s, n, self.condition, phase0=want, phase_cycle=c0,
+                               align_kicks=False)
             except TypeError:           # an engine without phase_cycle: two passes
                 self._seam_hook = False
         # the phase is linear in phase0: measure the offset at the seam and animate again
         base = self._phase_at(s - AD.PREROLL_CYCLES)
-        m = animate(game, s, n, self.condition, phase0=base)
+        m = animate(game, s, n, self.condition, phase0=base, align_kicks=False)
         if m.extended_phase is None:
             return m
         slots = np.array([slot_of(p[0], int(p[1:])) for p in m.players], dtype=np.int64)
         delta = np.zeros(N_SLOTS)
         delta[slots] = (want[slots] - m.extended_phase[2 * D.SEAM_CYCLES] + 0.5) % 1.0 - 0.5
         self.passes += 1
-        return animate(game, s, n, self.condition, phase0=(base + delta) % 1.0)
+        return animate(game, s, n, self.condition, phase0=(base + delta) % 1.0,
+                       align_kicks=False)
 
     def _phase_at(self, cycle: float):
         """The last window's gait phase (22,) at ``cycle`` (None: start afresh)."""
