@@ -247,6 +247,21 @@ def _keyframe_index(phase, k=D.N_KEYFRAMES):
     return i0, x - i0.astype(np.float32)
 
 
+def _merge_windows(start, end, player, foot):
+    """Overlapping windows of one player as one (the later kick's supporting foot counts):
+    a kick that follows before the previous one's window is over leaves nothing to step off
+    from in between. Rows sorted by player, then start."""
+    rows = []
+    for i in np.lexsort((start, player)).tolist():
+        s, e, pl, ft = int(start[i]), int(end[i]), int(player[i]), int(foot[i])
+        if rows and rows[-1][2] == pl and s <= rows[-1][1]:
+            if e >= rows[-1][1]:
+                rows[-1][1], rows[-1][3] = e, ft
+        else:
+            rows.append([s, e, pl, ft])
+    return rows
+
+
 def _align_to_kicks(adv, phase, duty_now, align, phase_frame):
     """Extra phase advance (F, P) that brings each kick's supporting foot to its lift-off at the
     end of the kick's window, spread over the window.
@@ -255,23 +270,21 @@ def _align_to_kicks(adv, phase, duty_now, align, phase_frame):
     runs on out of a kick; a gait whose phase ran on regardless would have the feet the other
     way round (the kicking foot lands while the supporting foot is lifted, two touchdowns in one
     frame). ``align`` = (start, end, player, foot) arrays: the window's first and last frame
-    and the supporting foot. The spread keeps the advance between 0 and the cadence cap (so
-    it is a slightly slower or faster step in the condition without kick animation, never a
-    jump); a window where neither way fits is left alone."""
+    and the supporting foot. The correction is spread in proportion to the room there is
+    (below the cadence cap to step faster, above 0 to step slower), so that it is a slightly
+    faster or slower step in the condition without kick animation, never a jump or a step
+    backwards; a window where neither way fits is left alone."""
     cap = D.CADENCE_CAP_STEPS_PER_S * D.FRAME_DT / 2.0
     extra = np.zeros_like(adv)
     f = adv.shape[0]
-    start, end, player, foot = (np.asarray(a, np.int64) for a in align)
-    order = np.lexsort((start, player))
-    offset, last_end = {}, {}
-    for i in order.tolist():
-        pl, s, e = int(player[i]), int(start[i]), int(min(end[i], f - 1))
-        s = max(s, last_end.get(pl, -1), int(phase_frame))
-        n = e - s
-        if n < 4:
+    offset = {}
+    for s, e, pl, ft in _merge_windows(*(np.asarray(a, np.int64) for a in align)):
+        e = min(e, f - 1)
+        s = max(s, int(phase_frame))
+        if e - s < 4:
             continue
         cur = (phase[e, pl] + offset.get(pl, 0.0)) % 1.0
-        want = (FOOT_OFFSET[foot[i]] + duty_now[e, pl]) % 1.0
+        want = (FOOT_OFFSET[ft] + duty_now[e, pl]) % 1.0
         c = (want - cur) % 1.0
         a = adv[s + 1:e + 1, pl]
         # faster where there is room below the cap, slower where the gait advances at all
@@ -282,7 +295,6 @@ def _align_to_kicks(adv, phase, duty_now, align, phase_frame):
                 extra[s + 1:e + 1, pl] += cand * r / max(r.sum(), 1e-12)
                 offset[pl] = offset.get(pl, 0.0) + cand
                 break
-        last_end[pl] = e
     return extra
 
 
