@@ -162,3 +162,27 @@ def test_cache_round_trip(tmp_path, monkeypatch, data_logs):
     assert (a.team_names, a.final_score, a.half_time_frame, a.result) == \
            (b.team_names, b.final_score, b.half_time_frame, b.result)
     assert a.playmode_changes == b.playmode_changes and a.messages == b.messages
+
+
+def test_json_reader_keeps_the_standard_librarys_leniency(shared_logs, tmp_path):
+    """The JSON reader parses with orjson for speed; what orjson refuses (a NaN the standard
+    library accepts) is still read, and a garbled record still names its line and column."""
+    import gzip
+
+    src = next((shared_logs / "rcssserver-5v5").glob("g09_*.rcg.gz"))
+    lines = gzip.open(src, "rt").read().split("\n")
+    k = next(i for i, l in enumerate(lines) if l.startswith('{"show":{"time":100,'))
+    assert '"ball":{"x":' in lines[k]
+    head, rest = lines[k].split('"vx":', 1)
+    lines[k] = head + '"vx":NaN' + rest[rest.index(","):]
+    nan_log = tmp_path / "nan.rcg"
+    nan_log.write_text("\n".join(lines))
+    g = read_game(nan_log, cache=False)
+    i = int(np.flatnonzero(g.time == 100)[0])
+    assert np.isnan(g.ball[i, 2]) and np.isfinite(g.ball[i, 0])
+    lines[k] = lines[k].replace('"players":[', '"players":[}', 1)
+    bad = tmp_path / "bad.rcg"
+    bad.write_text("\n".join(lines))
+    with pytest.raises(LogError) as e:
+        read_game(bad, cache=False)
+    assert f"bad.rcg:{k + 1}:" in str(e.value) and "garbled JSON" in str(e.value)

@@ -10,6 +10,7 @@ import json
 import operator
 
 import numpy as np
+import orjson
 
 from stimuli.errors import LogError
 from stimuli.game import COUNTER_NAMES, PLAYMODE_INDEX, empty_frames
@@ -22,6 +23,16 @@ _GET = operator.itemgetter(*_BASE_KEYS)
 _DEFAULTS = {"type": 0, "state": 0, "vx": float("nan"), "vy": float("nan"), "body": float("nan"),
              "neck": float("nan"), "vq": "", "vw": float("nan"), "stamina": float("nan"),
              "effort": float("nan"), "recovery": float("nan"), "capacity": float("nan")}
+
+
+def _loads(text: str):
+    """One JSON value: orjson (several times faster), and the standard library for what orjson
+    refuses, so that the accepted input (NaN, huge integers) and the error messages (line,
+    column, what was expected) are the standard library's."""
+    try:
+        return orjson.loads(text)
+    except orjson.JSONDecodeError:
+        return json.loads(text)
 
 
 def _get_slow(p: dict) -> tuple:
@@ -49,7 +60,7 @@ def _records(lines: list[str], path: str, lenient: bool):
             yield lineno, {"show": rec}  # parsed later, a chunk at a time (memory)
             continue
         try:
-            obj = json.loads(rec)
+            obj = _loads(rec)
             if not isinstance(obj, dict) or len(obj) != 1:
                 raise ValueError("record is not an object with one key")
         except (ValueError, RecursionError) as exc:
@@ -123,7 +134,7 @@ def parse_json(lines: list[str], path: str, *, lenient: bool = False) -> dict:
         for i in range(c0, min(n, c0 + _CHUNK)):
             lineno = numbers[i]
             try:
-                show = json.loads(shows[i])
+                show = _loads(shows[i])
                 if not isinstance(show, dict) or not isinstance(show.get("show"), dict):
                     raise ValueError("expected {\"show\": {...}}")
                 show = show["show"]
