@@ -78,6 +78,11 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     ev = kk.find_kicks(tl, game.kicks, ball, root_log, heading)
     root = root_log + kk.root_shift(ev, root_log)
     fe, p = heading.shape
+    # distance the root moves into each frame; a jump of more than half a teleport is a
+    # server move
+    step = np.zeros((fe, p))
+    step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
+    jumped = step > D.TELEPORT_M / 2
     if run_on:
         speed, dist, travel = hd.travel(root, heading)
         turn = np.zeros_like(heading)
@@ -90,16 +95,12 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         # none reaching back across a server move of the kicker (kick-offs)
         align = None
         if align_kicks and ev.size:
-            moved = np.zeros((fe, p), bool)
-            moved[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1)) > D.TELEPORT_M / 2
-            since = gait._ffill_index(moved)[ev.frame, ev.player]
+            since = gait._ffill_index(jumped)[ev.frame, ev.player]
             align = (np.maximum(ev.frame - D.KICK_PREP_FRAMES - len(D.KICK_RAMP_IN)
                                 - D.KICK_ALIGN_FRAMES, since),
                      ev.end + len(D.KICK_RAMP_OUT), ev.player, 1 - ev.foot)
         params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
                                             phase_frame=k0, align=align)
-        step = np.zeros(heading.shape)
-        step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
         # faster than running (server moves, kick shifts): the feet glide along, also for
         # 2 frames before and after, instead of being held or clamped
         glide = step > D.GLIDE_M_PER_FRAME
@@ -125,8 +126,6 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
             pose[key] = pose[key] + delta
     if run_on or kick_on:
         # server moves may jump; kicks turn and pitch the foot too: less for the ankle there
-        jumped = np.zeros((fe, p), bool)
-        jumped[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1)) > D.TELEPORT_M / 2
         max_step = np.where(kick_w > 0, D.MAX_FOOT_STEP_KICK_M, D.MAX_FOOT_STEP_M)
         gait.limit_foot_turn(pose, anchors=anchors)
         gait.limit_foot_speed(pose, max_step=max_step, free=jumped, anchors=anchors)

@@ -203,13 +203,11 @@ def pose_joints(pose: dict, dtype=np.float64, out=None, flip_y=False) -> np.ndar
     n = pelvis.shape[0]
     if out is None:
         out = np.empty((n, len(JOINT_NAMES), 3), dtype=dtype)
-    ys = -1.0 if flip_y else 1.0
     px, py, pz = pelvis[:, 0], pelvis[:, 1], pelvis[:, 2]
 
     def put(name, x, y, z):
         j = J[name]
-        out[:, j, 0], out[:, j, 2] = x, z
-        out[:, j, 1] = y if ys > 0 else -y
+        out[:, j, 0], out[:, j, 1], out[:, j, 2] = x, (-y if flip_y else y), z
 
     put("pelvis", px, py, pz)
     tyaw, lean = pose["torso_yaw"], pose["torso_lean"]

@@ -17,6 +17,7 @@ Foot index 0 = left, 1 = right (as in ``Motion.kicks``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,31 +43,23 @@ class GaitTable:
     arrays: dict
     lateral: np.ndarray
 
+    @cached_property
+    def columns(self) -> dict:
+        """{key: [column]} ready for inbetweening (:class:`_Column`; one per foot for per-foot
+        keys)."""
+        return {k: ([_Column(v[:, 0]), _Column(v[:, 1])] if v.ndim == 2 else [_Column(v)])
+                for k, v in self.arrays.items()}
+
     def at(self, phase: np.ndarray, keys=None) -> dict:
         """Blend the two keyframes nearest to ``phase`` in [0, 1) (posture index / length).
 
         The keyframe f- below the posture and f+ above it are weighted by proximity
-        (inbetweening); ``keys`` limits the result to some parameters."""
-        keys = list(self.arrays) if keys is None else list(keys)
-        k = self.gains.size
-        x = (phase % 1.0) * k
-        fl = np.floor(x)
-        i0 = fl.astype(np.int64) % k
-        i1 = (i0 + 1) % k
-        a = (x - fl)[..., None]
-        # one gather of all wanted parameters (columns of a keyframe matrix)
-        cols, spans = [], {}
-        for key in keys:
-            arr = self.arrays[key].reshape(k, -1)
-            spans[key] = (sum(c.shape[1] for c in cols), arr.shape[1], self.arrays[key].ndim)
-            cols.append(arr)
-        mat = np.concatenate(cols, axis=1).astype(np.float32)   # float32: half the traffic
-        a = a.astype(np.float32)
-        lo = mat[i0]
-        v = lo + (mat[i1] - lo) * a
+        (inbetweening); ``keys`` limits the result to some parameters (float32)."""
+        i0, a = _keyframe_index(np.asarray(phase % 1.0, np.float32), self.gains.size)
         out = {}
-        for key, (start, width, ndim) in spans.items():
-            out[key] = v[..., start:start + width] if ndim == 2 else v[..., start]
+        for key in (self.arrays if keys is None else keys):
+            vals = [np.broadcast_to(np.float32(c.at(i0, a)), i0.shape) for c in self.columns[key]]
+            out[key] = np.stack(vals, -1) if len(vals) == 2 else vals[0]
         return out
 
 
@@ -212,7 +205,6 @@ def _warp(local, duty, table):
 
 FOOT_KEYS = ("flat_x", "pivot_dx", "ankle_z", "pitch")            # follow each foot's phase
 BODY_AT = ("shoulder_flex", "elbow", "abd", "pelvis_z", "lean", "pelvis_twist", "torso_twist")
-PER_FOOT = FOOT_KEYS + ("shoulder_flex", "elbow", "abd", "lateral", "contact")
 
 
 class _Column:
@@ -229,15 +221,6 @@ class _Column:
         if self.const is not None:
             return self.const
         return self.v0.take(i0) + self.dv.take(i0) * a
-
-
-def _columns(table):
-    """{key: [column]} (one column per foot for per-foot keys) of ``table``."""
-    return {k: ([_Column(v[:, 0]), _Column(v[:, 1])] if v.ndim == 2 else [_Column(v)])
-            for k, v in table.arrays.items()}
-
-
-_COLS = {t.name: _columns(t) for t in (WALK_TABLE, RUN_TABLE)}
 
 
 def _keyframe_index(phase, k=D.N_KEYFRAMES):
@@ -307,8 +290,8 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
     ``phase_frame`` (default 0: the start phase; the live viewer chains windows at a later one).
     ``align`` (optional): kick windows (start, end, player, supporting foot) at whose end the
     supporting foot lifts off (:func:`_align_to_kicks`).
-    Returns (params dict, phase (F, P), stride (F, P)). Per-foot parameters (:data:`PER_FOOT`)
-    are (2, F, P) arrays, left foot first; ``params["contact"]`` says which foot is in its
+    Returns (params dict, phase (F, P), stride (F, P)). Per-foot parameters (the foot keys,
+    arms, ``lateral``, ``contact``) are (2, F, P) arrays, left foot first; ``params["contact"]`` says which foot is in its
     stance.
     """
     side = 1.0 - (1.0 - D.SIDEWAYS_STRIDE) * np.abs(np.sin(travel_rel))
@@ -340,7 +323,7 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
     def mix(walk, run, stand):
         return walk * c_walk + run * c_run + np.float32(stand) * c_stand
 
-    cw, cr = _COLS["walk"], _COLS["run"]
+    cw, cr = WALK_TABLE.columns, RUN_TABLE.columns
     p = {}
     # arms and body follow the common phase
     i0, a = _keyframe_index(phase.astype(f32))
