@@ -62,7 +62,8 @@ def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None,
         Main trials (from :func:`analysis.load.load_trials`).
     sequences : list of str, optional
         The design's sequence IDs (from the stimulus set). Without it the design is every sequence
-        that any participant saw, crossed with the four conditions.
+        that any participant saw, crossed with the study's conditions (the categories of the
+        ``condition`` column; the paper's four for a plain column).
     participants : list of str, optional
         Every participant to report on, also those without any main trial.
     """
@@ -70,7 +71,10 @@ def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None,
         seqs, source = sorted(set(map(str, sequences))), "the stimulus set's manifest"
     else:
         seqs, source = sorted(trials["sequence_id"].unique()), "the sequences seen in the data"
-    expected = [(s, c) for s in seqs for c in defaults.CONDITIONS]
+    # the design's conditions: the categories load_trials gave (the study's), else the paper's
+    cat = getattr(trials["condition"], "cat", None)
+    conds = [str(c) for c in cat.categories] if cat is not None else list(defaults.CONDITIONS)
+    expected = [(s, c) for s in seqs for c in conds]
     rows = []
     ids = sorted(set(trials["participant"]) | set(participants or []))
     groups = {pid: g for pid, g in trials.groupby("participant", sort=True)}
@@ -78,7 +82,7 @@ def check_completeness(trials: pd.DataFrame, sequences: list[str] | None = None,
         g = groups.get(pid, trials.iloc[:0])
         have = set(zip(g["sequence_id"], g["condition"].astype(str)))
         missing = [f"{s}/{c}" for s, c in expected if (s, c) not in have]
-        cells = [c for c in defaults.CONDITIONS if not (g["condition"].astype(str) == c).any()]
+        cells = [c for c in conds if not (g["condition"].astype(str) == c).any()]
         rows.append({"participant": pid, "n_trials": len(g), "n_expected": len(expected),
                      "missing_trials": missing, "missing_cells": cells,
                      "complete": not missing and not cells})

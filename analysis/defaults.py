@@ -16,6 +16,15 @@ CONDITION_LABELS: dict[str, str] = {
     "both": "running + kicking",
 }
 
+#: The paper's conditions as features (the 2 x 2 running x kicking design): used by the factorial
+#: ANOVA when neither session.json["study"] nor the manifest's settings.study gives the features.
+CONDITION_FEATURES: dict[str, dict[str, bool]] = {
+    "none": {"run": False, "kick": False},
+    "run": {"run": True, "kick": False},
+    "kick": {"run": False, "kick": True},
+    "both": {"run": True, "kick": True},
+}
+
 #: Grade scale of the paper: 0 = pitifully poor skill ... 12 = exceedingly adept.
 GRADE_MIN: float = 0.0
 GRADE_MAX: float = 12.0
@@ -37,6 +46,7 @@ SESSION_TRIAL_COLUMNS: tuple[str, ...] = (
     "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
     "trial_end_utc", "run", "simulated", "speed", "interruptions",
+    "frames_late", "max_flip_interval_ms", "refresh_hz",
 )
 
 #: Values of the ``phase`` column; only ``main`` trials enter the analysis.

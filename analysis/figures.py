@@ -14,6 +14,10 @@ from matplotlib.figure import Figure
 
 from analysis import defaults
 
+#: Axis words for the features a study's conditions vary (analysis.stats.FEATURE_ORDER).
+_FACTOR_WORDS = {"run": "running animation (run)", "kick": "kicking animation (kick)",
+                 "camera": "camera", "fps": "clip frame rate (fps)", "view_span": "view span (m)"}
+
 _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f"]
 
 
@@ -28,29 +32,39 @@ def _save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     return paths
 
 
-def _level_labels() -> list[str]:
-    return [f"{i + 1}\n{defaults.CONDITION_LABELS[c]}" for i, c in enumerate(defaults.CONDITIONS)]
+def _level_labels(conditions=None, labels=None) -> list[str]:
+    """Tick labels 'i\nlabel' of the conditions (the paper's by default)."""
+    conditions = list(conditions or defaults.CONDITIONS)
+    labels = labels or {}
+    return [f"{i + 1}\n{labels.get(c) or defaults.CONDITION_LABELS.get(c, c)}" for i, c in enumerate(conditions)]
 
 
-def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figure6") -> list[Path]:
+def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figure6",
+            labels: dict | None = None) -> list[Path]:
     """The paper's Figure 6: mean skill grade per animation level, error bars = SEM over
-    observers; each observer's own means as grey lines behind."""
-    fig = Figure(figsize=(6.0, 4.2))
+    observers; each observer's own means as grey lines behind.
+
+    The conditions are those of ``summary`` (in its order: any number of them); ``labels`` gives
+    their tick labels (default: the paper's labels, else the condition's name).
+    """
+    conds = list(summary)
+    fig = Figure(figsize=(max(6.0, 1.5 * len(conds)), 4.2))
     ax = fig.add_subplot()
-    x = np.arange(len(defaults.CONDITIONS))
-    m = [summary[c]["mean"] for c in defaults.CONDITIONS]
-    e = [summary[c]["sem"] for c in defaults.CONDITIONS]
-    for pid, g in means.groupby("participant"):
-        g = g.set_index("condition").reindex(list(defaults.CONDITIONS))
+    x = np.arange(len(conds))
+    m = [summary[c]["mean"] for c in conds]
+    e = [summary[c]["sem"] for c in conds]
+    for pid, g in means.groupby("participant", observed=True):
+        g = g.assign(condition=g["condition"].astype(str)).set_index("condition").reindex(conds)
         ax.plot(x, g["mean_grade"].to_numpy(), color="0.8", lw=0.8, zorder=1)
     # Points, not bars: the axis does not start at 0, and a bar's length would mislead.
     ax.errorbar(x, m, yerr=e, fmt="o-", color="#1f4e79", ecolor="black", ms=8, capsize=6, lw=1.5,
                 zorder=3, label="mean ± SEM")
-    ax.set_xticks(x, _level_labels())
+    ax.set_xticks(x, _level_labels(conds, labels))
     ax.set_ylabel("mean skill grade (0-12), ± SEM")
-    ax.set_xlabel("degree of character animation")
-    n = summary[defaults.CONDITIONS[0]]["n"]
-    ax.set_title(f"Skill ratings by animation level (N = {n})")
+    paper = set(conds) <= set(defaults.CONDITIONS)
+    ax.set_xlabel("degree of character animation" if paper else "condition")
+    n = summary[conds[0]]["n"]
+    ax.set_title(f"Skill ratings by {'animation level' if paper else 'condition'} (N = {n})")
     lo = min(min(m) - 2 * max(e), means["mean_grade"].min()) if len(means) else 0
     hi = max(max(m) + 2 * max(e), means["mean_grade"].max()) if len(means) else 12
     ax.set_ylim(max(defaults.GRADE_MIN, np.floor(lo - 0.5)), min(defaults.GRADE_MAX, np.ceil(hi + 0.5)))
@@ -60,20 +74,28 @@ def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figu
     return _save(fig, out_dir, stem)
 
 
-def team_condition_figure(table: pd.DataFrame, out_dir: Path, stem: str = "grades_by_team") -> list[Path]:
-    """Mean grade per team and animation level (± SEM over observers), one line per team."""
-    fig = Figure(figsize=(6.4, 4.2))
+def team_condition_figure(table: pd.DataFrame, out_dir: Path, stem: str = "grades_by_team",
+                          labels: dict | None = None) -> list[Path]:
+    """Mean grade per team and animation level (± SEM over observers), one line per team.
+
+    The conditions are the categories of ``table["condition"]`` (the design's, in order)."""
+    cond = table["condition"]
+    conds = ([str(c) for c in cond.cat.categories] if isinstance(cond.dtype, pd.CategoricalDtype)
+             else list(dict.fromkeys(cond.astype(str))))
+    fig = Figure(figsize=(max(6.4, 1.5 * len(conds)), 4.2))
     ax = fig.add_subplot()
-    x = np.arange(len(defaults.CONDITIONS))
+    x = np.arange(len(conds))
     teams = table.drop_duplicates("team").sort_values("rank")
     for j, r in enumerate(teams.itertuples()):
-        g = table[table["team"] == r.team].set_index("condition").reindex(list(defaults.CONDITIONS))
+        g = table[table["team"] == r.team]
+        g = g.assign(condition=g["condition"].astype(str)).set_index("condition").reindex(conds)
         off = (j - (len(teams) - 1) / 2) * 0.04
         ax.errorbar(x + off, g["mean"].to_numpy(), yerr=g["sem"].to_numpy(), marker="o", capsize=3,
                     color=_COLOURS[j % len(_COLOURS)], label=f"{r.team} (rank {r.rank})")
-    ax.set_xticks(x, _level_labels())
+    ax.set_xticks(x, _level_labels(conds, labels))
     ax.set_ylabel("mean grade (0-12), ± SEM")
-    ax.set_title("Grades per team and animation level")
+    ax.set_title("Grades per team and " + ("animation level" if set(conds) <= set(defaults.CONDITIONS)
+                                           else "condition"))
     ax.set_ylim(defaults.GRADE_MIN, defaults.GRADE_MAX)
     ax.grid(axis="y", color="0.9")
     ax.legend(fontsize=8, loc="best")
@@ -117,4 +139,60 @@ def power_figure(curve: pd.DataFrame, target: float, out_dir: Path, stem: str = 
     ax.set_ylim(0, 1.02)
     ax.grid(color="0.92")
     ax.legend(fontsize=8, loc="lower right")
+    return _save(fig, out_dir, stem)
+
+
+def interaction_figure(design: dict, summary: dict, means: pd.DataFrame, out_dir: Path,
+                       stem: str = "interaction") -> list[Path]:
+    """Interaction plot of a crossed design: mean grade (± SEM over observers) against the first
+    factor's levels, one line per level of the second factor; with three or more factors one
+    panel per combination of the others.
+
+    Parameters
+    ----------
+    design : dict
+        results.json's ``factorial_design`` (``factors``: factor -> levels, ``cells``: condition ->
+        {factor: level}).
+    summary : dict
+        condition -> ``mean``, ``sem`` (results.json's ``condition_summary``).
+    means : pandas.DataFrame
+        The ANOVA's tidy data (``participant, condition, mean_grade``), for the observers' lines.
+    """
+    factors = list(design["factors"])
+    x_f, line_f, rest = factors[0], factors[1], factors[2:]
+    xl, ll = design["factors"][x_f], design["factors"][line_f]
+    panels = [()]
+    for f in rest:
+        panels = [p + (lv,) for p in panels for lv in design["factors"][f]]
+    fig = Figure(figsize=(4.2 * len(panels) + 0.8, 4.2))
+    axes = fig.subplots(1, len(panels), sharey=True, squeeze=False)[0]
+    cell_of = {tuple(lv[f] for f in factors): c for c, lv in design["cells"].items()}
+    w = means.assign(condition=means["condition"].astype(str)).pivot(
+        index="participant", columns="condition", values="mean_grade")
+    x = np.arange(len(xl))
+    lo, hi = np.inf, -np.inf
+    for ax, panel in zip(axes, panels):
+        for j, lv in enumerate(ll):
+            cells = [cell_of[(a, lv) + panel] for a in xl]
+            m = np.array([summary[c]["mean"] for c in cells], dtype=float)
+            e = np.array([summary[c]["sem"] or 0.0 for c in cells], dtype=float)
+            off = (j - (len(ll) - 1) / 2) * 0.06
+            col = _COLOURS[j % len(_COLOURS)]
+            for pid in w.index:   # each observer, faint, in the line's colour
+                ax.plot(x + off, w.loc[pid, cells].to_numpy(float), color=col, alpha=0.15, lw=0.7)
+            ax.errorbar(x + off, m, yerr=e, fmt="o-", color=col, ms=7, capsize=5, lw=1.8,
+                        label=f"{line_f} {lv}")
+            lo, hi = min(lo, np.nanmin(m - e)), max(hi, np.nanmax(m + e))
+        ax.set_xticks(x, xl)
+        ax.set_xlim(-0.5, len(xl) - 0.5)
+        ax.set_xlabel(_FACTOR_WORDS.get(x_f, x_f))
+        ax.grid(axis="y", color="0.9")
+        if panel:
+            ax.set_title(", ".join(f"{f} {v}" for f, v in zip(rest, panel)), fontsize=10)
+        ax.legend(fontsize=8, loc="best")
+    axes[0].set_ylabel("mean skill grade, ± SEM")
+    wlo, whi = np.nanmin(w.to_numpy(float)), np.nanmax(w.to_numpy(float))
+    axes[0].set_ylim(np.floor(min(lo, wlo) - 0.3), np.ceil(max(hi, whi) + 0.3))
+    n = summary[next(iter(summary))]["n"]
+    fig.suptitle(f"Interaction: {' x '.join(factors)} (N = {n}; faint lines: observers)", fontsize=11)
     return _save(fig, out_dir, stem)

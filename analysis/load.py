@@ -16,6 +16,7 @@ import pandas as pd
 
 from analysis import defaults
 from analysis.errors import AnalysisError
+from analysis.study import condition_names, grade_range, study_for_file
 
 
 @dataclass
@@ -64,6 +65,11 @@ class TrialData:
         participant -> reason, for participants left out on request (``--exclude``).
     notes : list of str
         Things the report must mention (e.g. a folder name that differs from the participant ID).
+    unreadable : dict
+        participant folder -> why its trials.csv could not be read (left out, and named).
+    sources : dict
+        participant -> "lab" (`vrc session run`, `vrc simulate`) or "online" (`vrc online
+        serve`: its trials.csv has ``source = online``).
     participants : list of str
         Every participant read and not excluded, also those without any main trial (an aborted
         session), so that none is lost without a word.
@@ -75,6 +81,8 @@ class TrialData:
     excluded: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     participants: list[str] = field(default_factory=list)
+    unreadable: dict[str, str] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
 
 
 def _sha256(path: Path) -> str:
@@ -89,7 +97,12 @@ def _read_csv(path: Path) -> pd.DataFrame:
     """Read a CSV as strings (we validate types ourselves, to name the bad line)."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
+            reader = csv.reader(fh)
+            try:
+                rows = list(reader)
+            except csv.Error as exc:       # e.g. a field over csv's size limit: a damaged file
+                raise AnalysisError(f"{path}, line {reader.line_num}: not a readable CSV row "
+                                    f"({exc}; a trials.csv field is never that long)") from None
     except UnicodeDecodeError as exc:
         raise AnalysisError(f"{path}: not a readable CSV file ({exc})") from None
     if rows:
@@ -198,11 +211,46 @@ def find_trial_files(data_dir: str | Path) -> list[Path]:
     if (d / defaults.TRIALS_FILE).is_file():
         # One participant's folder given directly.
         return [d / defaults.TRIALS_FILE]
-    files = sorted(p for p in d.glob(f"*/{defaults.TRIALS_FILE}") if p.is_file())
+    files = sorted(p for p in d.glob(f"*/{defaults.TRIALS_FILE}")
+                   if p.is_file() and _openable(p))
     if not files:
+        bad = unreadable_participants(d)
+        more = ("; " + "; ".join(f"{k}: {v}" for k, v in bad.items())) if bad else ""
         raise AnalysisError(f"{d}: no participant data found (expected {d}/<participant>/"
-                            f"{defaults.TRIALS_FILE})")
+                            f"{defaults.TRIALS_FILE}){more}")
     return files
+
+
+def _openable(path: Path) -> bool:
+    try:
+        with open(path, "rb"):
+            return True
+    except OSError:
+        return False
+
+
+def unreadable_participants(data_dir: str | Path) -> dict[str, str]:
+    """Participant folders (with a session.json or a trials.csv entry) whose trials.csv cannot
+    be read: folder name -> the reason. They are listed, never dropped without a word."""
+    d = Path(data_dir)
+    out: dict[str, str] = {}
+    if not d.is_dir() or (d / defaults.TRIALS_FILE).is_file():
+        return out
+    for sub in sorted(p for p in d.iterdir() if p.is_dir()):
+        t = sub / defaults.TRIALS_FILE
+        if not (sub / "session.json").is_file() and not t.exists():
+            continue                     # not a participant folder
+        if not t.exists():
+            out[sub.name] = f"{t}: missing (the folder has a session.json but no trials)"
+        elif not t.is_file():
+            out[sub.name] = f"{t}: not a file"
+        else:
+            try:
+                with open(t, "rb"):
+                    pass
+            except OSError as exc:
+                out[sub.name] = f"{t}: cannot be read ({exc.strerror})"
+    return out
 
 
 def _line(i: int) -> int:
@@ -210,8 +258,13 @@ def _line(i: int) -> int:
     return int(i) + 2
 
 
-def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int]) -> pd.DataFrame:
-    """Validate one trials.csv; return it with typed columns and ``source_line``."""
+def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
+                conditions=defaults.CONDITIONS,
+                grades=(defaults.GRADE_MIN, defaults.GRADE_MAX)) -> pd.DataFrame:
+    """Validate one trials.csv; return it with typed columns and ``source_line``.
+
+    ``conditions`` and ``grades`` (min, max) are those of the study the file was collected
+    under (:func:`analysis.study.study_for_file`; the paper's by default)."""
     missing = [c for c in defaults.REQUIRED_COLUMNS if c not in df.columns]
     if missing:
         raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; expected at least "
@@ -238,8 +291,8 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int]) -> pd.Dat
         if v not in defaults.PHASES:
             fail(i, f"phase {v!r}; expected one of {', '.join(defaults.PHASES)}")
     for i, v in enumerate(df["condition"]):
-        if v not in defaults.CONDITIONS:
-            fail(i, f"unknown condition {v!r}; expected one of {', '.join(defaults.CONDITIONS)}")
+        if v not in conditions:
+            fail(i, f"unknown condition {v!r}; expected one of {', '.join(conditions)}")
     for col in ("team_a", "team_b"):
         for i, v in enumerate(df[col]):
             if v not in rank_of:
@@ -253,10 +306,10 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int]) -> pd.Dat
             fail(i, f"choice {v!r}; expected A or B")
     for col in ("grade_a", "grade_b"):
         num = pd.to_numeric(df[col], errors="coerce")
-        for i in np.flatnonzero((num.isna() | (num < defaults.GRADE_MIN) |
-                                 (num > defaults.GRADE_MAX)).to_numpy())[:1]:
-            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a number from "
-                    f"{defaults.GRADE_MIN:g} to {defaults.GRADE_MAX:g}")
+        for i in np.flatnonzero((num.isna() | (num < grades[0]) | (num > grades[1]) |
+                                 (num != np.round(num))).to_numpy())[:1]:
+            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a whole number from "
+                    f"{grades[0]:g} to {grades[1]:g} (the scale has no steps between)")
         df[col] = num.astype(float)
     for col, lo in (("trial", 0), ("reviews", 0)):
         num = pd.to_numeric(df[col], errors="coerce")
@@ -297,8 +350,12 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     skill_of = ranks.skill_of()
     frames, files, notes = [], [], []
     seen: dict[str, Path] = {}
+    conditions: list[str] = []          # the studies' conditions, in study order
     for path in find_trial_files(data_dir):
-        df = _check_file(path, _read_csv(path), rank_of)
+        study, _ = study_for_file(path, ranks.source)
+        names = condition_names(study)
+        conditions += [c for c in names if c not in conditions]
+        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study))
         pid = df["participant"].iloc[0]
         if pid in seen:
             raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
@@ -331,10 +388,25 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     trials["skill_a"] = trials["team_a"].map(skill_of).astype(float)
     trials["skill_b"] = trials["team_b"].map(skill_of).astype(float)
     trials["grade_mean"] = (trials["grade_a"] + trials["grade_b"]) / 2.0
-    trials["condition"] = pd.Categorical(trials["condition"], categories=list(defaults.CONDITIONS))
+    trials["condition"] = pd.Categorical(trials["condition"], categories=conditions)
     trials = trials.sort_values(["participant", "trial"]).reset_index(drop=True)
     participants = sorted(p for p in seen if p not in excluded)
-    return TrialData(trials, n_practice, files, excluded, notes, participants)
+    unreadable = unreadable_participants(data_dir)
+    notes.extend(f"participant folder {k} left out: {v}" for k, v in unreadable.items())
+    sources = _sources(all_rows, participants)
+    n_online = sum(v == "online" for v in sources.values())
+    notes.append(f"data sources: {len(sources) - n_online} lab session(s), {n_online} online "
+                 f"session(s) (`vrc online serve`, column source = online)")
+    return TrialData(trials, n_practice, files, excluded, notes, participants,
+                     unreadable=unreadable, sources=sources)
+
+
+def _sources(rows: pd.DataFrame, participants: list[str]) -> dict[str, str]:
+    """participant -> "online" where its rows say source = online, else "lab"."""
+    online = set()
+    if "source" in rows.columns:
+        online = set(rows.loc[rows["source"].astype(str).str.strip() == "online", "participant"])
+    return {p: "online" if p in online else "lab" for p in participants}
 
 
 def _compare_recorded_ranks(trials: pd.DataFrame, rank_of: dict, source: str) -> list[str]:

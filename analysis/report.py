@@ -23,8 +23,11 @@ from analysis import defaults, figures
 from analysis.checks import check_completeness
 from analysis.errors import AnalysisError
 from analysis.load import Ranks, load_trials
+from analysis.study import study_for_file
+from analysis.presentation import presentation_blocks, presentation_quality
 from analysis.skill import correlation, grades_long, rank_agreement, rm_correlation, team_condition_means
-from analysis.stats import condition_summary, participant_means, posthoc, rm_anova
+from analysis.stats import (FactorialDesign, condition_features, condition_summary, conditions_of,
+                            detect_crossing, factorial_anova, participant_means, posthoc, rm_anova)
 
 RESULTS_FORMAT = "vrc-analysis-results"
 RESULTS_VERSION = 1
@@ -108,13 +111,60 @@ def _versions() -> dict[str, str]:
 
 # --- the analysis ---------------------------------------------------------------------------
 
-def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]:
-    """Run every analysis; return (results for results.json, tables for the report/CSVs)."""
+def design_of(conditions, files: list[dict], ranks: Ranks) -> FactorialDesign:
+    """The conditions as a factorial design, from the features of the study behind the data.
+
+    Each trials.csv's study comes from :func:`analysis.study.study_for_file` (its session.json's
+    ``study``, else the stimulus set's ``settings.study``, else the paper's design with the
+    features of :data:`analysis.defaults.CONDITION_FEATURES`). Sessions whose studies describe
+    the conditions as different designs, or a study that lacks a condition of the data, give no
+    factorial analysis (the reason says why); the one-way ANOVA does not need the features.
+    """
+    designs: list[tuple[FactorialDesign, str]] = []
+    for f in files:
+        study, src = study_for_file(f["path"], ranks.source)
+        try:
+            d = detect_crossing(*condition_features(conditions, study, src))
+        except AnalysisError as exc:     # the study does not describe the data's conditions
+            return FactorialDesign(False, str(exc), features_from=src)
+        if not designs or (d.factors, d.cells) != (designs[0][0].factors, designs[0][0].cells):
+            designs.append((d, src))
+    if len(designs) > 1:
+        (_, a), (_, b) = designs[:2]
+        return FactorialDesign(False, f"the sessions' studies describe the conditions as different "
+                                      f"designs ({a} and {b})", features_from=f"{a}; {b}")
+    return designs[0][0] if designs else detect_crossing(*condition_features(conditions))
+
+
+def condition_labels(conditions, design: FactorialDesign) -> dict[str, str]:
+    """Words for each condition: the paper's labels, else its factor levels ('run on, fps 12')."""
+    paper = detect_crossing(defaults.CONDITION_FEATURES).cells
+    out = {}
+    for c in conditions:
+        if c in defaults.CONDITION_LABELS and (design.features_from.startswith("the paper")
+                                               or design.cells.get(c) == paper[c]):
+            out[c] = defaults.CONDITION_LABELS[c]
+        elif design.crossed:
+            out[c] = ", ".join(f"{f} {lv}" for f, lv in design.cells[c].items())
+        else:
+            out[c] = defaults.CONDITION_LABELS.get(c, c)
+    return out
+
+
+def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
+            exclude_late: int | None = None) -> tuple[dict, dict]:
+    """Run every analysis; return (results for results.json, tables for the report/CSVs).
+
+    ``exclude_late``: leave out main trials with more than this many late flips (None: keep all;
+    analysis.presentation reports them either way).
+    """
     data = load_trials(data_dir, ranks, exclude)
+    presentation, data.trials = presentation_quality(data.trials, exclude_late)
     seqs = ranks.sequences["sequence_id"].tolist() if ranks.sequences is not None else None
     comp = check_completeness(data.trials, seqs, data.participants)
     complete = comp.complete
     left_out = dict(comp.incomplete)
+    left_out.update(getattr(data, "unreadable", {}))     # no readable trials.csv: named too
     notes = list(data.notes)
     if data.excluded:
         notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))
@@ -130,9 +180,18 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
     all_means = all_means[all_means["n_trials"] > 0].copy()
     all_means["included_in_anova"] = all_means["participant"].isin(complete)
     means = participant_means(data.trials, complete)
+    conds = conditions_of(means["condition"])
     anova = rm_anova(means)
     ph = posthoc(means)
     summ = condition_summary(means)
+    # The factorial analysis, where the conditions' features cross two or more factors.
+    design = design_of(conds, data.files, ranks)
+    factorial, fcheck = None, None
+    if design.crossed:
+        try:
+            factorial, fcheck = factorial_anova(means, design)
+        except AnalysisError as exc:      # e.g. an effect without error variance: say so, go on
+            design.reason = str(exc)
     long = grades_long(data.trials)
     corr = correlation(long)
     rmc = rm_correlation(long)
@@ -151,15 +210,17 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
         "participants_excluded": data.excluded,
         "n_main_trials": int(len(data.trials)),
         "n_practice_trials_dropped": data.n_practice,
-        "design": {"conditions": list(defaults.CONDITIONS), "n_cells_expected": len(comp.expected),
+        "design": {"conditions": conds, "n_cells_expected": len(comp.expected),
                    "expected_from": comp.expected_source,
                    "dv": "per participant and level: mean over the level's trials of (grade_a + grade_b) / 2"},
         "anova": {k: v for k, v in anova.items() if k != "crosscheck"},
         "anova_crosscheck": anova["crosscheck"],
-        "condition_means": {c: summ[c]["mean"] for c in defaults.CONDITIONS},
+        "condition_means": {c: summ[c]["mean"] for c in conds},
         "condition_summary": summ,
         "posthoc": ph,
-        "posthoc_method": "paired t-tests, Holm-corrected over the 6 pairs; d_z = mean diff / SD diff",
+        "posthoc_method": f"paired t-tests, Holm-corrected over the {len(ph)} pairs; d_z = mean diff / SD diff",
+        "factorial_design": design.to_dict() | {"labels": condition_labels(conds, design)},
+        **({"factorial": factorial, "factorial_crosscheck": fcheck} if factorial is not None else {}),
         "correlation": corr,
         "rm_corr": rmc,
         "higher_ranked_higher_grade": agree["higher_ranked_higher_grade"],
@@ -169,6 +230,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=()) -> tuple[dict, dict]
         "teams": _clean(ranks.table.to_dict(orient="records")),
         "paper": defaults.PAPER,
         "power_paper_effect": _power_note(),
+        "presentation": presentation,
         "notes": notes,
     }
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
@@ -188,20 +250,27 @@ def _power_note() -> dict:
                       "or df1 * (F (df2 - 2) / df2 - 1) (bias-corrected); sphericity assumed"}
 
 
-def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=()) -> dict:
+def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=(),
+            exclude_late: int | None = None) -> dict:
     """Compute everything and write OUT/results.json, report.md, report.html, CSVs, figures/.
 
     Returns the results dict (as written to results.json).
     """
     out = Path(out)
-    results, tables = compute(data_dir, ranks, exclude)
+    results, tables = compute(data_dir, ranks, exclude, exclude_late)
     out.mkdir(parents=True, exist_ok=True)
     figdir = out / "figures"
+    labels = results["factorial_design"]["labels"]
     figs = {
-        "figure6": figures.figure6(results["condition_summary"], tables["anova_means"], figdir),
-        "grades_by_team": figures.team_condition_figure(tables["team_condition"], figdir),
+        "figure6": figures.figure6(results["condition_summary"], tables["anova_means"], figdir,
+                                   labels=labels),
+        "grades_by_team": figures.team_condition_figure(tables["team_condition"], figdir, labels=labels),
         "grade_vs_skill": figures.skill_figure(tables["long"], results["correlation"], figdir),
     }
+    if "factorial" in results:
+        figs["interaction"] = figures.interaction_figure(results["factorial_design"],
+                                                         results["condition_summary"],
+                                                         tables["anova_means"], figdir)
     results["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
     m = tables["means"][["participant", "condition", "mean_grade", "n_trials", "included_in_anova"]]
     m.to_csv(out / "condition_means.csv", index=False)
@@ -262,23 +331,32 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
         if not n.startswith(("excluded on request", "left out of the ANOVA")):
             lines.append("Note: " + n)
     B.append(("ul", lines))
+    if res.get("presentation"):
+        B.extend(presentation_blocks(res["presentation"]))
     # Standings
     B.append(("h2", "Teams (the paper's Table 1)"))
     head, rows = _standings_table(tables["ranks"])
     B.append(("table", head, rows))
     B.append(("p", "Objective skill = number of teams + 1 − rank (the best team has the largest value)."))
     # ANOVA
-    B.append(("h2", "Animation level: repeated-measures ANOVA"))
-    B.append(("p", "Dependent variable: per participant and animation level, the mean over that "
-                   "level's trials of the mean of the two teams' grades (the paper's analysis). "
-                   "One within factor with 4 levels; sphericity checked with Mauchly's test; the "
-                   "Greenhouse-Geisser correction is always reported."))
-    B.append(("p", f"**Result:** {apa_anova(a)}. Mauchly's test: W = {fmt_unit(a['mauchly_W'], 3)}, "
-                   f"χ²({a['mauchly_df']}) = {fmt(a['mauchly_chi2'])}, {fmt_p(a['mauchly_p'])}. "
-                   f"Huynh-Feldt ε = {fmt_unit(a['eps_hf'], 3)} (capped at 1 for the test), "
-                   f"{fmt_p(a['p_hf'])}." + (f" Note: {a['sphericity_note']}." if a.get("sphericity_note") else "")))
+    conds = res["design"]["conditions"]
+    labels = res.get("factorial_design", {}).get("labels") or {}
+    paper_design = conds == list(defaults.CONDITIONS)
+    B.append(("h2", "Animation level: repeated-measures ANOVA" if paper_design else
+              "Condition: one-way repeated-measures ANOVA"))
+    B.append(("p", "Dependent variable: per participant and condition, the mean over that "
+                   "condition's trials of the mean of the two teams' grades (the paper's analysis). "
+                   f"One within factor with {len(conds)} levels ({', '.join(conds)}); sphericity "
+                   "checked with Mauchly's test; the Greenhouse-Geisser correction is always reported."))
+    sph = (f"Mauchly's test: W = {fmt_unit(a['mauchly_W'], 3)}, χ²({a['mauchly_df']}) = "
+           f"{fmt(a['mauchly_chi2'])}, {fmt_p(a['mauchly_p'])}. Huynh-Feldt ε = "
+           f"{fmt_unit(a['eps_hf'], 3)} (capped at 1 for the test), {fmt_p(a['p_hf'])}."
+           if len(conds) > 2 else "With two levels sphericity holds by definition (ε = 1).")
+    B.append(("p", f"**Result:** {apa_anova(a)}. {sph}"
+                   + (f" Note: {a['sphericity_note']}." if a.get("sphericity_note") else "")))
     B.append(("table", ["effect", "SS", "df", "MS", "F", "p", "ε (GG)", "df (GG)", "p (GG)", "ηG²", "ηp²"],
-              [["animation level", fmt(a["ss_effect"], 3), fmt_df(a["ddof1"]), fmt(a["ms_effect"], 3),
+              [["animation level" if paper_design else "condition", fmt(a["ss_effect"], 3),
+                fmt_df(a["ddof1"]), fmt(a["ms_effect"], 3),
                 fmt(a["F"]), fmt_pval(a["p_unc"]), fmt_unit(a["eps_gg"], 3),
                 f"{fmt_df(a['ddof1_gg'])}, {fmt_df(a['ddof2_gg'])}", fmt_pval(a["p_gg"]),
                 fmt_unit(a["ges"], 3), fmt_unit(a["pes"], 3)],
@@ -293,18 +371,19 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
                    f"squared (Olejnik & Algina 2003), ηp² = partial eta squared."))
     B.append(("h3", "Condition means (over participants)"))
     rows = []
-    for i, cn in enumerate(defaults.CONDITIONS):
+    for i, cn in enumerate(conds):
         s = res["condition_summary"][cn]
-        rows.append([f"{i + 1} {cn}", defaults.CONDITION_LABELS[cn], str(s["n"]), fmt(s["mean"]),
+        rows.append([f"{i + 1} {cn}", labels.get(cn, cn), str(s["n"]), fmt(s["mean"]),
                      fmt(s["sd"]), fmt(s["sem"]), f"[{fmt(s['ci_low'])}, {fmt(s['ci_high'])}]"])
-    B.append(("table", ["level", "animation", "n", "mean", "SD", "SEM", "95 % CI"], rows))
+    B.append(("table", ["level", "animation" if paper_design else "condition", "n", "mean", "SD", "SEM",
+                        "95 % CI"], rows))
     w = tables["means"].pivot(index="participant", columns="condition", values="mean_grade")
     nt = tables["means"].groupby("participant")["n_trials"].sum()
     inc = set(res["participants_anova"])
-    rows = [[pid] + [fmt(w.loc[pid].get(cn)) if cn in w.columns else "n/a" for cn in defaults.CONDITIONS]
+    rows = [[pid] + [fmt(w.loc[pid].get(cn)) if cn in w.columns else "n/a" for cn in conds]
             + [str(int(nt.get(pid, 0))), "yes" if pid in inc else "no"] for pid in w.index]
     B.append(("h3", "Per participant (the ANOVA's data; condition_means.csv in tidy form)"))
-    B.append(("table", ["participant", *defaults.CONDITIONS, "main trials", "in ANOVA"], rows))
+    B.append(("table", ["participant", *conds, "main trials", "in ANOVA"], rows))
     B.append(("fig", res["figures"]["figure6"][0],
               "Figure 6 (as in the paper): mean skill grade per animation level, error bars = SEM "
               "over participants; grey lines = individual participants."))
@@ -318,6 +397,7 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
                         f"p_Holm < {defaults.ALPHA}"], rows))
     B.append(("p", "d_z = mean difference / SD of the differences; Hedges g_av uses the average SD of "
                    "the two levels (pingouin). CIs of the differences are not adjusted for multiplicity."))
+    B.extend(factorial_blocks(res))
     # Skill
     B.append(("h2", "Do observers see the teams' objective skill?"))
     B.append(("p", f"Every grade paired with its team's skill, as in the paper: r = {fmt_unit(c['r'])}, "
@@ -381,6 +461,64 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
                      "posthoc.csv, team_condition_means.csv",
                      "figures/ — " + ", ".join(p for v in res["figures"].values() for p in v)]))
     B.append(("p", "Software: " + ", ".join(f"{k} {v}" for k, v in res["software"].items()) + "."))
+    return B
+
+
+def factorial_summary(res: dict) -> str:
+    """One line for the terminal: the factorial effects, or why there are none."""
+    if "factorial" not in res:
+        return f"factorial ANOVA: none ({res['factorial_design']['reason']})"
+    return "factorial ANOVA: " + "; ".join(
+        f"{eff} F({fmt_df(e['ddof1'])}, {fmt_df(e['ddof2'])}) = {e['F']:.2f}, {fmt_p(e['p_unc'])}, "
+        f"ηG² = {fmt_unit(e['ges'], 3)}" for eff, e in res["factorial"].items())
+
+
+def factorial_blocks(res: dict) -> list[tuple]:
+    """The report's factorial section: the effects table and the interaction plot, or why the
+    conditions get no factorial analysis."""
+    fd = res.get("factorial_design")
+    if fd is None:                     # results of an older version
+        return []
+    B: list[tuple] = [("h2", "Factorial repeated-measures ANOVA")]
+    if "factorial" not in res:
+        B.append(("p", f"No factorial analysis: {fd['reason']}. The one-way ANOVA above is the "
+                       f"analysis of these conditions (features from {fd['features_from']})."))
+        return B
+    factors = fd["factors"]
+    shape = " × ".join(f"{f} ({', '.join(lv)})" for f, lv in factors.items())
+    alias = [f"{f} stands for {' and '.join(g)}, which change together in this study (their "
+             f"effects cannot be told apart)" for f, g in fd["aliases"].items() if len(g) > 1]
+    within = ", ".join(f'"{f}"' for f in factors)
+    B.append(("p", f"The {len(fd['cells'])} conditions are a full crossing of {shape} (features from "
+                   f"{fd['features_from']}): main effects and interactions, each tested on its own "
+                   f"error term (participant × effect), as afex's aov_ez(..., within = "
+                   f"c({within})) does. The Greenhouse-Geisser "
+                   f"correction applies to effects with more than one df (ε = 1 otherwise)."
+                   + (" " + "; ".join(alias) + "." if alias else "")))
+    rows = []
+    for eff, e in res["factorial"].items():
+        gg = "" if e["ddof1"] == 1 else (f"ε = {fmt_unit(e['eps_gg'], 3)}, F({fmt_df(e['ddof1_gg'])}, "
+                                         f"{fmt_df(e['ddof2_gg'])}), {fmt_p(e['p_gg'])}")
+        mw = "—" if e["ddof1"] == 1 else (f"W = {fmt_unit(e.get('mauchly_W'), 3)}, "
+                                          f"{fmt_p(e.get('mauchly_p'))}")
+        rows.append([eff.replace(":", " × "), f"{fmt_df(e['ddof1'])}, {fmt_df(e['ddof2'])}", fmt(e["F"]),
+                     fmt_pval(e["p_unc"]), gg or "—", mw, fmt_unit(e["ges"], 3), fmt_unit(e["pes"], 3)])
+    B.append(("table", ["effect", "df", "F", "p", "Greenhouse-Geisser", "Mauchly's test", "ηG²", "ηp²"],
+              rows))
+    B.append(("p", "; ".join(f"{eff.replace(':', ' × ')}: F({fmt_df(e['ddof1'])}, {fmt_df(e['ddof2'])}) = "
+                             f"{e['F']:.2f}, {fmt_p(e['p_unc'])}, ηG² = {fmt_unit(e['ges'], 3)}"
+                             for eff, e in res["factorial"].items()) + "."))
+    xc = res["factorial_crosscheck"]
+    B.append(("p", f"Cross-check: own contrasts against statsmodels AnovaRM"
+                   + (" and pingouin rm_anova" if xc["pingouin_F"] else "")
+                   + f" (largest relative difference of F {xc['max_rel_diff_F']:.1e})."))
+    if "interaction" in res.get("figures", {}):
+        f0, f1 = list(factors)[:2]
+        B.append(("fig", res["figures"]["interaction"][0],
+                  f"Interaction plot: mean grade per level of {f0}, one line per level of {f1}"
+                  + (", one panel per level combination of the other factors" if len(factors) > 2 else "")
+                  + "; error bars = SEM over participants, faint lines = individual participants. "
+                    "Parallel lines: no interaction."))
     return B
 
 

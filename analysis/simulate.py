@@ -45,8 +45,12 @@ class ObserverModel:
     trial_sd: float = defaults.SIM_TRIAL_SD
     pattern: dict = field(default_factory=lambda: dict(defaults.SIM_CONDITION_PATTERN))
 
-    def pattern_vector(self) -> np.ndarray:
-        p = np.array([self.pattern[c] for c in defaults.CONDITIONS], dtype=float)
+    def pattern_vector(self, conditions=None) -> np.ndarray:
+        """The centred condition pattern for ``conditions`` (default the paper's four); a
+        study's condition gets the value of the paper's condition with its run/kick features."""
+        conds = _names(conditions)
+        feats = conditions_features_to_paper(conditions)
+        p = np.array([self.pattern.get(feats.get(c, c), 0.0) for c in conds], dtype=float)
         return p - p.mean()
 
     def dv_error_var(self, n_sequences: int) -> float:
@@ -127,37 +131,75 @@ def design(ranks: Ranks) -> pd.DataFrame:
 
 
 def latent_grades(rng: np.random.Generator, n_obs: int, skill_a: np.ndarray, skill_b: np.ndarray,
-                  effect: float, model: ObserverModel, size: tuple = ()) -> np.ndarray:
-    """Latent (unrounded) grades, shape ``size + (n_obs, S, 4 conditions, 2 teams)``.
+                  effect: float, model: ObserverModel, size: tuple = (),
+                  conditions=None) -> np.ndarray:
+    """Latent (unrounded) grades, shape ``size + (n_obs, S, k conditions, 2 teams)``.
 
-    Vectorised over ``size`` (simulated data sets, for the power analysis).
+    Vectorised over ``size`` (simulated data sets, for the power analysis). ``conditions``:
+    a study's condition tables or names (default the paper's four).
     """
     skill = np.stack([skill_a, skill_b], axis=-1).astype(float)         # (S, 2)
     skill = skill - skill.mean()
-    S, k = skill.shape[0], len(defaults.CONDITIONS)
+    names = _names(conditions)
+    S, k = skill.shape[0], len(names)
     o = rng.normal(0.0, model.observer_sd, size + (n_obs, 1, 1, 1))
     u = rng.normal(0.0, model.observer_condition_sd, size + (n_obs, 1, k, 1))
     e = rng.normal(0.0, model.trial_sd, size + (n_obs, S, k, 2))
-    cond = (effect * model.pattern_vector())[:, None]                   # (k, 1)
+    cond = (effect * model.pattern_vector(conditions))[:, None]         # (k, 1)
     return model.grade_mean + o + model.skill_slope * skill[:, None, :] + cond + u + e
 
 
-def to_grades(latent: np.ndarray) -> np.ndarray:
-    """Round to whole grades and clip to the scale."""
-    return np.clip(np.rint(latent), defaults.GRADE_MIN, defaults.GRADE_MAX)
+def to_grades(latent: np.ndarray, grades=(defaults.GRADE_MIN, defaults.GRADE_MAX)) -> np.ndarray:
+    """Round to whole grades and clip to the scale (a study's other scale: the 0..12 model
+    mapped linearly onto it)."""
+    lo, hi = grades
+    if (lo, hi) != (defaults.GRADE_MIN, defaults.GRADE_MAX):
+        latent = lo + (latent - defaults.GRADE_MIN) * (hi - lo) / (defaults.GRADE_MAX - defaults.GRADE_MIN)
+    return np.clip(np.rint(latent), lo, hi)
+
+
+def conditions_features_to_paper(conditions) -> dict[str, str]:
+    """{study condition name: the paper's condition with the same run/kick features}."""
+    out = {}
+    by_feat = {(v["run"], v["kick"]): k for k, v in defaults.CONDITION_FEATURES.items()}
+    for c in conditions or []:
+        if isinstance(c, dict) and "run" in c and "kick" in c:
+            name = by_feat.get((bool(c["run"]), bool(c["kick"])))
+            if name is not None:
+                out[c["name"]] = name
+    return out
+
+
+def _names(conditions) -> list[str]:
+    if conditions is None:
+        return list(defaults.CONDITIONS)
+    return [c["name"] if isinstance(c, dict) else str(c) for c in conditions]
 
 
 def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *, effect="paper",
                       seed: int = defaults.SIM_SEED, model: ObserverModel | None = None,
-                      practice: int = defaults.SIM_PRACTICE_TRIALS, prefix: str = "sim") -> list[Path]:
+                      practice: int = defaults.SIM_PRACTICE_TRIALS, prefix: str = "sim",
+                      study: dict | None = None) -> list[Path]:
     """Write ``DATA_DIR/<participant>/trials.csv`` (+ session.json) for simulated observers.
 
     Each session: ``practice`` practice trials drawn at random from the 48-trial pool
     (phase=practice), then the 48 main trials in a random order; trials numbered 1, 2, ...
     through both phases. Refuses to overwrite an existing participant folder.
 
+    ``study``: the design (conditions, grade scale; docs/study.md), default the stimulus set's
+    ``settings.study`` when the ranks came from a manifest, else the paper's. It is written
+    into each session.json (``study``), as the real session does.
+
     Returns the paths of the written trials.csv files.
     """
+    from analysis.study import grade_range, paper_study, study_of_manifest
+    if study is None and Path(ranks.source).name == "manifest.json":
+        study = study_of_manifest(ranks.source)[0]
+    recorded = study                # written into session.json only where there is one
+    study = study or paper_study()
+    conds = study["conditions"]
+    names = _names(conds)
+    grades = grade_range(study)
     if n_participants < 1:
         raise AnalysisError(f"--participants {n_participants}: expected at least 1")
     model = model or ObserverModel()
@@ -174,11 +216,11 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
                                 f"directory (never overwrites)")
     clips = _clip_info(ranks)
     rng = np.random.default_rng(seed)
-    S, k = len(des), len(defaults.CONDITIONS)
+    S, k = len(des), len(names)
     frames = int(clips.get("_frames", 400))
     t0 = _dt.datetime(2026, 1, 1, 9, 0, tzinfo=_dt.timezone.utc) + _dt.timedelta(days=int(seed) % 365)
-    lat_main = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
-    lat_prac = latent_grades(rng, n_participants, skill_a, skill_b, eff, model)
+    lat_main = latent_grades(rng, n_participants, skill_a, skill_b, eff, model, conditions=conds)
+    lat_prac = latent_grades(rng, n_participants, skill_a, skill_b, eff, model, conditions=conds)
     written = []
     for i, pid in enumerate(ids):
         rows = []
@@ -189,9 +231,9 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
         for phase, cells, lat in (("practice", prac, lat_prac[i]), ("main", main, lat_main[i])):
             for phase_trial, (s, c) in enumerate(cells, start=1):
                 la, lb = lat[s, c, 0], lat[s, c, 1]
-                ga, gb = to_grades(la), to_grades(lb)
+                ga, gb = to_grades(la, grades), to_grades(lb, grades)
                 choice = "A" if (ga > gb or (ga == gb and la >= lb)) else "B"
-                cond = defaults.CONDITIONS[c]
+                cond = names[c]
                 sid = des["sequence_id"].iloc[s]
                 ta, tb = des["team_a"].iloc[s], des["team_b"].iloc[s]
                 reviews = int(rng.poisson(0.3))
@@ -224,6 +266,8 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
                 "effect_both_minus_none": eff, "model": asdict(model),
                 "ranks_source": ranks.source,
                 "teams": {t: int(r) for t, r in rank_of.items()}}
+        if recorded is not None:
+            meta["study"] = recorded
         (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         written.append(path)
     return written

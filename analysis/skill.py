@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from analysis import defaults
+from analysis.stats import conditions_of
 
 
 def grades_long(trials: pd.DataFrame) -> pd.DataFrame:
@@ -140,5 +140,5 @@ def team_condition_means(trials: pd.DataFrame) -> pd.DataFrame:
     out = g.agg(["mean", "std", "size"]).reset_index()
     out["sem"] = out["std"] / np.sqrt(out["size"])
     out = out.rename(columns={"size": "n_participants"}).drop(columns="std")
-    out["condition"] = pd.Categorical(out["condition"].astype(str), categories=list(defaults.CONDITIONS))
+    out["condition"] = pd.Categorical(out["condition"].astype(str), categories=conditions_of(trials["condition"]))
     return out.sort_values(["rank", "condition"]).reset_index(drop=True)

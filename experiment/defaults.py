@@ -7,7 +7,12 @@ from __future__ import annotations
 
 # --- procedure (the paper, section 5) ----------------------------------------------------------
 #: The four animation levels in the paper's order (1 none, 2 running only, 3 kicking only, 4 both).
+#: These are the paper's study; a stimulus set built from a study file brings its own
+#: (``settings.study``, read by experiment.study), and the session follows the set.
 CONDITIONS: tuple[str, ...] = ("none", "run", "kick", "both")
+#: The paper's conditions as (running animation, kicking animation).
+CONDITION_FEATURES: dict[str, tuple[bool, bool]] = {
+    "none": (False, False), "run": (True, False), "kick": (False, True), "both": (True, True)}
 #: Practice trials drawn at random from the pool before the main trials ("about 10").
 PRACTICE_TRIALS: int = 10
 #: A break screen after every N main trials (0 = no breaks).
@@ -62,6 +67,21 @@ MAX_FLIP_HZ: float | None = 250.0
 #: A flip log of at least this share of a clip's frames counts as a clean presentation (the
 #: tests assert it under Xvfb; on real hardware the frame log shows every drop).
 MIN_FRAME_SHARE: float = 0.90
+
+# --- clip presentation (experiment.player; docs/trials.md "Presentation") ----------------------
+#: Nominal refresh rate (--refresh-hz) used where no vsync paces the flips (Xvfb, some remote
+#: desktops): the player then paces its flips to this rate itself.
+REFRESH_HZ: float = 60.0
+#: A measured rate outside this range (or none: unstable) means no vsync paces the flips.
+VSYNC_RANGE_HZ: tuple[float, float] = (20.0, 240.0)
+#: What a frame that is not decoded at its flip does to the rest of the clip: "hold" (default:
+#: the previous frame stays one more flip, every frame keeps its full number of flips, the clip
+#: ends later by the late flips) or "catch-up" (the frames after it are shortened, one flip at
+#: least, until the nominal schedule is reached again). No policy ever skips a frame.
+LATE_POLICY: str = "hold"
+LATE_POLICIES: tuple[str, ...] = ("hold", "catch-up")
+#: Decoded frames held ahead of the screen (RGB, so about 2.6 MiB each at 1280x720: 44 MiB).
+PLAYER_QUEUE_FRAMES: int = 16
 
 # --- simulated participant (--simulate) -------------------------------------------------------
 # grade(team) = SIM_GRADE_MEAN + observer offset + SIM_SKILL_SLOPE * centred skill(team)

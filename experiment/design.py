@@ -3,7 +3,8 @@
 The participant seed is ``sha256("<experiment seed>:<participant>")`` (first 8 bytes, big endian);
 from it one ``numpy.random.default_rng`` draws, in this order, the practice trials (a random sample
 of the pool without replacement) and a random permutation of all main trials (every clip of the
-set once: 12 sequences x 4 conditions = 48 in the paper). Both seeds go into session.json.
+set once: sequences x the study's conditions, 12 x 4 = 48 in the paper). Both seeds go into
+session.json.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from experiment.errors import SessionError
 from experiment.stimset import StimulusSet
+from experiment.study import condition_names, session_setting
 
 
 def participant_seed(experiment_seed: int, participant: str) -> int:
@@ -47,11 +49,37 @@ class Trial:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__})
 
 
-def make_trials(sset: StimulusSet, participant: str, experiment_seed: int,
-                practice: int) -> tuple[list[Trial], int]:
-    """The full trial list (practice then main) and the participant seed it came from."""
+def apply_study(cfg, study: dict):
+    """``cfg`` (a SessionConfig) with the study's practice and break_every where the command
+    line gave none (None); a value given on the command line wins."""
+    from dataclasses import replace
+    practice = cfg.practice if cfg.practice is not None else int(session_setting(study, "practice"))
+    every = (cfg.break_every if cfg.break_every is not None
+             else int(session_setting(study, "break_every")))
     if practice < 0:
         raise SessionError(f"--practice must be 0 or more, got {practice}")
+    if every < 0:
+        raise SessionError(f"--break-every must be 0 (no breaks) or more, got {every}")
+    return replace(cfg, practice=practice, break_every=every)
+
+
+def make_trials(sset: StimulusSet, participant: str, experiment_seed: int,
+                practice: int) -> tuple[list[Trial], int]:
+    """The full trial list (practice then main) and the participant seed it came from.
+
+    The main trials are every clip of the set once: sequences x the study's conditions.
+    """
+    if practice < 0:
+        raise SessionError(f"--practice must be 0 or more, got {practice}")
+    names = condition_names(sset.study)
+    seqs = [q.get("sequence_id") for q in sset.manifest.get("sequences", [])]
+    have = {c.key for c in sset.clips}
+    missing = [f"{q}/{n}" for q in seqs for n in names if (q, n) not in have]
+    if missing:
+        more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
+        raise SessionError(f"{sset.folder / 'manifest.json'}: no clip for "
+                           f"{', '.join(missing[:3])}{more}; expected one clip per sequence in "
+                           f"each of the study's conditions ({', '.join(names)})")
     pool = sorted(sset.clips, key=lambda c: (c.sequence_id, c.condition))
     if practice > len(pool):
         raise SessionError(f"--practice {practice}: the stimulus set has only {len(pool)} clips")

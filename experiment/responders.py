@@ -8,6 +8,8 @@ Its answers (the model of ``experiment.defaults``)::
 
     grade(team) = SIM_GRADE_MEAN + observer offset + SIM_SKILL_SLOPE * (skill - mean skill)
                   + SIM_CONDITION_EFFECT[condition] + N(0, SIM_TRIAL_SD), rounded, clipped 0..12
+                  (a study's other grade scale: mapped linearly onto it; a study's conditions
+                  get the effect of the paper's condition with the same animation features)
     skill = n_teams + 1 - rank,  choice = the team with the higher grade (a tie: either, at random)
 
 The observer offset comes from the simulate seed; each trial's noise, reviews, devices and response
@@ -46,6 +48,9 @@ class SimulatedModel:
     mouse_p: float = defaults.SIM_MOUSE_P
     rt_median_s: float = defaults.SIM_RT_MEDIAN_S
     rt_log_sd: float = defaults.SIM_RT_LOG_SD
+    #: The study's grade scale: the model's 0..12 grade is mapped linearly onto it.
+    grade_min: int = defaults.GRADE_MIN
+    grade_max: int = defaults.GRADE_MAX
 
 
 @dataclass(frozen=True)
@@ -102,7 +107,9 @@ class SimulatedParticipant:
             skill = self.n_teams + 1 - rank
             g = (m.grade_mean + self.offset + m.skill_slope * (skill - centre)
                  + m.condition_effect.get(trial.condition, 0.0) + rng.normal(0, m.trial_sd))
-            return int(np.clip(np.round(g), defaults.GRADE_MIN, defaults.GRADE_MAX))
+            span = defaults.GRADE_MAX - defaults.GRADE_MIN
+            g = m.grade_min + (g - defaults.GRADE_MIN) * (m.grade_max - m.grade_min) / span
+            return int(np.clip(np.round(g), m.grade_min, m.grade_max))
 
         ga, gb = grade(trial.rank_a), grade(trial.rank_b)
         choice = "A" if ga > gb else "B" if gb > ga else ("A" if rng.random() < 0.5 else "B")
@@ -202,7 +209,7 @@ class SimulatedParticipant:
                         ("release", None, short)]      # confirm with the OK button
                 return acts
             else:
-                mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
+                mid = (self.model.grade_min + self.model.grade_max) // 2
                 acts = [("key", "right", short)]          # the first arrow puts the marker mid-scale
                 step = "right" if value > mid else "left"
                 acts += [("key", step, short)] * abs(value - mid)

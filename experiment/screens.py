@@ -21,7 +21,6 @@ import pyglet
 pyglet.options["shadow_window"] = False  # before psychopy.visual: no GL context at import time
 
 from psychopy import core, event, visual  # noqa: E402
-from psychopy.visual.movies import MovieStim  # noqa: E402  (visual.MovieStim is a lazy import)
 
 from experiment import defaults  # noqa: E402
 from experiment.errors import SessionError  # noqa: E402
@@ -34,6 +33,21 @@ _BASIC_COLOURS = {"red": (208, 42, 31), "blue": (31, 95, 208), "yellow": (230, 2
                   "green": (40, 160, 60), "orange": (240, 140, 20), "purple": (130, 50, 170),
                   "pink": (240, 130, 180), "cyan": (80, 200, 230), "white": (240, 240, 240),
                   "black": (20, 20, 20), "grey": (128, 128, 128), "brown": (120, 70, 30)}
+
+
+def grade_ticks(lo: int, hi: int, most: int = 13) -> list[int]:
+    """Labelled ticks of the grade slider: every grade up to ``most`` of them, else evenly
+    spaced whole grades including both ends (the slider still takes every whole grade).
+
+    >>> grade_ticks(0, 12)[-3:], grade_ticks(1, 100)[:3], grade_ticks(1, 100)[-1]
+    ([10, 11, 12], [1, 10, 19], 100)
+    """
+    n = hi - lo + 1
+    if n <= most:
+        return list(range(lo, hi + 1))
+    step = -(-(n - 1) // (most - 1))
+    ticks = list(range(lo, hi, step))
+    return ticks + [hi] if ticks[-1] != hi else ticks
 
 
 class Abort(Exception):
@@ -130,9 +144,15 @@ class Display:
     responder : object with ``poll(display)`` called before every flip
     colours : {"A": "#rrggbb", "B": "#rrggbb"}
     speed : playback and waiting speed factor (1 = real time)
+    refresh : experiment.player.Refresh, optional
+        How flips are paced (measured by the session); default: measured here.
+    late_policy : "hold" or "catch-up" (see experiment.player)
     """
 
-    def __init__(self, win, texts: dict, responder, colours: dict, speed: float = 1.0):
+    def __init__(self, win, texts: dict, responder, colours: dict, speed: float = 1.0,
+                 refresh=None, late_policy: str = defaults.LATE_POLICY,
+                 grades: tuple[int, int] = (defaults.GRADE_MIN, defaults.GRADE_MAX),
+                 anchors: tuple[str, str] | None = None):
         self.win = win
         self.texts = texts
         self.responder = responder
@@ -146,8 +166,13 @@ class Display:
         self.screen = Screen("start", 0)
         self._ids = itertools.count(1)
         self.mouse = event.Mouse(win=win, visible=False)
-        self.movie = None
-        self._clip_path = None
+        # the clip: a frame-locked player (experiment.player), a new one for every viewing
+        from experiment.player import measure_refresh
+        self.refresh = refresh if refresh is not None else measure_refresh(win)
+        self.late_policy = late_policy
+        self.player = None
+        self.last_player = None                # the last viewing's player (its timings)
+        self._clip = None                      # (source, fps, frames, name) of the loaded clip
         self._min_flip_s = 1.0 / defaults.MAX_FLIP_HZ if defaults.MAX_FLIP_HZ else 0.0
         self._last_flip = 0.0
         h = defaults.TEXT_HEIGHT
@@ -155,16 +180,18 @@ class Display:
                                      color=defaults.TEXT_COLOUR, units="height")
         self._hint = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8, pos=(0, -0.42),
                                      color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
-        grades = list(range(defaults.GRADE_MIN, defaults.GRADE_MAX + 1))
-        self.slider = visual.Slider(win, ticks=grades, labels=[str(v) for v in grades],
+        self.grade_min, self.grade_max = (int(v) for v in grades)
+        ticks = grade_ticks(self.grade_min, self.grade_max)
+        self.slider = visual.Slider(win, ticks=ticks, labels=[str(v) for v in ticks],
                                     granularity=1, size=(1.2, 0.04), pos=(0, -0.05),
                                     units="height", style="rating", font=defaults.FONT,
                                     labelHeight=h * 0.8, color=defaults.TEXT_COLOUR,
                                     markerColor="Orange")
         anchor = dict(font=defaults.FONT, height=h * 0.8, color=defaults.TEXT_COLOUR,
                       units="height")
-        self._anchor_lo = visual.TextStim(win, texts["anchor_low"], pos=(-0.6, -0.16), **anchor)
-        self._anchor_hi = visual.TextStim(win, texts["anchor_high"], pos=(0.6, -0.16), **anchor)
+        lo, hi = anchors if anchors is not None else (texts["anchor_low"], texts["anchor_high"])
+        self._anchor_lo = visual.TextStim(win, lo, pos=(-0.6, -0.16), **anchor)
+        self._anchor_hi = visual.TextStim(win, hi, pos=(0.6, -0.16), **anchor)
         self._boxes = {t: Button(win, texts[f"team_{t.lower()}"] + "\n" + self.role(t), (x, -0.05),
                                  (0.42, 0.26), colours[t], h)
                        for t, x in (("A", -0.3), ("B", 0.3))}
@@ -190,15 +217,18 @@ class Display:
         event.clearEvents()
         return self.screen
 
-    def frame(self, *stims, escape: bool = True) -> float:
-        """Draw, let the responder act, flip; read keys into ``self.keys``; handle Esc."""
+    def frame(self, *stims, escape: bool = True, not_before: float | None = None) -> float:
+        """Draw, let the responder act, flip; read keys into ``self.keys``; handle Esc.
+
+        ``not_before`` (core.getTime clock): flip no sooner (the clip player's pacing).
+        """
         for s in stims:
             s.draw()
         self.responder.poll(self)
-        if self._min_flip_s:
-            wait = self._last_flip + self._min_flip_s - core.getTime()
-            if wait > 0:
-                time.sleep(wait)
+        due = max(self._last_flip + self._min_flip_s, not_before or 0.0)
+        wait = due - core.getTime()
+        if wait > 0:
+            time.sleep(wait)
         t = self._last_flip = self.win.flip()
         if self.screen.onset is None:
             self.screen.onset = t
@@ -215,9 +245,6 @@ class Display:
     def confirm_quit(self) -> None:
         """Esc pressed: ask; raise Abort on yes, else return to the interrupted screen."""
         saved = self.screen
-        playing = self.movie is not None and self.movie.isPlaying
-        if playing:
-            self.movie.pause()
         editable = self.win.currentEditable     # the debrief's text box must not get the Y/N
         self.win.currentEditable = None
         saved_text = self._text.text
@@ -236,8 +263,6 @@ class Display:
         self.screen = saved
         event.clearEvents()
         self.win.currentEditable = editable
-        if playing:
-            self.movie.play()
 
     # --- screens -------------------------------------------------------------------------------
     def text_screen(self, kind: str, text: str, keys=("space",), min_s: float = 0.5,
@@ -269,40 +294,46 @@ class Display:
             if t - self.screen.onset >= self.wait_s(defaults.READY_S):
                 return
 
-    def load_clip(self, path: Path) -> None:
-        """Open the clip (before the ready screen ends, so its first frame is decoded in time)."""
+    def load_clip(self, source, fps: float | None = None, frames: int | None = None,
+                  name: str | None = None) -> None:
+        """Load a clip (bytes or path) and decode its first frame (before the ready screen ends,
+        so the clip's onset is on time). ``fps``/``frames``: the manifest's (default: stream's)."""
         self.unload_clip()
-        w, h = self.win.size
-        self._clip_path = Path(path)
-        self.movie = _make_movie(self.win, str(path), self.speed, w / h)
+        if name is None:
+            name = str(source) if isinstance(source, (str, Path)) else "clip"
+        self._clip = (source, fps, frames, name)
+        self.player = self._new_player()
+
+    def _new_player(self):
+        from experiment.player import ClipPlayer
+        source, fps, frames, name = self._clip
+        p = ClipPlayer(self.win, source, self.refresh, fps=fps, frames=frames, speed=self.speed,
+                       policy=self.late_policy, name=name)
+        try:
+            p.prepare()
+        except BaseException:
+            p.close()
+            raise
+        return p
 
     def unload_clip(self) -> None:
-        if self.movie is not None:
-            self.movie.unload()
-            self.movie = None
+        if self.player is not None:
+            self.player.close()
+            self.player = None
+        self._clip = None
 
-    def play_clip(self, trial, viewing: int) -> list[tuple[float, float]]:
-        """Play the loaded clip once from the start; return (flip time, pts) of every flip."""
-        if viewing > 0:
-            # A fresh player for every review: seek(0.0) + play() on a finished MovieStim
-            # (PsychoPy 2026.2.5, ffpyplayer) sometimes showed only one frame of the replay.
-            self.load_clip(self._clip_path)
-        mov = self.movie
+    def play_clip(self, trial, viewing: int):
+        """Play the loaded clip once from frame 0, frame-locked; return the flip log
+        (a list of experiment.player.Flip: flip time, pts, frame, scheduled frame, late)."""
+        if self.player is None:                 # a review: a fresh player from the same bytes
+            self.player = self._new_player()
         self.begin("clip", trial=trial, viewing=viewing)
-        mov.play()
-        log = []
-        while not mov.isFinished:
-            mov.draw()
-            t = self.frame()
-            log.append((t, float(mov.pts)))
-        # MovieStim (2026.2.5) stops as its clock reaches the duration, before the last frame's
-        # interval: keep the last frame up until the clip's full duration has passed.
-        end = log[0][0] + mov.duration / self.speed if log else 0.0
-        while log and log[-1][0] < end:
-            mov.draw()
-            t = self.frame()
-            log.append((t, float(mov.pts)))
-        return log
+        try:
+            return self.player.play(lambda stim, nb: self.frame(stim, not_before=nb))
+        finally:
+            self.last_player = self.player       # its decode/upload timings, for the caller
+            self.player.close()
+            self.player = None
 
     def ask_review(self, trial, reviews: int) -> bool:
         allowed = defaults.MAX_REVIEWS is None or reviews < defaults.MAX_REVIEWS
@@ -353,7 +384,8 @@ class Display:
             self.win.mouseVisible = False
 
     def ask_grade(self, trial, team: str) -> tuple[int, float, str]:
-        """Grade 0..12 for one team by slider (mouse) or arrow keys; Return confirms."""
+        """Grade (the study's scale, 0..12 in the paper) for one team by slider (mouse) or arrow
+        keys; Return confirms."""
         s = self.slider
         s.reset()
         self.begin(f"grade_{team.lower()}", trial=trial, team=team, slider=s, ok=self._ok.pos)
@@ -365,7 +397,7 @@ class Display:
         sw.pos = (0, 0.3)
         self.win.mouseVisible = True
         value, device, last_rating = None, None, None
-        mid = (defaults.GRADE_MIN + defaults.GRADE_MAX) // 2
+        mid = (self.grade_min + self.grade_max) // 2
         clicks = Clicks(self.mouse, {"ok": self._ok})
         try:
             while True:
@@ -382,8 +414,8 @@ class Display:
                 for k, kt in self.keys:
                     if k in ("left", "right"):
                         step = -1 if k == "left" else 1
-                        value = mid if value is None else min(max(value + step, defaults.GRADE_MIN),
-                                                              defaults.GRADE_MAX)
+                        value = mid if value is None else min(max(value + step, self.grade_min),
+                                                              self.grade_max)
                         device = "keys"
                         s.markerPos = value
                     elif k == "return" and value is not None:
@@ -412,39 +444,3 @@ class Display:
         finally:
             self._text.pos = (0, 0)
             self.win.currentEditable = None
-
-
-def _make_movie(win, path: str, speed: float, aspect: float):
-    """A MovieStim filling the window (aspect kept); plays ``speed`` times faster if asked."""
-    cls = MovieStim if speed == 1.0 else _speed_movie_class()
-    mov = cls(win, path, noAudio=True, autoStart=False, units="height", loop=False)
-    fw, fh = mov.frameSize
-    if fw and fh:
-        if fw / fh >= aspect:
-            mov.size = (aspect, aspect * fh / fw)
-        else:
-            mov.size = (fw / fh, 1.0)
-    if speed != 1.0:
-        mov.speed = speed
-    return mov
-
-
-_SPEED_CLS = None
-
-
-def _speed_movie_class():
-    """MovieStim whose clock runs ``speed`` times faster (only for tests and demos)."""
-    global _SPEED_CLS
-    if _SPEED_CLS is None:
-        class SpeedMovieStim(MovieStim):
-            speed = 1.0
-
-            def _updateMoviePos(self):
-                # MovieStim advances by now - _lastFrameAbsTime; stretch that interval.
-                now = core.getTime()
-                if self._lastFrameAbsTime > 0:
-                    self._lastFrameAbsTime = now - (now - self._lastFrameAbsTime) * self.speed
-                super()._updateMoviePos()
-
-        _SPEED_CLS = SpeedMovieStim
-    return _SPEED_CLS

@@ -9,6 +9,7 @@ again). docs/session.md describes the files.
 """
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -20,10 +21,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from experiment import defaults
-from experiment.design import Trial, make_trials
+from experiment.design import Trial, apply_study, make_trials
+from experiment.study import anchors, grade_range, simulated_condition_effect
 from experiment.errors import SessionError
-from experiment.stimset import StimulusSet, load_stimulus_set
-from experiment.store import TRIAL_COLUMNS, SessionStore
+from experiment.stimset import (ClipChanged, StimulusSet, load_stimulus_set,
+                                 manifest_content_sha256, read_clip)
+from experiment.store import (RESERVE_BYTES, TRIAL_COLUMNS, SessionStore, check_free_space,
+                              is_disk_full, session_bytes)
 
 
 def _utc(ts: float | None = None) -> str:
@@ -39,8 +43,8 @@ class SessionConfig:
     participant: str
     data_dir: Path = Path(defaults.DATA_DIR)
     seed: int = defaults.EXPERIMENT_SEED
-    practice: int = defaults.PRACTICE_TRIALS
-    break_every: int = defaults.BREAK_EVERY
+    practice: int | None = None        # None: the set's study (paper: defaults.PRACTICE_TRIALS)
+    break_every: int | None = None     # None: the set's study (paper: defaults.BREAK_EVERY)
     fullscreen: bool = defaults.FULLSCREEN
     window_size: tuple[int, int] = defaults.WINDOW_SIZE
     screen: int = defaults.SCREEN
@@ -53,6 +57,8 @@ class SessionConfig:
     simulate_abort_at: int | None = None
     simulate_cancel_at: int | None = None
     speed: float = 1.0
+    refresh_hz: float = defaults.REFRESH_HZ          # nominal rate where no vsync paces flips
+    late_policy: str = defaults.LATE_POLICY
 
 
 @dataclass
@@ -69,7 +75,7 @@ class SessionResult:
 def _software() -> dict:
     from importlib import metadata
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for dist in ("virtual-robocup", "psychopy", "pyglet", "ffpyplayer", "numpy"):
+    for dist in ("virtual-robocup", "psychopy", "pyglet", "ffpyplayer", "av", "numpy"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
@@ -84,11 +90,11 @@ def _check_config(cfg: SessionConfig) -> None:
                            f"BIDS files")
     if not cfg.speed > 0:
         raise SessionError(f"--speed must be > 0, got {cfg.speed}")
-    if cfg.break_every < 0:
+    if cfg.break_every is not None and cfg.break_every < 0:
         raise SessionError(f"--break-every must be 0 (no breaks) or more, got {cfg.break_every}")
     if cfg.speed != 1.0 and not cfg.simulate:
         raise SessionError("--speed is for simulated sessions only (a participant must see the "
-                           "clips at their native 20 frames per second)")
+                           "clips at their own frame rate)")
 
 
 def _open_store(cfg: SessionConfig,
@@ -116,9 +122,12 @@ def _open_store(cfg: SessionConfig,
                          "main = permutation(pool); pool = clips sorted by (sequence_id, condition)",
             "settings": {"practice": cfg.practice, "break_every": cfg.break_every,
                          "lang": cfg.lang, "ready_s": defaults.READY_S,
-                         "grade_min": defaults.GRADE_MIN, "grade_max": defaults.GRADE_MAX,
+                         "grade_min": grade_range(sset.study)[0],
+                         "grade_max": grade_range(sset.study)[1],
                          "max_reviews": defaults.MAX_REVIEWS},
+            "study": sset.study,          # the design the analysis reads (docs/study.md)
             "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
+                        "content_sha256": manifest_content_sha256(sset.manifest),
                         "created": sset.manifest.get("created"),
                         "settings": sset.manifest.get("settings", {}),
                         "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
@@ -132,29 +141,60 @@ def _open_store(cfg: SessionConfig,
     if not store.exists():
         raise SessionError(f"{store.folder}: no data for participant {cfg.participant} to resume "
                            f"(leave out --resume to start a new session)")
-    info = store.read_session()
-    if info.get("status") == "complete":
-        raise SessionError(f"{store.session_path}: the session of {cfg.participant} is already "
-                           f"complete; nothing to resume")
-    if info.get("stimuli", {}).get("manifest_sha256") != sset.manifest_sha256:
-        raise SessionError(f"{Path(cfg.stimuli) / 'manifest.json'}: not the stimulus set this "
-                           f"session started with ({info.get('stimuli', {}).get('folder')}); "
-                           f"resume with that set")
-    if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
-        notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
-                     f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
-    for r in info.get("runs", []):
-        if r.get("status") == "in_progress":     # that run never closed: crash, kill, power cut
-            r["status"] = "killed"
-            notes.append(f"run {r['run']} ended without closing (crash, kill or power cut)")
-    repaired = store.repair()
-    if repaired:
-        notes.append(repaired)
-    trials = [Trial.from_dict(t) for t in info["trial_order"]]
-    return store, info, trials, notes
+    store.lock()          # held for the whole run: a second run on this folder is refused
+    try:
+        info = store.read_session()
+        if info.get("status") == "complete":
+            raise SessionError(f"{store.session_path}: the session of {cfg.participant} is already "
+                               f"complete; nothing to resume")
+        if not _same_set(info.get("stimuli", {}), sset):
+            raise SessionError(f"{Path(cfg.stimuli) / 'manifest.json'}: not the stimulus set this "
+                               f"session started with ({info.get('stimuli', {}).get('folder')}); "
+                               f"resume with that set")
+        if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
+            notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
+                         f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
+        per_run: dict[str, int] = {}
+        for row in store.read_trials():
+            per_run[str(row.get("run"))] = per_run.get(str(row.get("run")), 0) + 1
+        for r in info.get("runs", []):
+            if r.get("status") == "in_progress":     # that run never closed: crash, kill, power cut
+                r["status"] = "killed"
+                r["trials_done"] = per_run.get(str(r.get("run")), 0)   # its rows in trials.csv
+                notes.append(f"run {r['run']} ended without closing (crash, kill or power cut)")
+        repaired = store.repair()
+        if repaired:
+            notes.append(repaired)
+        trials = [Trial.from_dict(t) for t in info["trial_order"]]
+        return store, info, trials, notes
+    except BaseException:
+        store.unlock()
+        raise
 
 
-def _open_window(cfg: SessionConfig):
+def _same_set(recorded: dict, sset: StimulusSet) -> bool:
+    """Is ``sset`` the set a session started with? Its content decides, not the manifest's
+    ``created`` time: a rebuild that gives the same set is the same set."""
+    if recorded.get("manifest_sha256") == sset.manifest_sha256:
+        return True
+    if recorded.get("content_sha256"):
+        return recorded["content_sha256"] == manifest_content_sha256(sset.manifest)
+    # session.json of an older version: put the recorded `created` into this manifest's bytes
+    raw = (sset.folder / "manifest.json").read_bytes()
+    old, new = recorded.get("created"), sset.manifest.get("created")
+    if not (isinstance(old, str) and isinstance(new, str)):
+        return False
+    import hashlib
+    swapped = raw.replace(json.dumps(new).encode(), json.dumps(old).encode(), 1)
+    return hashlib.sha256(swapped).hexdigest() == recorded.get("manifest_sha256")
+
+
+def _open_window(cfg: SessionConfig, sset: StimulusSet):
+    """The window, its screen description for session.json, and how its flips are paced.
+
+    The refresh rate is measured here (experiment.player.measure_refresh); a rate below twice
+    the fastest clip's frame rate is refused before any folder is made.
+    """
     import pyglet
     pyglet.options["shadow_window"] = False
     from psychopy import logging, visual
@@ -165,7 +205,15 @@ def _open_window(cfg: SessionConfig):
                         units="height", color=defaults.BACKGROUND, colorSpace="rgb",
                         allowGUI=not cfg.fullscreen, winType="pyglet", checkTiming=False)
     win.mouseVisible = False
-    rate = win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10, threshold=1)
+    from experiment.player import check_rate, measure_refresh
+    try:
+        refresh = measure_refresh(win, cfg.refresh_hz)
+        fastest = max(sset.clips, key=lambda c: c.fps)
+        check_rate(refresh.hz, fastest.fps, f"{sset.folder / fastest.file}")
+    except SessionError:
+        win.close()
+        raise
+    rate = refresh.measured_hz
     try:
         from pyglet import gl
         renderer = gl.gl_info.get_renderer()
@@ -173,34 +221,42 @@ def _open_window(cfg: SessionConfig):
         renderer = None
     screen = {"size": [int(v) for v in win.size], "fullscreen": bool(cfg.fullscreen),
               "screen": cfg.screen, "frame_rate_hz": None if rate is None else round(rate, 3),
-              "renderer": renderer, "display": os.environ.get("DISPLAY")}
-    return win, screen
+              "renderer": renderer, "display": os.environ.get("DISPLAY"),
+              **refresh.to_dict(), "late_policy": cfg.late_policy}
+    return win, screen, refresh
 
 
 def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run: int,
-               n_phase: int):
-    """Show one trial; return its trials.csv row and its frames.csv rows."""
+               n_phase: int, store: SessionStore) -> dict:
+    """Show one trial; return its trials.csv row.
+
+    Each viewing's flips go to frames.csv (fsync) as soon as that viewing ends, so the frame
+    log of every trial with a row is complete even after a kill; the frames of a trial that was
+    interrupted (no row in trials.csv for that trial and run) are kept as they are.
+    """
     from psychopy import core
+    from experiment.player import summarize
     clip = sset.clip(trial.sequence_id, trial.condition)
     start_utc = _utc()
     display.interruptions = 0
-    display.load_clip(clip.path)
+    data = read_clip(clip)      # read once and hashed: the player shows these very bytes
+    # decoded up to the first frame before the ready screen, so the clip's onset is on time
+    display.load_clip(data, fps=clip.fps, frames=clip.frames, name=clip.file)
     display.ready(trial, total=n_phase)
-    frames, first = [], None
+    first, stats = None, None
     reviews = 0
     viewing = 0
     while True:
         log = display.play_clip(trial, viewing)
-        t0 = log[0][0] if log else 0.0
-        prev = None
-        for i, (t, pts) in enumerate(log):
-            frames.append({"participant": cfg.participant, "trial": trial.trial, "run": run,
-                           "viewing": viewing, "flip": i, "flip_time_s": f"{t - t0:.6f}",
-                           "pts_s": f"{pts:.6f}", "video_frame": int(round(pts * clip.fps)),
-                           "new_frame": int(pts != prev)})
-            prev = pts
+        t0 = log[0].t if log else 0.0
+        store.append_frames([
+            {"participant": cfg.participant, "trial": trial.trial, "run": run,
+             "viewing": viewing, "flip": i, "flip_time_s": f"{f.t - t0:.6f}",
+             "pts_s": f"{f.pts:.6f}", "video_frame": f.frame,
+             "new_frame": int(i == 0 or f.frame != log[i - 1].frame),
+             "scheduled_frame": f.scheduled, "late": f.late} for i, f in enumerate(log)])
         if first is None:
-            first = log
+            first, stats = log, summarize(log, display.last_player)
         if not display.ask_review(trial, reviews):
             break
         reviews += 1
@@ -209,9 +265,9 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     grade_a, rt_a, dev_a = display.ask_grade(trial, "A")
     grade_b, rt_b, dev_b = display.ask_grade(trial, "B")
     display.unload_clip()
-    shown = len({round(p * clip.fps) for _, p in first}) if first else 0
-    onset = first[0][0] if first else float("nan")
-    row = {
+    shown = stats.frames_shown if first else 0
+    onset = first[0].t if first else float("nan")
+    return {
         "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
         "phase": trial.phase, "phase_trial": trial.phase_trial,
         "sequence_id": trial.sequence_id, "condition": trial.condition,
@@ -221,15 +277,17 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
         "rt_grade_b_s": f"{rt_b:.4f}", "device_choice": dev_choice, "device_grade_a": dev_a,
         "device_grade_b": dev_b, "clip_onset_s": f"{onset - display.t0:.4f}",
         "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
-        "clip_duration_s": f"{(first[-1][0] - first[0][0]) if first else 0.0:.4f}",
+        "clip_duration_s": f"{stats.duration_s if first else 0.0:.4f}",
         "frames_expected": clip.frames, "frames_shown": shown,
         "frames_dropped": max(clip.frames - shown, 0), "flips": len(first or []),
         "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
         "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
         "simulated": int(cfg.simulate), "speed": cfg.speed,
         "interruptions": display.interruptions,
+        "frames_late": stats.frames_late if first else 0,
+        "max_flip_interval_ms": f"{stats.max_flip_interval_ms if first else 0.0:.3f}",
+        "refresh_hz": f"{display.refresh.hz:g}",
     }
-    return row, frames
 
 
 def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
@@ -267,18 +325,28 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     log(f"checking the stimulus set {cfg.stimuli} (sha256 of every clip) ...")
     sset = load_stimulus_set(cfg.stimuli)
     log(f"  {len(sset.clips)} clips ok")
+    cfg = apply_study(cfg, sset.study)     # practice, breaks: the command line's, else the study's
     from experiment.screens import Abort, Display, colour_name, load_texts
     texts = load_texts(cfg.lang, cfg.texts_dir)
-    store, info, trials, notes = _open_store(cfg, sset)
+    store, info, trials, notes = _open_store(cfg, sset)     # on resume: locked
     try:
-        win, screen = _open_window(cfg)
+        n_left = len(trials) - (len(store.completed_trials()) if cfg.resume else 0)
+        longest = max(sset.clips, key=lambda c: c.frames / c.fps)
+        check_free_space(store.folder if cfg.resume else cfg.data_dir,
+                         session_bytes(n_left, longest.frames, longest.fps),
+                         f"a session of {n_left} trials")
+        win, screen, refresh = _open_window(cfg, sset)
+    except SessionError:
+        store.unlock()
+        raise
     except Exception as exc:
+        store.unlock()
         raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
                            f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
                            ) from None
     if not cfg.resume:
         try:
-            store.create()
+            store.create()                 # locked from here on
         except SessionError:
             win.close()
             raise
@@ -297,20 +365,35 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     info["runs"].append(run_info)
     info["status"] = "in_progress"
     info["software"] = _software()
-    store.write_session(info)
+    try:
+        store.write_session(info)
+        if not store.reserve(RESERVE_BYTES):
+            raise OSError(28, "no room for the reserve")
+    except OSError as exc:
+        win.close()
+        kept = "nothing was kept" if not cfg.resume and store.discard_new() else "nothing was lost"
+        store.unlock()
+        raise SessionError(f"{store.folder}: cannot write the session's files "
+                           f"({exc.strerror or exc}); {kept}. Free some disk space and try "
+                           f"again") from None
     log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
         f"{len(done)} of {len(trials)} trials done before)")
 
+    study = info.get("study") or sset.study     # the design this session runs (docs/study.md)
     if cfg.simulate:
         from experiment.responders import SimulatedParticipant
-        responder = SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed,
+        from experiment.responders import SimulatedModel
+        gmin, gmax = grade_range(study)
+        model = SimulatedModel(condition_effect=simulated_condition_effect(study),
+                               grade_min=gmin, grade_max=gmax)
+        responder = SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed, model=model,
                                          abort_at=cfg.simulate_abort_at,
                                          cancel_at=cfg.simulate_cancel_at)
     else:
         from experiment.responders import HumanResponder
         responder = HumanResponder()
 
-    status, error, this_run = "aborted", None, 0
+    status, error, this_run, stopped = "aborted", None, 0, None
     # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
     import signal
     try:
@@ -322,7 +405,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     try:
         from psychopy import logging as plog
         plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
-        display = Display(win, texts, responder, sset.colours, cfg.speed)
+        display = Display(win, texts, responder, sset.colours, cfg.speed, refresh=refresh,
+                          late_policy=cfg.late_policy, grades=grade_range(study),
+                          anchors=anchors(study, texts))
         n_main = info["n_main"]
         if run == 1:
             display.text_screen("instructions", texts["instructions"].format(
@@ -341,9 +426,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
                                                                    total=n_main), min_s=2.0)
             n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
-            row, frames = _run_trial(display, trial, sset, cfg, run, n_phase)
+            row = _run_trial(display, trial, sset, cfg, run, n_phase, store)
             store.append_trial(row)       # on disk (fsync) before anything else happens
-            store.append_frames(frames)
             this_run += 1
             log(f"  trial {trial.trial}/{len(trials)} saved ({trial.phase}; frames shown "
                 f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
@@ -351,6 +435,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             if short and cfg.speed == 1:
                 log(f"  warning: trial {trial.trial} showed only {row['frames_shown']} of "
                     f"{row['frames_expected']} frames (busy or slow computer? see frames.csv)")
+            if row["frames_late"] and cfg.speed == 1:
+                log(f"  warning: trial {trial.trial}: {row['frames_late']} late flip(s) (a frame "
+                    f"not decoded in time was held; see frames.csv, `vrc session check-display`)")
         if not debrief_done:
             display.text_screen("debrief_intro", texts["debrief_intro"])
             answers = []
@@ -368,12 +455,26 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     except KeyboardInterrupt:         # Ctrl+C in the terminal, or SIGTERM (see below)
         status = "aborted"
         run_info["notes"].append("interrupted from the terminal (Ctrl+C or SIGTERM)")
+    except ClipChanged as exc:        # checked as the trial loaded it: stop, keep, resumable
+        status, stopped = "aborted", str(exc)
+        run_info["notes"].append(f"stopped: {exc}")
+    except OSError as exc:
+        if not is_disk_full(exc):
+            status, error = "error", f"{type(exc).__name__}: {exc}"
+            raise
+        status = "aborted"
+        stopped = (f"{getattr(exc, 'filename', None) or store.folder}: the disk is full "
+                   f"({exc.strerror})")
+        run_info["notes"].append(f"stopped: {stopped}")
     except BaseException as exc:      # a crash: record it, keep the data, re-raise
         status, error = "error", f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        store.free_reserve()          # room for the status, even on a full disk
         if win is not None:
             import gc
+            if display is not None:
+                display.unload_clip()    # stop the clip's decoding thread
             display = None       # free the stimuli while their GL context still exists
             gc.collect()
             try:
@@ -389,12 +490,21 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         info["status"] = status
         info["end_utc"] = run_info["end_utc"]
         info["trials_done"] = n_done
-        store.write_session(info)
+        try:
+            store.write_session(info)
+        except OSError as exc:
+            if not is_disk_full(exc) or error is not None:
+                raise
+            # session.json keeps its last version (this run "in_progress"): the next --resume
+            # marks the run ended and counts its trials from trials.csv
+            stopped = stopped or f"{store.session_path}: the disk is full ({exc.strerror})"
+            log(f"warning: could not write {store.session_path} (disk full)")
         try:
             store.write_bids(cfg.participant, cfg.session)
             _psychopy_output(store, info, run)
         except Exception as exc:  # derived files: never let them hide the real outcome
             log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
+        store.unlock()
 
     files = [p.name for p in sorted(store.folder.iterdir()) if p.is_file()]
     lines = [f"session {status}: participant {cfg.participant}, {n_done} of {len(trials)} trials "
@@ -408,5 +518,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                      f"{cfg.participant} --data {cfg.data_dir}{extra} --resume")
     for line in lines:
         log(line)
+    if stopped:      # one line for the CLI (exit 2); everything above is saved
+        raise SessionError(f"{stopped}; the session stopped after {n_done} of {len(trials)} "
+                           f"trials (status aborted, every finished trial kept); fix that, then "
+                           f"continue with --resume")
     return SessionResult(folder=store.folder, status=status, run=run, trials_this_run=this_run,
                          trials_done=n_done, trials_planned=len(trials), lines=lines)

@@ -2,7 +2,7 @@
 
 The session refuses to start on a set whose files do not match their manifest: every clip's
 sha256 is recomputed before anything is shown, so a participant never sees a damaged or swapped
-clip. The manifest format is the one of ``stimuli.build`` (format "vrc-stimulus-set", version 1).
+clip. The manifest format is the one of ``stimuli.stimset`` (format "vrc-stimulus-set", version 1).
 """
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from pathlib import Path
 
 from experiment import defaults
 from experiment.errors import SessionError
+from experiment.study import condition_names, study_of
 
 FORMAT = "vrc-stimulus-set"
 FORMAT_VERSION = 1
@@ -72,6 +73,11 @@ class StimulusSet:
         col = self.manifest.get("settings", {}).get("colours", {})
         return {"A": str(col.get("A", "#1f5fd0")), "B": str(col.get("B", "#d02a1f"))}
 
+    @property
+    def study(self) -> dict:
+        """The set's study (``settings.study``; the paper's for an older set)."""
+        return study_of(self.manifest, str(self.folder / "manifest.json"))
+
     def clip(self, sequence_id: str, condition: str) -> Clip:
         for c in self.clips:
             if c.key == (sequence_id, condition):
@@ -108,6 +114,12 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
         seqs[s["sequence_id"]] = s
     if not seqs:
         problems.append(f"{mpath}: no sequences")
+    # the conditions come from the set's study (settings.study; an older set: the paper's)
+    try:
+        cond_names = condition_names(study_of(man, str(mpath)))
+    except SessionError as exc:
+        problems.append(str(exc))
+        cond_names = list(defaults.CONDITIONS)
     clips: list[Clip] = []
     seen: set[tuple[str, str]] = set()
     for i, c in enumerate(man.get("clips", [])):
@@ -116,9 +128,9 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
             problems.append(f"{mpath}: clips[{i}] lacks {', '.join(miss)}")
             continue
         where = f"{mpath}: clips[{i}] ({c['file']})"
-        if c["condition"] not in defaults.CONDITIONS:
+        if c["condition"] not in cond_names:
             problems.append(f"{where}: condition {c['condition']!r}, expected one of "
-                            f"{', '.join(defaults.CONDITIONS)}")
+                            f"{', '.join(cond_names)} (the set's study)")
             continue
         seq = seqs.get(c["sequence_id"])
         if seq is None:
@@ -128,7 +140,15 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
             problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
             continue
         seen.add((c["sequence_id"], c["condition"]))
-        path = (folder / c["file"]).resolve()
+        bad = _bad_numbers(c, seq)
+        if bad:
+            problems.append(f"{where}: {bad}")
+            continue
+        path = (folder / str(c["file"])).resolve()
+        if not path.is_relative_to(folder.resolve()):
+            problems.append(f"{where}: the path leads outside the set's folder; expected a path "
+                            f"inside it (e.g. videos/<sequence>_<condition>.mp4)")
+            continue
         if not path.is_file():
             problems.append(f"{where}: file missing ({path})")
             continue
@@ -148,6 +168,59 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
     sset = StimulusSet(folder=folder.resolve(), manifest=man,
                        manifest_sha256=hashlib.sha256(raw).hexdigest(), clips=clips)
     return problems, sset
+
+
+def _bad_numbers(c: dict, seq: dict) -> str | None:
+    """What is wrong with a clip's (and its sequence's) numeric fields, or None."""
+    for obj, key, kind in ((c, "frames", int), (c, "width", int), (c, "height", int),
+                           (c, "fps", float), (seq, "attacker_rank", int),
+                           (seq, "defender_rank", int)):
+        v = obj[key]
+        ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and v > 0
+              and (kind is float or float(v).is_integer()))
+        if not ok:
+            what = "a whole number > 0" if kind is int else "a number > 0"
+            place = "" if obj is c else f"its sequence {seq['sequence_id']}'s "
+            return f"{place}{key!r} is {v!r}, expected {what}"
+    if not (isinstance(c["sha256"], str) and len(c["sha256"]) == 64):
+        return f"'sha256' is {c['sha256']!r}, expected 64 hex digits"
+    return None
+
+
+class ClipChanged(SessionError):
+    """A clip's bytes no longer match the manifest (found when a trial loads it)."""
+
+
+def read_clip(clip: Clip) -> bytes:
+    """The clip's bytes, read once and checked against the manifest's sha256.
+
+    The player decodes these very bytes, so what is shown is what was hashed (a file replaced
+    or cut between the start-up check and the trial is caught here).
+
+    Raises
+    ------
+    ClipChanged
+        The file is gone, unreadable, or its sha256 differs from the manifest's.
+    """
+    try:
+        data = clip.path.read_bytes()
+    except OSError as exc:
+        raise ClipChanged(f"{clip.path}: cannot be read ({exc.strerror}); the clip changed "
+                          f"after the session started") from None
+    digest = hashlib.sha256(data).hexdigest()
+    if digest != clip.sha256:
+        raise ClipChanged(f"{clip.path}: sha256 {digest[:12]}... does not match the manifest's "
+                          f"{clip.sha256[:12]}... (the clip was changed or damaged after the "
+                          f"session started)")
+    return data
+
+
+def manifest_content_sha256(manifest: dict) -> str:
+    """sha256 of a manifest's content without its ``created`` time: a rebuild that gives the
+    same set has the same value."""
+    body = {k: v for k, v in manifest.items() if k != "created"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False,
+                                     default=str).encode("utf-8")).hexdigest()
 
 
 def verify_stimulus_set(folder: Path | str, *, check_hashes: bool = True) -> list[str]:

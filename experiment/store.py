@@ -3,18 +3,29 @@
 - ``trials.csv``: one row per finished trial, appended with a single ``write`` and ``fsync``-ed the
   moment the trial ends (the header is fsync-ed when the folder is made). A row cut short by a
   crash (no final newline) is moved to ``trials.csv.partial`` on resume and the trial shown again.
-- ``frames.csv``: every flip of every clip presentation, appended and fsync-ed after the trial row.
+- ``frames.csv``: every flip of every clip presentation, appended and fsync-ed as each viewing
+  ends (so every trial with a row has its complete frame log).
 - ``session.json``, ``debrief.json``, the BIDS sidecar: written atomically (temporary file, fsync,
   rename, fsync of the folder), so a reader sees the old or the new version, never half of one.
 - A participant folder is created with ``mkdir`` (fails if it exists): existing data is never
   overwritten; continuing needs ``--resume``.
+- ``session.lock``: an exclusive ``flock`` held by the running process for the whole run (the
+  kernel drops it when the process dies, so a crash never leaves a stale lock); a second run on
+  the same folder is refused with the host, PID and start time of the one that holds it.
+- ``session.reserve``: disk space reserved during a run and freed first on a full disk, so that
+  the run's status can still be written. A failed append is cut back to the last complete row.
 """
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
 import io
 import json
 import os
+import socket
+import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 from experiment import defaults
@@ -29,12 +40,13 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
     "trial_end_utc", "run", "simulated", "speed", "interruptions",
+    "frames_late", "max_flip_interval_ms", "refresh_hz",
 )
 
 #: Columns of frames.csv.
 FRAME_COLUMNS: tuple[str, ...] = (
     "participant", "trial", "run", "viewing", "flip", "flip_time_s", "pts_s", "video_frame",
-    "new_frame",
+    "new_frame", "scheduled_frame", "late",
 )
 
 
@@ -52,30 +64,148 @@ def _csv_line(values) -> bytes:
     return buf.getvalue().encode("utf-8")
 
 
+#: errno values that mean "no space left" (a full disk or an exhausted quota).
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+LOCK_FILE = "session.lock"
+RESERVE_FILE = "session.reserve"
+#: Space kept free during a run, released on a full disk to write the status (bytes).
+RESERVE_BYTES = 1 << 20
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    return isinstance(exc, OSError) and exc.errno in DISK_FULL
+
+
 def append_durable(path: Path, data: bytes) -> None:
-    """Append bytes with one write, then fsync: on disk before this returns."""
+    """Append bytes with one write, then fsync: on disk before this returns.
+
+    If the write fails (a full disk), the file is cut back to its old length, so it never ends
+    in half a row.
+    """
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
-        view = memoryview(data)
-        while view:
-            n = os.write(fd, view)
-            view = view[n:]
-        os.fsync(fd)
+        size = os.fstat(fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                n = os.write(fd, view)
+                view = view[n:]
+            os.fsync(fd)
+        except OSError:
+            try:
+                os.ftruncate(fd, size)
+                os.fsync(fd)
+            except OSError:
+                pass
+            raise
     finally:
         os.close(fd)
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file, fsync, rename over ``path``, fsync the folder."""
+    """Write JSON to a temporary file, fsync, rename over ``path``, fsync the folder.
+
+    On failure (e.g. a full disk) the temporary file is removed and ``path`` is unchanged.
+    """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, ensure_ascii=False, default=str)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=2, ensure_ascii=False, default=str)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
     _fsync_dir(path.parent)
+
+
+def free_bytes(folder: Path | str) -> tuple[Path, int]:
+    """Free bytes (for an unprivileged user) on the file system of ``folder`` or of its nearest
+    existing parent; returns that folder and the bytes."""
+    p = Path(folder).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    st = os.statvfs(p)
+    return p, st.f_bavail * st.f_frsize
+
+
+def session_bytes(n_trials: int, frames_per_clip: int, fps: float) -> int:
+    """Disk space a session of ``n_trials`` trials needs, with margin.
+
+    Per trial: the row in trials.csv, the BIDS copy and PsychoPy's csv and pickle (about 1 KB
+    each), and the frame log of two viewings at up to 144 flips per second (about 70 bytes a
+    flip); plus PsychoPy's log, session.json and the reserve; all doubled.
+    """
+    flips = 2 * (frames_per_clip / max(fps, 1.0)) * 144
+    per_trial = 4096 + 70 * flips
+    return int(2 * (n_trials * per_trial + (4 << 20))) + RESERVE_BYTES
+
+
+def check_free_space(folder: Path | str, need: int, what: str) -> None:
+    """Refuse (SessionError) when the file system of ``folder`` has less than ``need`` bytes."""
+    where, free = free_bytes(folder)
+    if free < need:
+        raise SessionError(f"{where}: only {free / 1e6:.1f} MB free, {what} needs about "
+                           f"{need / 1e6:.1f} MB (trial rows, frame logs, PsychoPy's copies, "
+                           f"with margin); free some space or choose another --data folder")
+
+
+class FolderLock:
+    """An exclusive advisory lock (``flock``) on ``FOLDER/session.lock``, held by this process.
+
+    The kernel releases it when the process ends in any way, so a crash or SIGKILL never leaves
+    a stale lock. The holder writes its host, PID and start time into the file, which a refused
+    run quotes.
+    """
+
+    def __init__(self, folder: Path | str):
+        self.path = Path(folder) / LOCK_FILE
+        self.fd: int | None = None
+
+    def acquire(self, wait_s: float = 0.0) -> None:
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)    # not inherited by children
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    holder = self._holder(fd)
+                    os.close(fd)
+                    raise SessionError(
+                        f"{self.path.parent}: in use by another run of `vrc session run` "
+                        f"({holder}); nothing was changed. Wait until it ends (or end it), "
+                        f"then --resume") from None
+                time.sleep(0.05)
+        owner = {"host": socket.gethostname(), "pid": os.getpid(),
+                 "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
+            os.fsync(fd)
+        except OSError:            # a full disk: the lock holds all the same
+            pass
+        self.fd = fd
+
+    @staticmethod
+    def _holder(fd: int) -> str:
+        try:
+            info = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
+            return f"host {info['host']}, PID {info['pid']}, started {info['start_utc']}"
+        except (OSError, ValueError, KeyError, TypeError):
+            return "host, PID and start time not recorded yet"
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)      # closing the only descriptor drops the flock
+            self.fd = None
 
 
 class SessionStore:
@@ -87,21 +217,81 @@ class SessionStore:
         self.frames_path = self.folder / defaults.FRAMES_FILE
         self.session_path = self.folder / defaults.SESSION_FILE
         self.debrief_path = self.folder / defaults.DEBRIEF_FILE
+        self.reserve_path = self.folder / RESERVE_FILE
+        self._lock = FolderLock(self.folder)
 
     # --- creating / opening ----------------------------------------------------------------
     def create(self) -> None:
-        """Make the folder and the file headers; refuse if the folder exists."""
-        self.folder.parent.mkdir(parents=True, exist_ok=True)
+        """Make the folder, lock it and write the file headers; refuse if the folder exists.
+
+        If anything fails after the ``mkdir`` (a full disk), the new folder is removed again, so
+        a failed start never leaves a folder that blocks the participant ID.
+        """
         try:
+            self.folder.parent.mkdir(parents=True, exist_ok=True)
             os.mkdir(self.folder)
         except FileExistsError:
             raise SessionError(
                 f"{self.folder}: this participant already has data; nothing was changed. Use "
                 f"--resume to continue that session, or choose another participant ID") from None
-        append_durable(self.trials_path, _csv_line(TRIAL_COLUMNS))
-        append_durable(self.frames_path, _csv_line(FRAME_COLUMNS))
-        _fsync_dir(self.folder)
-        _fsync_dir(self.folder.parent)
+        except OSError as exc:
+            raise SessionError(f"{self.folder}: cannot create the participant folder "
+                               f"({exc.strerror})") from None
+        try:
+            self._lock.acquire(wait_s=2.0)    # a --resume that raced in gives up at once
+            append_durable(self.trials_path, _csv_line(TRIAL_COLUMNS))
+            append_durable(self.frames_path, _csv_line(FRAME_COLUMNS))
+            _fsync_dir(self.folder)
+            _fsync_dir(self.folder.parent)
+        except OSError as exc:
+            self.discard_new()
+            raise SessionError(f"{self.folder}: cannot write the participant's files "
+                               f"({exc.strerror}); nothing was kept") from None
+
+    def lock(self) -> None:
+        """Take the folder's exclusive lock for this run (SessionError if another run has it)."""
+        self._lock.acquire()
+
+    def unlock(self) -> None:
+        self._lock.release()
+
+    def discard_new(self) -> bool:
+        """Remove a folder made by :meth:`create` in this run that holds no trial yet.
+
+        Only the files a new run writes before its first trial are removed, and only while
+        trials.csv holds no more than its header; anything else keeps the folder. Returns
+        whether the folder is gone.
+        """
+        try:
+            if self.trials_path.is_file() and self.trials_path.read_bytes().count(b"\n") > 1:
+                return False
+            for name in (defaults.TRIALS_FILE, defaults.FRAMES_FILE, defaults.SESSION_FILE,
+                         defaults.SESSION_FILE + ".tmp", RESERVE_FILE, LOCK_FILE,
+                         "psychopy.log"):
+                try:
+                    (self.folder / name).unlink()
+                except FileNotFoundError:
+                    pass
+            self.unlock()
+            os.rmdir(self.folder)
+            return True
+        except OSError:
+            return False
+
+    def reserve(self, nbytes: int = RESERVE_BYTES) -> bool:
+        """Set ``nbytes`` of disk space aside (a file of zeros); False if there is no room."""
+        try:
+            append_durable(self.reserve_path, bytes(nbytes))
+            return True
+        except OSError:
+            self.free_reserve()
+            return False
+
+    def free_reserve(self) -> None:
+        try:
+            self.reserve_path.unlink()
+        except FileNotFoundError:
+            pass
 
     def exists(self) -> bool:
         return self.folder.exists()
@@ -148,7 +338,13 @@ class SessionStore:
             text = fh.read()
         if text and not text.endswith("\n"):
             text = text[: text.rfind("\n") + 1]
-        rows = list(csv.DictReader(io.StringIO(text)))
+        rows = []
+        try:
+            for row in csv.DictReader(io.StringIO(text)):
+                rows.append(row)
+        except csv.Error as exc:      # e.g. a field over csv's limit (a damaged file)
+            raise SessionError(f"{self.trials_path}: line {len(rows) + 2}: not a trials.csv "
+                               f"row ({exc})") from None
         header = text.split("\n", 1)[0].split(",") if text else []
         if header and tuple(header) != TRIAL_COLUMNS:
             raise SessionError(f"{self.trials_path}: line 1: unexpected header (not written by "
@@ -189,14 +385,21 @@ class SessionStore:
         stem = f"sub-{participant}_task-{task}_beh"
         tsv = self.folder / f"{stem}.tsv"
         tmp = tsv.with_name(tsv.name + ".tmp")
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write("\t".join(TRIAL_COLUMNS) + "\n")
-            for r in rows:
-                fh.write("\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a")
-                                   for c in TRIAL_COLUMNS) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, tsv)
+        try:
+            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                fh.write("\t".join(TRIAL_COLUMNS) + "\n")
+                for r in rows:
+                    fh.write("\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a")
+                                       for c in TRIAL_COLUMNS) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, tsv)
+        except BaseException:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise
         write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task))
         return tsv
 
@@ -241,7 +444,7 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
                                        "first viewing.", "Units": "s"},
     "frames_expected": {"Description": "Frames of the clip file (manifest)."},
     "frames_shown": {"Description": "Distinct video frames that reached the screen in the first "
-                                    "viewing (counted by presentation timestamp)."},
+                                    "viewing (frame-locked player: equals frames_expected)."},
     "frames_dropped": {"Description": "frames_expected - frames_shown."},
     "flips": {"Description": "Screen flips during the first viewing."},
     "stimulus_file": {"Description": "Clip file, relative to the stimulus set folder."},
@@ -254,6 +457,15 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
                              "use more)."},
     "interruptions": {"Description": "How often Esc was pressed in this trial and the quit "
                                      "declined (the times of that screen include the pause)."},
+    "frames_late": {"Description": "Late flips in the first viewing: flips on which the frame on "
+                                   "screen was not the scheduled one because the next frame was not "
+                                   "decoded in time (0 = every frame on schedule; frames.csv late)."},
+    "max_flip_interval_ms": {"Description": "Longest interval between two flips of the first "
+                                            "viewing (one refresh period when all is well).",
+                             "Units": "ms"},
+    "refresh_hz": {"Description": "Refresh rate of the frame schedule: the measured rate where "
+                                  "vsync paces the flips, else the nominal --refresh-hz.",
+                   "Units": "Hz"},
 }
 
 

@@ -11,7 +11,8 @@ command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
 
 # Debian packages a headless machine needs: a virtual X server for PsychoPy
 # windows, EGL + Mesa for offscreen OpenGL, JACK for PsychoPy's ptb keyboard.
-DEB_PACKAGES=(xvfb xauth libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libjack-jackd2-0 libxcb-cursor0 fonts-dejavu-core)
+# chromium: the headless browser of the online session's tests and benchmark (docs/online.md).
+DEB_PACKAGES=(xvfb xauth libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libjack-jackd2-0 libxcb-cursor0 fonts-dejavu-core chromium)
 
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
@@ -30,6 +31,21 @@ if [ ${#missing[@]} -gt 0 ]; then
     echo "    ${missing[*]}" >&2
     echo "  install them with:  sudo apt-get install ${missing[*]}" >&2
     echo "  (continuing: the parts that need them - windows under Xvfb, offscreen OpenGL - will fail)" >&2
+  fi
+fi
+
+# The online session's web libraries (jsPsych 8 and its plugins, pinned in package-lock.json),
+# installed again only when the lock file changes.
+if [ -f package-lock.json ]; then
+  npm_want=$(sha256sum package-lock.json | cut -c1-16)
+  if [ ! -f node_modules/.vrc-installed ] || [ "$(cat node_modules/.vrc-installed)" != "$npm_want" ]; then
+    if command -v npm >/dev/null 2>&1; then
+      echo "setup: installing the online session's web libraries (npm ci)"
+      npm ci --no-audit --no-fund --loglevel=error
+      echo "$npm_want" > node_modules/.vrc-installed
+    else
+      echo "setup: npm is missing, so \`vrc online build\` cannot bundle jsPsych (install nodejs and npm)" >&2
+    fi
   fi
 fi
 

@@ -52,6 +52,8 @@ STATE_BITS = {
     "red_card": 0x80000,
 }
 
+DEFAULT_GOAL_WIDTH = 14.02   # rcssserver's server_param goal_width (m)
+
 STAMINA_FIELDS = ["stamina", "effort", "recovery", "capacity"]
 
 KICK_DTYPE = np.dtype([("frame", "i4"), ("time", "i4"), ("slot", "i2"), ("side", "U1"),
@@ -129,6 +131,17 @@ class Game:
     half_time_frame: int = -1
 
     # -- convenience -------------------------------------------------------------------
+    @property
+    def goal_width(self) -> float:
+        """Metres between the goal posts: the log's server parameter ``goal_width`` (rcssserver
+        can be started with another), else rcssserver's default 14.02 m. The selection, the
+        clips, the stills, the 2D plots and the live viewer all draw and score with it."""
+        try:
+            w = float((self.server_param or {}).get("goal_width", DEFAULT_GOAL_WIDTH))
+        except (TypeError, ValueError):
+            return DEFAULT_GOAL_WIDTH
+        return w if np.isfinite(w) and w > 0 else DEFAULT_GOAL_WIDTH
+
     @property
     def n_frames(self) -> int:
         return int(self.time.shape[0])

@@ -21,7 +21,9 @@ from stimuli.errors import StimuliError
 
 FIELDS = ("time", "cycle", "players", "joint_names", "joints", "root", "heading", "head_yaw",
           "ball", "ball_radius", "kicks", "condition", "segment_names", "segment_joints",
-          "segment_size", "stamina")
+          "segment_size", "stamina", "present")
+#: Fields a file may lack (written by older versions): their defaults when loaded.
+OPTIONAL = ("present",)
 REQUIRED_JOINTS = ("pelvis", "head", "l_hip", "l_knee", "l_ankle", "l_toe", "r_hip", "r_knee",
                    "r_ankle", "r_toe")
 
@@ -36,7 +38,10 @@ class Motion:
     ``ball`` (F, 3); ``ball_radius``; ``kicks`` (K, 4) int rows (contact frame, player index,
     foot 0=left 1=right, log cycle); ``condition``; ``segment_names`` (B,),
     ``segment_joints`` (B, 2) joint indices (box from joint a to joint b), ``segment_size``
-    (B, 2) box width (across the body) and depth, m; ``stamina`` (F, P) in [0, 1].
+    (B, 2) box width (across the body) and depth, m; ``stamina`` (F, P) in [0, 1];
+    ``present`` (F, P) bool: the player is on the field (a disconnected player, state 0 in
+    the log, is absent: not drawn, and left out of the fidelity figures; files without it
+    load as present throughout).
     """
 
     time: np.ndarray
@@ -55,6 +60,11 @@ class Motion:
     segment_joints: np.ndarray
     segment_size: np.ndarray
     stamina: np.ndarray
+    present: np.ndarray = None
+
+    def __post_init__(self):
+        if self.present is None:
+            self.present = np.ones(np.shape(self.root)[:2], bool)
 
     # -- shape ---------------------------------------------------------------------------
     @property
@@ -97,10 +107,10 @@ class Motion:
             raise StimuliError(f"{path}: no such motion file")
         try:
             with np.load(path, allow_pickle=False) as z:
-                missing = [f for f in FIELDS if f not in z.files]
+                missing = [f for f in FIELDS if f not in z.files and f not in OPTIONAL]
                 if missing:
                     raise StimuliError(f"{path}: not a motion file: missing {', '.join(missing)}")
-                d = {f: z[f] for f in FIELDS}
+                d = {f: z[f] for f in FIELDS if f in z.files}
         except (ValueError, OSError, EOFError) as exc:
             raise StimuliError(f"{path}: cannot read the motion .npz ({exc})") from None
         d["ball_radius"] = float(d["ball_radius"])
@@ -114,7 +124,7 @@ class Motion:
         f, p = self.time.shape[0], self.players.shape[0]
         j = self.joint_names.shape[0]
         want = {"cycle": (f,), "joints": (f, p, j, 3), "root": (f, p, 2), "heading": (f, p),
-                "head_yaw": (f, p), "ball": (f, 3), "stamina": (f, p),
+                "head_yaw": (f, p), "ball": (f, 3), "stamina": (f, p), "present": (f, p),
                 "segment_joints": (self.segment_names.shape[0], 2),
                 "segment_size": (self.segment_names.shape[0], 2)}
         for name, shape in want.items():

@@ -81,11 +81,7 @@ def plot_window(game: Game, start_cycle: int, cycles: int = defaults.CYCLES, *,
     fig = Figure(figsize=size, dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_axes([0.02, 0.06, 0.96, 0.86])
-    try:
-        goal_width = float((game.server_param or {}).get("goal_width", defaults.GOAL_WIDTH))
-    except (TypeError, ValueError):
-        goal_width = defaults.GOAL_WIDTH
-    draw_pitch(ax, goal_width)
+    draw_pitch(ax, game.goal_width)
 
     ball = game.ball[frames, :2].astype(float)
     pos = game.pos[frames].astype(float)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stimuli.digest import sha256_file  # noqa: F401  (re-exported; the one helper is stimuli.digest)
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 
@@ -178,14 +179,6 @@ class VideoWriter:
             self.close()
         else:
             self.abort()
-
-
-def sha256_file(path, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(chunk), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def probe(path) -> dict:

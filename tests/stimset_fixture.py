@@ -1,7 +1,7 @@
 """Stimulus sets for the session tests: ONE place, so the builder can be switched here.
 
 :func:`make_stimulus_set` builds a real set with the rendering engineer's builder
-(``stimuli.build.build_stimulus_set`` on the bundled logs data/logs, 320x180, ``frames`` frames
+(``stimuli.stimset.build_stimulus_set`` on the bundled logs data/logs, 320x180, ``frames`` frames
 per clip = 2 x cycles, at least 40) once per test process and copies it where a test wants it
 (optionally only the first ``n_sequences`` sequences, with the manifest cut to match).
 :func:`make_synthetic_set` writes a set without the renderer (real H.264 MP4 files of drifting
@@ -116,11 +116,14 @@ def make_stimulus_set(out_dir: Path | str, *, frames: int = 40,
         src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / "set"
         # In a child process: the renderer's OpenGL (EGL) context must not share a process with
         # the PsychoPy windows of the tests (GLX), or those fail to set up.
-        code = ("import sys; from pathlib import Path; from stimuli.build import build_stimulus_set; "
+        code = ("import sys; from pathlib import Path; from stimuli.stimset import build_stimulus_set; "
                 "build_stimulus_set(sorted(Path('data/logs').glob('*.rcg.gz')), sys.argv[1], "
                 f"cycles={key[0]}, resolution={tuple(resolution)!r}, jobs=2, progress=False)")
-        subprocess.run([sys.executable, "-c", code, str(src)], cwd=ROOT, check=True,
-                       capture_output=True, timeout=900)
+        res = subprocess.run([sys.executable, "-c", code, str(src)], cwd=ROOT,
+                             capture_output=True, text=True, timeout=900)
+        if res.returncode:     # say why: the child's stderr, not only its exit status
+            raise RuntimeError(f"building the test stimulus set failed (exit {res.returncode}):"
+                               f"\n{res.stderr[-4000:]}")
         _BUILT[key] = src
     out = Path(out_dir)
     shutil.copytree(_BUILT[key], out)

@@ -55,7 +55,8 @@ def test_loads_main_trials_and_drops_practice(data, teams):
 @pytest.mark.parametrize("column,value,expect", [
     ("condition", "slow", "unknown condition 'slow'"),
     ("team_b", "Nobody", "team_b 'Nobody' is not a team"),
-    ("grade_a", "13", "grade_a = '13'; expected a number from 0 to 12"),
+    ("grade_a", "13", "grade_a = '13'; expected a whole number from 0 to 12"),
+    ("grade_a", "6.5", "grade_a = '6.5'; expected a whole number from 0 to 12"),
     ("grade_b", "-1", "grade_b = '-1'"),
     ("grade_b", "x", "grade_b = 'x'"),
     ("choice", "C", "choice 'C'"),
@@ -220,7 +221,8 @@ def test_recorded_ranks_that_differ_are_noted(data, teams, tmp_path):
     td = load_trials(data, read_teams_csv(other))
     assert any("differ from" in n and str(other) in n for n in td.notes)
     notes = load_trials(data, read_teams_csv(teams)).notes
-    assert notes == ["simulated observers (column simulated = 1), not people: sim01, sim02, sim03"]
+    assert not any("differ from" in n for n in notes)
+    assert "simulated observers (column simulated = 1), not people: sim01, sim02, sim03" in notes
 
 
 def test_row_cut_short_is_named(data, teams):

@@ -71,8 +71,8 @@ def test_report_md_and_html(report):
         assert "75.1 %" in text and "r = .51" in text and "F(3, 21) = 3.28, p = .041" in text
         assert "sim04" in text and "Sopra1" in text and "34:00" in text   # standings like Table 1
     assert sentence in md
-    assert html.count("data:image/png;base64,") == 3
-    for stem in ("figure6", "grades_by_team", "grade_vs_skill"):
+    assert html.count("data:image/png;base64,") == 4
+    for stem in ("figure6", "grades_by_team", "grade_vs_skill", "interaction"):
         assert (report / "figures" / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
         assert b"<svg" in (report / "figures" / f"{stem}.svg").read_bytes()[:1000]
         assert f"figures/{stem}.png" in md
@@ -160,3 +160,105 @@ def test_analyze_with_stimulus_set_uses_its_design(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "d2"), "--stimuli", str(s), "--out", str(tmp_path / "o3")]) == 0
     md = (tmp_path / "o3" / "report.md").read_text()
     assert "| rank | team | games | W | D | L | points | goals |" in md and "| 1 | Sopra1 | 3 | 3 | 0 | 0 | 9 | 10:00 |" in md
+
+
+# --- the factorial analysis follows the study's features --------------------------------------
+
+def _conds(**cam):
+    """The paper's four conditions with a camera per condition (the features of a study)."""
+    return [{"name": c, **defaults.CONDITION_FEATURES[c], "camera": cam.get(c, "corner")}
+            for c in defaults.CONDITIONS]
+
+
+def _sessions_with_study(tmp_path, conditions):
+    (tmp_path / "teams.csv").write_text(TEAMS)
+    d = tmp_path / "d"
+    assert main(["simulate", str(d), "-n", "3", "--teams", str(tmp_path / "teams.csv"), "--seed", "2"]) == 0
+    for sp in d.glob("*/session.json"):
+        s = json.loads(sp.read_text())
+        s["study"] = {"name": "t", "conditions": conditions}
+        sp.write_text(json.dumps(s))
+    return d
+
+
+def test_no_full_crossing_gets_no_factorial_and_says_why(tmp_path):
+    d = _sessions_with_study(tmp_path, _conds(both="top"))
+    assert main(["analyze", str(d), "--teams", str(tmp_path / "teams.csv"), "--out", str(tmp_path / "o")]) == 0
+    r = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert "factorial" not in r and "interaction" not in r["figures"]
+    fd = r["factorial_design"]
+    assert not fd["crossed"] and fd["features_from"].endswith("session.json")
+    assert "run (2) x kick (2) x camera (2) would need 8 conditions" in fd["reason"]
+    md = (tmp_path / "o" / "report.md").read_text()
+    assert "## Factorial repeated-measures ANOVA" in md and f"No factorial analysis: {fd['reason']}" in md
+    assert r["anova"]["ddof1"] == 3            # the one-way ANOVA is unchanged
+
+
+def test_features_that_change_together_make_one_factor_in_the_report(tmp_path):
+    # "2D top vs 3D corner view" x "no animation vs both": run and kick change together
+    conds = [{"name": c, "run": c in ("run", "both"), "kick": c in ("run", "both"),
+              "camera": "top" if c in ("none", "run") else "corner"} for c in defaults.CONDITIONS]
+    d = _sessions_with_study(tmp_path, conds)
+    assert main(["analyze", str(d), "--teams", str(tmp_path / "teams.csv"), "--out", str(tmp_path / "o")]) == 0
+    r = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert list(r["factorial"]) == ["run+kick", "camera", "run+kick:camera"]
+    assert r["factorial_design"]["labels"]["kick"] == "run+kick off, camera corner"
+    for e in r["factorial"].values():
+        assert e["ddof1"] == 1 and e["ddof2"] == 2 and set(e) >= {"F", "p_unc", "ges", "pes"}
+    md = (tmp_path / "o" / "report.md").read_text()
+    assert "run+kick stands for run and kick" in md and "figures/interaction.png" in md
+    # sessions whose studies make different designs of the same conditions: one-way ANOVA only
+    sp = d / "sim02" / "session.json"
+    s = json.loads(sp.read_text())
+    s["study"]["conditions"][0]["camera"] = "broadcast"
+    sp.write_text(json.dumps(s))
+    assert main(["analyze", str(d), "--teams", str(tmp_path / "teams.csv"), "--out", str(tmp_path / "o2")]) == 0
+    r = json.loads((tmp_path / "o2" / "results.json").read_text())
+    assert "factorial" not in r and "different designs" in r["factorial_design"]["reason"]
+    assert "sim02" in r["factorial_design"]["reason"] and r["anova"]["ddof1"] == 3
+
+
+def test_manifest_study_gives_the_features(tmp_path):
+    s = _stimulus_set(tmp_path / "set")
+    m = json.loads((s / "manifest.json").read_text())
+    m["settings"] = {"study": {"conditions": _conds(both="top")}, "conditions": list(defaults.CONDITIONS)}
+    (s / "manifest.json").write_text(json.dumps(m))
+    assert main(["simulate", str(tmp_path / "d"), "-n", "2", "--stimuli", str(s)]) == 0
+    for sp in (tmp_path / "d").glob("*/session.json"):      # sessions of before study files
+        sp.write_text(json.dumps({k: v for k, v in json.loads(sp.read_text()).items() if k != "study"}))
+    assert main(["analyze", str(tmp_path / "d"), "--stimuli", str(s), "--out", str(tmp_path / "o")]) == 0
+    fd = json.loads((tmp_path / "o" / "results.json").read_text())["factorial_design"]
+    assert not fd["crossed"] and "settings.study" in fd["features_from"]
+
+
+@pytest.mark.parametrize("conds, factorial", [
+    # 3 conditions (one factor, fps): the one-way ANOVA with df 2 only
+    ([{"name": f"fps{f}", "run": True, "kick": True, "fps": f} for f in (7, 12, 20)], None),
+    # 2 conditions: the paired comparison
+    ([{"name": "still", "run": False, "kick": False}, {"name": "moving", "run": True, "kick": True}], None),
+    # 2 x 3 (running x fps): the factorial ANOVA with GG-corrected df for fps and the interaction
+    ([{"name": f"{'r' if r else 's'}{f}", "run": r, "kick": False, "fps": f}
+      for r in (False, True) for f in (7, 12, 20)], ["run", "fps", "run:fps"]),
+])
+def test_any_number_of_conditions_from_the_study(tmp_path, conds, factorial):
+    from analysis.load import read_teams_csv
+    from analysis.report import analyze
+    from analysis.simulate import simulate_sessions
+
+    (tmp_path / "teams.csv").write_text(TEAMS)
+    ranks = read_teams_csv(tmp_path / "teams.csv")
+    simulate_sessions(tmp_path / "d", 4, ranks, seed=5, study={"name": "t", "conditions": conds})
+    r = analyze(tmp_path / "d", ranks, tmp_path / "o")
+    k, names = len(conds), [c["name"] for c in conds]
+    assert r["design"]["conditions"] == names and list(r["condition_means"]) == names
+    assert (r["anova"]["ddof1"], r["anova"]["ddof2"]) == (k - 1, 3 * (k - 1))
+    assert len(r["posthoc"]) == k * (k - 1) // 2
+    md = (tmp_path / "o" / "report.md").read_text()
+    assert f"One within factor with {k} levels" in md
+    if factorial is None:
+        assert "factorial" not in r and f"No factorial analysis: {r['factorial_design']['reason']}" in md
+        assert "interaction" not in r["figures"]
+    else:
+        assert list(r["factorial"]) == factorial
+        assert r["factorial"]["fps"]["ddof1"] == 2 and r["factorial"]["fps"]["eps_gg"] <= 1
+        assert (tmp_path / "o" / "figures" / "interaction.png").read_bytes()[:4] == b"\x89PNG"

@@ -20,6 +20,15 @@ def test_animate_then_fidelity(data_logs, tmp_path, capsys):
     rc = main(["stimuli", "fidelity", str(out), "--log", str(data_logs / LOG)])
     text = capsys.readouterr().out
     assert rc == 0 and "all limits hold" in text
+    assert "stance-foot sliding (cm/frame): median" in text and "p95" in text and "p99" in text
+    # the running condition: the tail of the sliding is printed and within its limits
+    run = tmp_path / "run.npz"
+    assert main(["stimuli", "animate", str(data_logs / LOG), "--start", "2000", "--cycles",
+                 "60", "--condition", "run", "--out", str(run)]) == 0
+    capsys.readouterr()
+    assert main(["stimuli", "fidelity", str(run), "--log", str(data_logs / LOG)]) == 0
+    text = capsys.readouterr().out
+    assert "slide_cm_p95" in text and "(limit 3.0)" in text and "slide_cm_p99" in text
     rc = main(["stimuli", "fidelity", str(out), "--json"])
     assert rc == 0 and '"failed": []' in capsys.readouterr().out
 

@@ -2,6 +2,10 @@
 the bundled logs, from a 1-vs-1 log and from the 11-vs-11 log, in all four conditions."""
 from __future__ import annotations
 
+import numpy as np
+import pytest
+
+from conftest import DATA_LOGS
 from stimuli.animation import CONDITIONS, animate, fidelity
 from stimuli.attacks import select_sequences
 from stimuli.rcg import read_game, read_games
@@ -24,7 +28,10 @@ def _assert_limits(cases):
             fig = fidelity.measure(m, g)
             assert fidelity.check(fig) == [], (g.path, sid, start, cond, fig)
             for k in fidelity.LIMITS:
-                worst[k] = max(worst.get(k, 0.0), fig[k])
+                worst[k] = max(worst.get(k, 0.0), fig.get(k, 0.0))
+            if cond in ("run", "both"):
+                # planted feet: the tail of the sliding too, not only its median
+                assert fig["slide_cm_p95"] <= 3.0 and fig["slide_cm_p99"] <= 8.0, (sid, cond, fig)
             if cond in ("kick", "both"):
                 assert fig["kicks"] > 0
             if cond == "both":
@@ -82,12 +89,54 @@ def test_the_checks_catch_violations(data_logs):
     assert fidelity.measure(m, g)["slide_cm_median"] < 2.0 < fidelity.measure(none, g)["slide_cm_median"]
 
 
-def test_a_whole_game_as_one_motion(data_logs):
-    """Every limit over a whole bundled game (6000 cycles) animated in one piece: a foul whose
-    free kick moves the kicker in the kick's cycle, sprints out of kicks and kick-offs."""
-    g = read_game(data_logs / "g02_Passer_0-vs-HELIOS_base_49.rcg.gz")
+@pytest.mark.parametrize("log", sorted(p.name for p in DATA_LOGS.glob("*.rcg.gz")))
+def test_a_whole_game_as_one_motion(data_logs, log):
+    """Every limit over a whole bundled game (6000 cycles) animated in one piece, and over
+    each of its 20 s windows: fouls whose free kick moves the kicker in the kick's cycle,
+    sprints out of kicks and kick-offs, dashes from standstill, sharp turns."""
+    g = read_game(data_logs / log)
     first = int(g.time[g.cycle_frames()][0])
     for cond in ("both", "run"):
         m = animate(g, first, g.last_cycle - first + 1, cond)
         fig = fidelity.measure(m, g)
         assert fidelity.check(fig) == [], (cond, fig)
+        assert fig["slide_cm_p95_window_max"] <= 3.0 and fig["slide_cm_p99_window_max"] <= 8.0
+
+
+def test_the_eleven_vs_eleven_game_as_one_motion(shared_logs):
+    g = read_game(shared_logs / ELEVEN)
+    first = int(g.time[g.cycle_frames()][0])
+    for cond in ("both", "run"):
+        m = animate(g, first, g.last_cycle - first + 1, cond)
+        fig = fidelity.measure(m, g)
+        assert fidelity.check(fig) == [], (cond, fig)
+        assert fig["slide_cm_p99_window_max"] <= 8.0 and fig["slide_frames_checked"] > 10 ** 5
+
+
+BENEARLE = "benearle-sysc5103/incomplete.rcg.gz"   # a public log: 10 players disconnect at the end
+
+
+def test_players_who_leave_the_field_are_absent_not_frozen(shared_logs):
+    """The players of this log disconnect one by one from cycle 838 (state 0; rcssserver
+    puts them beside the pitch): absent frames are marked, count in no figure (the root
+    used to be metres off the log there), and are not drawn."""
+    from stimuli.render.renderer import clip_geometry
+
+    g = read_game(shared_logs / BENEARLE)
+    m = animate(g, 748, 200, "both")
+    assert m.present[0].all() and not m.present[-1].all()
+    gone = ~m.present
+    assert 0 < gone.sum() < gone.size
+    fig = fidelity.measure(m, g)
+    assert fig["absent_player_frames"] == int(gone.sum())
+    assert fidelity.check(fig) == [] and fig["root_error_cm_max"] <= 1e-3
+    # a player is absent from the first frame whose cycle (or one of its two) he is gone
+    cf = g.cycle_frames()
+    slot = {f"{s}{u}": i for i, (s, u) in enumerate([(s, u) for s in "lr" for u in range(1, 12)])}
+    for p, pid in enumerate(m.players.tolist()):
+        here = g.state[cf][np.searchsorted(g.time[cf], m.cycle[::2].astype(int)), slot[pid]] != 0
+        assert np.array_equal(m.present[::2, p], here)
+    boxes, _ = clip_geometry(m)
+    b = len(m.segment_names)
+    sizes = np.abs(boxes[..., 3:12]).sum(-1).reshape(m.n_frames, m.n_players, b)
+    assert (sizes[gone] == 0).all() and (sizes[~gone] > 0).all()

@@ -249,3 +249,34 @@ def test_paths_are_read(games, data_logs):
         select_sequences([games[0], games[0]])
     with pytest.raises(StimuliError, match="no games"):
         select_sequences([])
+
+
+def test_windows_where_players_leave_the_field_come_last(shared_logs):
+    """A public log whose players disconnect near the end (state 0 from about cycle 830): windows that
+    span a disconnect count the changes; the selector takes one without any where it can and
+    says so in roster_changes (and a warning) where it cannot."""
+    import dataclasses
+
+    g = read_game(shared_logs / "benearle-sysc5103/incomplete.rcg.gz")
+    w = score_windows(g, 200)
+    assert (w.loc[w["start_cycle"] + 200 > 900, "roster_changes"] > 0).all()
+    assert (w.loc[(w["start_cycle"] > 50) & (w["end_cycle"] < 800), "roster_changes"] == 0).all()
+    first = select_sequences([g])
+    assert list(first.table.columns) == SELECTION_COLUMNS
+    assert (first.table["roster_changes"] == 0).all() and not first.warnings
+    # a player leaving (and coming back) inside the chosen window: another window is chosen
+    row = first.table.iloc[0]
+    cf = g.cycle_frames()
+    state = g.state.copy()
+    mid = cf[(g.time[cf] > row.start_cycle + 50) & (g.time[cf] < row.start_cycle + 70)]
+    slot = int(np.flatnonzero(state[mid[0]] != 0)[0])
+    state[mid, slot] = 0
+    again = select_sequences([dataclasses.replace(g, state=state)])
+    pick = again.table[again.table["attacker"] == row.attacker].iloc[0]
+    assert pick.roster_changes == 0 and pick.start_cycle != row.start_cycle
+    # ... and where every window has one, it says so
+    every = g.state.copy()
+    every[cf[(g.time[cf] % 100) == 50], slot] = 0
+    forced = select_sequences([dataclasses.replace(g, state=every)])
+    assert (forced.table["roster_changes"] > 0).all()
+    assert any("players leave or join" in x for x in forced.warnings)

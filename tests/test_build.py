@@ -13,9 +13,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from stimuli.build import CONDITIONS, build_stimulus_set, verify_stimulus_set
+from stimuli.stimset import CONDITIONS, build_stimulus_set, verify_stimulus_set
 from stimuli.errors import StimuliError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,3 +174,25 @@ def test_dask_executor_gives_the_same_clips(built, tmp_path):
     with pytest.raises(StimuliError, match="cannot connect"):
         build_stimulus_set(LOGS, tmp_path / "d2", cycles=20, resolution=(320, 180),
                            progress=False, executor="dask://127.0.0.1:9", conditions=("none",))
+
+
+@pytest.mark.gl
+def test_fps_renders_the_motion_at_k_over_fps(built, tmp_path):
+    """--fps 7 (the paper's rate): 20 cycles = 2 s = 14 frames; frame 0 shows what frame 0 of
+    the 20 fps clip shows (the same instant of the same motion)."""
+    from stimuli.video import frame_at
+    out = tmp_path / "f7"
+    m = build_stimulus_set(LOGS, out, cycles=20, resolution=(320, 180), fps=7, progress=False,
+                           jobs=2, conditions=("both",))
+    assert verify_stimulus_set(out) == []
+    s = m["settings"]
+    assert (s["fps"], s["frames"], s["frames_per_cycle"]) == (7, 14, 0.7)
+    assert s["study"]["render"]["fps"] == 7 and s["conditions"] == ["both"]
+    for c in m["clips"]:
+        assert (c["fps"], c["frames"], c["duration_s"]) == (7, 14, 2.0)
+    c20 = {c["file"]: c for c in built[1]["clips"]}
+    clip = m["clips"][0]
+    a = frame_at(out / clip["file"], 0).astype(int)
+    b = frame_at(built[0] / clip["file"], 0).astype(int)
+    assert np.abs(a - b).mean() < 2.0                        # the same picture (codec noise only)
+    assert clip["frames_sha256"] != c20[clip["file"]]["frames_sha256"]

@@ -49,3 +49,72 @@ def test_bad_practice_counts(sset):
         make_trials(sset, "P01", 1, practice=49)
     with pytest.raises(SessionError, match="0 or more"):
         make_trials(sset, "P01", 1, practice=-1)
+
+
+# --- the design follows the set's study ---------------------------------------------------------
+def _with_study(folder, conditions, session=None):
+    """Give a synthetic set a study of ``conditions`` (a subset of its clips' conditions)."""
+    import json
+    man = json.loads((folder / "manifest.json").read_text())
+    man["settings"]["study"] = {
+        "name": "t", "conditions": [{"name": n, "run": n in ("run", "both"),
+                                     "kick": n in ("kick", "both"), "camera": "corner",
+                                     "fps": 20, "view_span": None} for n in conditions],
+        "session": session or {}}
+    man["settings"]["conditions"] = list(conditions)
+    man["clips"] = [c for c in man["clips"] if c["condition"] in conditions]
+    (folder / "manifest.json").write_text(json.dumps(man))
+    return folder
+
+
+def test_an_old_set_means_the_papers_study(sset):
+    from experiment.design import apply_study
+    from experiment.session import SessionConfig
+    assert "study" not in sset.manifest["settings"]       # format_version 1, as before studies
+    st = sset.study
+    assert [c["name"] for c in st["conditions"]] == ["none", "run", "kick", "both"]
+    cfg = apply_study(SessionConfig(stimuli=sset.folder, participant="P01"), st)
+    assert (cfg.practice, cfg.break_every) == (10, 16)
+    from experiment.study import anchors, grade_range
+    assert grade_range(st) == (0, 12)
+    assert anchors(st, {"anchor_low": "lo", "anchor_high": "hi"}) == ("lo", "hi")
+
+
+def test_trials_are_sequences_times_the_studys_conditions(tmp_path):
+    from experiment.design import apply_study
+    from experiment.session import SessionConfig
+    from experiment.study import anchors, grade_range, simulated_condition_effect
+    folder = _with_study(make_stimulus_set(tmp_path / "s", frames=4, n_sequences=3),
+                         ["none", "kick", "both"],
+                         {"practice": 2, "break_every": 4, "grade_min": 1, "grade_max": 7,
+                          "anchor_low": "weak", "anchor_high": None})
+    s3 = load_stimulus_set(folder)
+    trials, _ = make_trials(s3, "P01", 7, practice=2)
+    main = [t for t in trials if t.phase == "main"]
+    assert len(main) == 3 * 3 and {t.condition for t in main} == {"none", "kick", "both"}
+    st = s3.study
+    cfg = apply_study(SessionConfig(stimuli=folder, participant="P01"), st)
+    assert (cfg.practice, cfg.break_every) == (2, 4)
+    cfg = apply_study(SessionConfig(stimuli=folder, participant="P01", practice=0,
+                                    break_every=0), st)
+    assert (cfg.practice, cfg.break_every) == (0, 0)       # the command line wins
+    assert grade_range(st) == (1, 7)
+    assert anchors(st, {"anchor_low": "lo", "anchor_high": "hi"}) == ("weak", "hi")
+    assert simulated_condition_effect(st) == {"none": -0.3, "kick": -0.18, "both": 0.3}
+
+
+def test_a_set_missing_a_clip_of_its_study_is_refused(tmp_path):
+    import json
+    folder = _with_study(make_stimulus_set(tmp_path / "s", frames=4, n_sequences=2),
+                         ["none", "both"])
+    man = json.loads((folder / "manifest.json").read_text())
+    man["clips"] = man["clips"][1:]
+    (folder / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(SessionError, match=r"no clip for s01/none; expected one clip per sequence "
+                                           r"in each of the study's conditions \(none, both\)"):
+        make_trials(load_stimulus_set(folder), "P01", 7, practice=0)
+    # a clip of a condition the study does not have
+    man["settings"]["study"]["conditions"] = man["settings"]["study"]["conditions"][:1]
+    (folder / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(SessionError, match="condition 'both', expected one of none"):
+        load_stimulus_set(folder)

@@ -196,12 +196,12 @@ def test_slow_reader_gets_the_newest_frame(shared_logs, game11):
 
     ctx = mp.get_context("spawn")
     buf = LatestBuffer(STATE_DTYPE)
-    control, stop, ready = ctx.Queue(), ctx.Event(), ctx.Queue()
+    control, child = ctx.Pipe()
     spec = {"log": str(shared_logs / LOG11), "start": 4000, "speed": 1.0}
-    p = ctx.Process(target=run_pipeline, args=(spec, buf.name, control, stop, ready))
+    p = ctx.Process(target=run_pipeline, args=(spec, buf.name, child))
     p.start()
     try:
-        assert ready.get(timeout=120) == "ok"
+        assert control.poll(120) and control.recv() == "ok"
         t_end = time.monotonic() + 30
         while buf.sequence == 0 and time.monotonic() < t_end:
             time.sleep(0.05)
@@ -219,13 +219,13 @@ def test_slow_reader_gets_the_newest_frame(shared_logs, game11):
         elapsed = reads[-1][0] - reads[0][0]
         assert abs((steps[-1] - steps[0]) - elapsed / 0.1) <= 10
         assert (np.diff(steps) > 0).all()
-        control.put(("condition", "kick"))
+        control.send(("condition", "kick"))
         t_end = time.monotonic() + 10
         while time.monotonic() < t_end and buf.read()[1]["condition"] != CONDITIONS.index("kick"):
             time.sleep(0.05)
         assert buf.read()[1]["condition"] == CONDITIONS.index("kick")
     finally:
-        stop.set()
+        control.send(("stop",))
         p.join(timeout=20)
         buf.close()
     assert p.exitcode == 0
@@ -238,14 +238,38 @@ def test_pipeline_process_reports_bad_input(tmp_path):
 
     ctx = mp.get_context("spawn")
     buf = LatestBuffer(STATE_DTYPE)
-    control, stop, ready = ctx.Queue(), ctx.Event(), ctx.Queue()
+    control, child = ctx.Pipe()
     p = ctx.Process(target=run_pipeline,
-                    args=({"log": str(tmp_path / "none.rcg")}, buf.name, control, stop, ready))
+                    args=({"log": str(tmp_path / "none.rcg")}, buf.name, child))
     p.start()
     try:
-        msg = ready.get(timeout=120)
-        assert "no such file" in msg
+        assert control.poll(120)
+        assert "no such file" in control.recv()
     finally:
-        stop.set()
         p.join(timeout=20)
+        buf.close()
+    assert p.exitcode == 0
+
+
+def test_pipeline_process_ends_when_the_viewer_is_gone(shared_logs):
+    """The viewer's end of the pipe closing (the viewer killed, however) ends the process."""
+    import multiprocessing as mp
+
+    from stimuli.live.animator import run_pipeline
+
+    ctx = mp.get_context("spawn")
+    buf = LatestBuffer(STATE_DTYPE)
+    control, child = ctx.Pipe()
+    p = ctx.Process(target=run_pipeline,
+                    args=({"log": str(shared_logs / LOG11), "start": 100}, buf.name, child))
+    p.start()
+    child.close()
+    try:
+        assert control.poll(120) and control.recv() == "ok"
+        control.close()
+        p.join(timeout=20)
+        assert p.exitcode == 0
+    finally:
+        if p.is_alive():
+            p.kill()
         buf.close()

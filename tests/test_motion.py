@@ -80,3 +80,15 @@ def test_left_is_left_as_the_monitor_shows_it(motion):
     for a, b in (("l_hip", "r_hip"), ("l_shoulder", "r_shoulder")):
         d = motion.joint(a)[..., :2] - motion.joint(b)[..., :2]
         assert ((d * left).sum(-1) > 0.1).mean() > 0.99
+
+
+def test_files_without_presence_load_as_present(motion, tmp_path):
+    """Motion files of older versions lack ``present``: every player counts as on the field."""
+    arrays = {f: np.asarray(getattr(motion, f)) for f in FIELDS if f != "present"}
+    np.savez(tmp_path / "old.npz", **arrays)
+    back = Motion.load(tmp_path / "old.npz")
+    assert back.present.shape == back.root.shape[:2] and back.present.all()
+    arrays["present"] = np.ones((3, 2), bool)
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(StimuliError, match="present has shape"):
+        Motion.load(tmp_path / "bad.npz")

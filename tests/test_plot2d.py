@@ -75,3 +75,20 @@ def test_plot_selection_one_png_per_sequence(game, tmp_path):
     paths = plot_selection(sel, [game], tmp_path / "plots")
     assert [p.name for p in paths] == [f"{s}.png" for s in sel.table["sequence_id"]]
     assert all(Image.open(p).size == (1000, 700) for p in paths)
+
+
+def test_the_goals_are_drawn_as_wide_as_the_log_says(game):
+    """The goal rectangles take the game's goal width (server parameter goal_width)."""
+    import dataclasses
+
+    from matplotlib.patches import Rectangle
+
+    def goal_heights(g):
+        fig = plot_window(g, 1000, 50)
+        return sorted({round(p.get_height(), 3) for p in fig.axes[0].patches
+                       if isinstance(p, Rectangle) and p.get_facecolor()[:3] != (1, 1, 1)
+                       and abs(p.get_width() - 1.5) < 1e-9})
+
+    assert goal_heights(game) == [14.02]
+    wide = dataclasses.replace(game, server_param={**game.server_param, "goal_width": 20.0})
+    assert goal_heights(wide) == [20.0]

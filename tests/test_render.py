@@ -35,7 +35,7 @@ def _motion(cycles=20, condition="both", start=START):
 def _subset(motion, players):
     """The same real motion with only some players (by index)."""
     d = dict(vars(motion))
-    for k in ("joints", "root", "heading", "head_yaw", "stamina"):
+    for k in ("joints", "root", "heading", "head_yaw", "stamina", "present"):
         d[k] = np.asarray(d[k])[:, players]
     d["players"] = np.asarray(motion.players)[players]
     d["kicks"] = np.zeros((0, 4), np.int64)
@@ -292,3 +292,54 @@ def test_bodies_are_not_mirrored_in_the_world_frame():
     h = np.radians(m.heading)
     left = np.stack([np.sin(h), np.cos(h)], -1)      # world left of log heading h
     assert (np.sum(side * left, -1) > 0).mean() > 0.99
+
+
+def _render_shadow_close():
+    """One player seen from straight above, close, with and without him: the ground's
+    darkening ratio (H, W), and where his body is not (nor a pixel beside it)."""
+    from stimuli.render.renderer import Renderer, rgb
+    m = _motion(cycles=2)
+    one, none = _subset(m, [3]), _subset(m, [])
+    none.ball = one.ball = np.asarray(m.ball) + [0.0, 0.0, -50.0]
+    x, y = np.asarray(one.root)[0, 0]
+    spec = f"free:{x + 0.4},{y + 0.4},14,{x + 0.4},{y + 0.41},0,12"
+    r = Renderer(480, 270)
+
+    def shot(motion):
+        return rgb(next(iter(r.frames(motion, spec, "l", frames=[0]))), 480, 270).astype(float)
+
+    img, empty = shot(one), shot(none)
+    r.p_shadow["u_strength"].value = 0.0                       # the body alone
+    body = np.abs(shot(one) - empty).sum(-1) > 0
+    body[1:] |= body[:-1]
+    body[:-1] |= body[1:]
+    body[:, 1:] |= body[:, :-1]
+    body[:, :-1] |= body[:, 1:]
+    ratio = ((img + 1) / (empty + 1)).mean(-1)
+    return ratio, ~body
+
+
+@pytest.mark.gl
+def test_shadows_are_soft_without_jagged_edges(child):
+    """The shadow darkens the ground by at most the shadow strength and fades out smoothly:
+    no step between neighbouring pixels larger than a small fraction of it (a hard shadow
+    polygon steps by the full strength at its edge)."""
+    ratio, ground = child(_render_shadow_close)
+    shade = ground & (ratio < 0.99)
+    assert shade.sum() > 300                                    # there is a shadow
+    assert ratio[shade].min() > 1 - D.SHADOW_STRENGTH - 0.03
+    both = shade[:, 1:] & shade[:, :-1]
+    step = np.abs(np.diff(ratio, axis=1))[both]
+    assert step.max() < 0.25 * D.SHADOW_STRENGTH
+    assert len(np.unique(np.round(ratio[shade], 2))) > 15      # a gradient, not one tone
+
+
+def test_absent_players_have_no_boxes():
+    from stimuli.render.renderer import clip_geometry
+    m = _motion(cycles=4)
+    m.present = m.present.copy()
+    m.present[2:, 1] = False
+    boxes, _ = clip_geometry(m)
+    b = len(m.segment_names)
+    size = np.abs(boxes[..., 3:12]).sum(-1).reshape(m.n_frames, m.n_players, b)
+    assert (size[2:, 1] == 0).all() and (size[:2, 1] > 0).all() and (size[:, 0] > 0).all()

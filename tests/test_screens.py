@@ -25,24 +25,25 @@ def window(xdisplay):
 
 
 def test_clip_frames_shown_and_replay(window, clip40):
-    from experiment import defaults
+    from experiment.player import flips_per_frame
     from experiment.responders import HumanResponder
     from experiment.screens import Display, load_texts
     disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
-    disp.load_clip(clip40)
+    disp.load_clip(clip40, fps=20, frames=40)
+    per = flips_per_frame(0, disp.refresh.hz, 20)
     for viewing in (0, 1, 2):                   # first viewing, then two reviews
         log = disp.play_clip(None, viewing)
-        shown = {round(p * 20) for _, p in log}
-        assert len(shown) >= defaults.MIN_FRAME_SHARE * 40, sorted(shown)
-        assert max(shown) >= 38
-        dur = log[-1][0] - log[0][0]
-        assert 1.7 < dur < 2.6, dur            # native 20 frames per second: 2 s
+        frames = [f.frame for f in log]
+        assert frames[0] == 0 and sorted(set(frames)) == list(range(40)) and frames == sorted(frames)
+        assert all(frames.count(i) == per + sum(f.late for f in log if f.frame == i)
+                   for i in range(40))         # every frame its flips (plus any held late)
     disp.unload_clip()
     disp2 = Display(window, load_texts("de"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"},
                     speed=4.0)
-    disp2.load_clip(clip40)
+    disp2.load_clip(clip40.read_bytes(), fps=20, frames=40)
     log = disp2.play_clip(None, 0)
-    assert log[-1][0] - log[0][0] < 1.0        # --speed 4 plays it in about 0.5 s
+    assert sorted({f.frame for f in log}) == list(range(40))   # --speed 4: still every frame
+    assert len(log) < 40 * per                 # but fewer flips each
     disp2.unload_clip()
 
 

@@ -77,7 +77,34 @@ def _check_rows_against_model(rows, sset, sim_seed=defaults.SIM_SEED):
         assert (r["team_a"], r["team_b"]) == (clip.team_a, clip.team_b)
         assert r["stimulus_sha256"] == clip.sha256 and r["stimulus_file"] == clip.file
         assert int(r["frames_expected"]) == clip.frames
-        assert 0 < int(r["frames_shown"]) <= clip.frames
+        # the frame-locked player shows every frame (a late frame is held, never skipped)
+        assert int(r["frames_shown"]) == clip.frames and int(r["frames_dropped"]) == 0
+        assert int(r["frames_late"]) >= 0 and float(r["max_flip_interval_ms"]) > 0
+        assert float(r["refresh_hz"]) >= 2 * clip.fps
+
+
+def _check_frame_log(folder, rows, interrupted=()):
+    """frames.csv agrees with trials.csv: every trial with a row has its complete frame log
+    (every viewing; first viewing: one line per flip, every frame in order, late as counted);
+    frames of a (trial, run) without a row come only from the ``interrupted`` trials."""
+    from collections import defaultdict
+    with open(folder / "frames.csv", newline="") as fh:
+        frames = list(csv.DictReader(fh))
+    assert list(frames[0]) == list(FRAME_COLUMNS)
+    by = defaultdict(list)
+    for f in frames:
+        by[(f["trial"], f["run"], f["viewing"])].append(f)
+    for r in rows:
+        first = by[(r["trial"], r["run"], "0")]
+        assert [int(f["flip"]) for f in first] == list(range(int(r["flips"])))
+        shown = [int(f["video_frame"]) for f in first]
+        assert shown == sorted(shown) and set(shown) == set(range(int(r["frames_expected"])))
+        assert sum(int(f["late"]) for f in first) == int(r["frames_late"])
+        assert all(int(f["late"]) == int(f["video_frame"] != f["scheduled_frame"]) for f in first)
+        views = {v for (t, ru, v) in by if (t, ru) == (r["trial"], r["run"])}
+        assert views == {str(v) for v in range(int(r["reviews"]) + 1)}, r["trial"]
+    orphans = {(t, ru) for (t, ru, _) in by} - {(r["trial"], r["run"]) for r in rows}
+    assert orphans <= set(interrupted), orphans
 
 
 def test_full_session(full_set, tmp_path, xdisplay):
@@ -117,6 +144,9 @@ def test_full_session(full_set, tmp_path, xdisplay):
     for r in rows[:5]:
         n = len([f for f in first if f["trial"] == r["trial"]])
         assert n == int(r["flips"])
+    _check_frame_log(folder, rows)
+    scr = info["screen"]      # Xvfb has no vsync: the player paces to the nominal 60 Hz
+    assert scr["pacing"] == "vsync" or (scr["pacing"] == "player" and scr["refresh_hz"] == 60)
     with open(folder / "sub-SIM1_task-skill_beh.tsv") as fh:
         tsv = list(csv.DictReader(fh, delimiter="\t"))
     assert len(tsv) == 58 and list(tsv[0]) == list(TRIAL_COLUMNS)
@@ -162,6 +192,9 @@ def test_sigkill_and_resume(full_set, tmp_path, xdisplay):
     assert [r["status"] for r in info["runs"]] == ["killed", "complete"]
     assert info["runs"][1]["first_trial"] == n_before + 1
     _check_rows_against_model(rows, load_stimulus_set(full_set))
+    # the frame log survived the kill: complete for every row; the killed trial's viewings
+    # (if any reached the disk) stay under run 1, its second showing is under run 2
+    _check_frame_log(folder, rows, interrupted={(str(n_before + 1), "1")})
 
 
 def test_escape_confirm_saves_and_quits(small_set, tmp_path, xdisplay):

@@ -74,7 +74,7 @@ def log_viewer(xdisplay, shared_logs):
     from stimuli.live.viewer import Viewer
 
     v = Viewer({"log": str(shared_logs / LOG11), "start": 2000}, size=SIZE,
-               camera="broadcast", sound=True, notice=lambda m: None)
+               camera="broadcast", sound=True, notice=lambda m: None, adaptive=False)
     yield v
     v.close()
 
@@ -162,6 +162,11 @@ def test_resize(log_viewer):
     assert (v.renderer.width, v.renderer.height) == (480, 270)
     img = v.screenshot()
     assert img.shape == (270, 480, 3) and img.std() > 15
+    v.window.set_size(*SIZE)                  # back, for the tests after this one
+    t_end = time.monotonic() + 10
+    while time.monotonic() < t_end and v.renderer.width != SIZE[0]:
+        v.run(frames=1, continuous=True)
+        time.sleep(0.1)
 
 
 def test_monitor_feed_end_to_end(xdisplay, shared_logs, tmp_path):
@@ -224,9 +229,12 @@ def test_waiting_for_a_server_and_mouse_orbit(xdisplay):
     s.close()
     with Viewer({"server": ("127.0.0.1", port)}, size=SIZE, sound=False,
                 notice=lambda m: None) as v:
-        v.run(seconds=1.5)
+        t_end = time.monotonic() + 30             # (the process may start slowly under load)
+        while time.monotonic() < t_end and v.record is None:
+            v.run(seconds=0.5)
+        v.run(seconds=0.5)
         assert v.record is not None and v.record["step"] < 0
-        assert b"waiting for the server" in v.record["message"]
+        assert v.record["state_text"].decode() == f"connecting to 127.0.0.1:{port}"
         img = v.screenshot()
         assert img[-24:].max() > 200                       # the status line says why
         az, dist = v.orbit["azimuth"], v.orbit["distance"]
@@ -245,3 +253,28 @@ def test_vrc_view_bad_input(xdisplay, tmp_path):
                              text=True, timeout=120, env=env)
         assert out.returncode == 2 and text in out.stderr, out.stderr
         assert "Traceback" not in out.stderr
+
+
+def test_the_goal_is_as_wide_as_the_server_says(xdisplay, shared_logs, tmp_path):
+    """The goal width comes from the server_param message (live) and from the log's header
+    (log playback), not the default."""
+    import gzip
+
+    from stimuli.live.viewer import Viewer
+
+    lines = gzip.open(shared_logs / LOG11, "rt").read().split("\n")[:400]
+    wide = tmp_path / "wide_goal.rcg"
+    wide.write_text("\n".join(ln.replace("(goal_width 14.02)", "(goal_width 20)")
+                              for ln in lines) + "\n")
+    assert "(goal_width 20)" in wide.read_text()
+    with ReplayServer(wide, port=0, speed=1.0, start_cycle=100) as srv:
+        srv.start(max_seconds=60)
+        with Viewer({"server": ("127.0.0.1", srv.port)}, size=(320, 180), sound=False,
+                    notice=lambda m: None) as v:
+            v.run(frames=3, wait_for_players=60)
+            assert float(v.record["goal_width"]) == 20.0
+            assert v.goal_width == 20.0 and v.renderer.goal_width == 20.0
+    with Viewer({"log": str(wide), "start": 100}, size=(320, 180), sound=False,
+                notice=lambda m: None) as v:
+        v.run(frames=3, continuous=True)
+        assert v.renderer.goal_width == 20.0

@@ -18,6 +18,8 @@ GROUP_HELP = {
     "stimuli": "select attack sequences, animate, render and verify stimulus sets",
     "session": "run a PsychoPy session with a participant (or a simulated one)",
     "bench": "benchmarks that print speed figures",
+    "study": "study files: the conditions, clips and session settings of a study (docs/study.md)",
+    "online": "the study online: a jsPsych site, its data server, its benchmark (docs/online.md)",
 }
 
 

@@ -36,8 +36,15 @@ def _session_status(folder: Path) -> str | None:
 
 
 def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers: int = 8,
-             speed: float = 10.0, jobs: int | None = None, resolution: str = "1280x720") -> int:
+             speed: float = 10.0, jobs: int | None = None, resolution: str = "1280x720",
+             study: Path | None = None) -> int:
     out = Path(out)
+    if study is not None:           # a bad study file: one line now, before anything is built
+        from stimuli.stimset.study import load_study
+        st = load_study(study)
+        label = f"{len(st.conditions)} conditions: {', '.join(st.names)}"
+    else:
+        label = "48 clips"
     stim, sessions, report = out / "stimuli", out / "sessions", out / "report"
     times: dict[str, float] = {}
 
@@ -50,9 +57,11 @@ def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers
             raise SystemExit(f"vrc demo: step '{name}' failed (exit {rc}); see the messages above")
 
     build = ["stimuli", "build", *map(str, logs), "--out", str(stim), "--resolution", resolution]
+    if study is not None:
+        build += ["--study", str(study)]
     if jobs:
         build += ["--jobs", str(jobs)]
-    step("1. stimulus set (48 clips)", _vrc(*build))
+    step(f"1. stimulus set ({label})", _vrc(*build))
 
     status = _session_status(sessions / participant)
     if status == "complete":
@@ -90,7 +99,8 @@ def run_demo(out: Path, *, logs: list[Path], participant: str = "P01", observers
     print(f"report       : {report / 'report.html'}  (and report.md, results.json, figures)")
     from analysis.report import apa_anova
 
-    print(f"ANOVA        : {apa_anova(a)}   (paper: F(3, 21) = 3.28, p = .041)")
+    paper_note = "   (paper: F(3, 21) = 3.28, p = .041)" if study is None else ""
+    print(f"ANOVA        : {apa_anova(a)}{paper_note}")
     c = res["correlation"]
     print(f"skill        : r = {_num(c['r'], '.2f')}, p = {_num(c['p'], '.2g')}, n = {c['n']}; "
           f"rm_corr r = {_num(res['rm_corr']['r'], '.2f')}   (paper: r = .51, p < .0001)")

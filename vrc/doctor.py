@@ -113,9 +113,17 @@ def _debian() -> Check:
                  "" if not missing else "sudo apt-get install " + " ".join(missing))
 
 
+def _presentation() -> Check:
+    # Frame timing can only be judged on the lab computer's own display, by playing clips.
+    return Check("clip presentation", True,
+                 "not checked here: on the lab computer run `vrc session check-display --stimuli "
+                 "DIR --fullscreen` (refresh rate, late frames, verdict)")
+
+
 def run_checks(data_dir: Path | None = None) -> list[Check]:
     checks = [_python(), *_packages(), _psychopy(), _egl(), _display(), _ffmpeg(), _debian()]
     checks.append(_writable(data_dir or ROOT / "data" / "sessions", "session data"))
+    checks.append(_presentation())
     from stimuli.rcg.cache import cache_dir
     checks.append(_writable(cache_dir(), "log cache"))
     return checks

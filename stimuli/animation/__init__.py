@@ -18,7 +18,7 @@ import numpy as np
 
 from stimuli.animation import body, defaults as D, gait, heading as hd, kicks as kk
 from stimuli.animation.conditions import CONDITIONS, condition_flags
-from stimuli.animation.timeline import build_timeline, lerp_frames
+from stimuli.animation.timeline import build_timeline, lerp_frames, present_frames
 from stimuli.game import Game
 from stimuli.motion import Motion
 
@@ -50,7 +50,8 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
 
     Frame k shows cycle ``start_cycle + k / 2``. Players are those active (state != 0) in the
-    window. ``condition`` is one of :data:`CONDITIONS`.
+    window; ``Motion.present`` says in which frames each is on the field (a player who
+    disconnects holds his last position, and is not drawn, while absent). ``condition`` is one of :data:`CONDITIONS`.
 
     ``phase0`` (optional, (22,) per slot): the gait phase at cycle ``phase_cycle`` (default:
     the first frame of the extended window, cycle ``start_cycle - PREROLL_CYCLES``), for
@@ -163,6 +164,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         segment_joints=body.SEGMENT_JOINTS.copy(),
         segment_size=body.SEGMENT_SIZE.copy(),
         stamina=lerp_frames(tl.stamina)[a:b],
+        present=present_frames(tl.present)[a:b],
     )
     motion.extended_phase = phase if run_on else None   # for chained windows (live viewer)
     motion.extended_start = float(tl.cycles[0])

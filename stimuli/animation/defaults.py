@@ -38,6 +38,10 @@ MAX_FOOT_STEP_M = 0.52        # a foot (its middle) moves at most this far relat
 MAX_FOOT_STEP_KICK_M = 0.45   # ... during kicks (the foot turns and pitches more)
 MAX_JOINT_STEP_M = 0.57       # ... and so that its heel and toe (turning about it) move at most this far
 MAX_FOOT_TURN_DEG_PER_FRAME = 45.0  # a foot turns at most this much per frame
+MAX_CROUCH_M = 0.06           # the knees bend (pelvis lowered) by at most this much to reach a planted foot
+SWING_CLEARANCE_M = 0.06      # a swing foot's lowest corner clears the ground by this much ...
+SWING_CLEARANCE_TRAVEL_M = 0.2  # ... when the step is at least this long (less for shorter ones)
+EARLY_LIFT_M = 0.03           # a foot lifted early (out of reach) rises at most this much (a low step)
 SIDEWAYS_STRIDE = 0.5         # stride factor for pure sideways motion (shorter, quicker steps)
 
 
@@ -69,6 +73,7 @@ KICK_BALL_AHEAD = 0.25       # ideal ball position in front of the kicker (pelvi
 KICK_BALL_SIDE = 0.13         # ... and to the side of the kicking leg (m)
 SUPPORT_SIDE = 0.21           # the supporting foot is planted this far beside the ball
 SUPPORT_BACK = 0.06           # ... and this far behind its centre
+KICK_STEP_LIFT_M = 0.025      # the supporting foot steps this high (ankle) onto and off its spot
 KICK_BODY_TURN_DEG = 30.0     # the body turns towards the kick direction by at most this much
 KICK_FOOT_TURN_DEG = 45.0     # the kicking foot points at most this far away from the body
 KICK_SIDE_BIAS = 0.05         # ball this far or less left of the kick line: the right foot kicks

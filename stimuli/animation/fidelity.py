@@ -11,9 +11,13 @@ Definitions:
   24 frames after each listed contact count as kick frames too (approximate);
 - *on the ground*: a foot whose lowest box corner is below 1 cm (``ON_GROUND_M``); its sliding
   per frame is the smaller horizontal displacement of heel and toe (a rolling foot keeps one
-  of them fixed), counted when it is on the ground in both frames;
+  of them fixed), counted when it is on the ground in both frames and the root does not glide
+  (faster than 11 m/s within 2 frames: server moves; :func:`glide_frames`); its median, 95th
+  and 99th percentile are limited;
 - *steps*: touchdowns (a foot lifted above 4 cm comes down below 1 cm); steps/s is the most
   touchdowns of one player in any 1 s window;
+- *absent* players (state 0 in the log: disconnected, not drawn) count in no figure while
+  absent (``Motion.present``);
 - *joint jump*: the largest change of a joint's position relative to the pelvis between two
   consecutive frames, teleports (server moves) excluded.
 """
@@ -21,13 +25,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from stimuli.animation import body, defaults as D
+from stimuli.animation import defaults as D
 from stimuli.motion import Motion
 
 LIMITS = {
     "root_error_cm_max": 0.0,          # at cycle frames outside kicks (float32 storage: < 1e-3)
     "toe_ball_cm_max": 3.0,
     "slide_cm_median": 2.0,
+    "slide_cm_p95": 3.0,
+    "slide_cm_p99": 8.0,
+    "slide_cm_p95_window_max": 3.0,    # the worst 20 s window of a longer motion
+    "slide_cm_p99_window_max": 8.0,
     "steps_per_s_max": 5.0,
     "joint_jump_m_max": 0.6,
     "below_ground_cm_max": 1.0,
@@ -38,15 +46,39 @@ TOL_CM = 1e-3                          # float32 coordinates on a 105 m field: 4
 
 
 def _foot_geometry(m: Motion):
-    """Lowest corner height (F, P, 2) and heel/toe positions (F, P, 2, 3) of both feet."""
-    centre, axes, half = body.segment_frames(m.joints.astype(np.float64), m.heading)
-    corners = body.box_corners(centre, axes, half)          # (F, P, B, 8, 3)
-    feet = [int(np.flatnonzero(m.segment_names == n)[0]) for n in ("l_foot", "r_foot")]
-    low = corners[:, :, feet][..., 2].min(axis=-1)
+    """Lowest corner height (F, P, 2) and heel/toe positions (F, P, 2, 3) of both feet
+    (the fourth item, kept for callers, is None).
+
+    The foot box runs from heel to toe, its width axis horizontal across the foot (as
+    :func:`stimuli.animation.body.segment_frames` lays it), so its lowest corner is the
+    centre's height less half the length times the long axis' vertical part and half the
+    depth times its horizontal part (closed form: no box corners needed)."""
     names = list(m.joint_names)
-    heel = np.stack([m.joints[:, :, names.index(f"{s}_heel")] for s in "lr"], 2)
-    toe = np.stack([m.joints[:, :, names.index(f"{s}_toe")] for s in "lr"], 2)
-    return low, heel.astype(np.float64), toe.astype(np.float64), corners
+    heel = np.stack([m.joints[:, :, names.index(f"{s}_heel")] for s in "lr"], 2).astype(np.float64)
+    toe = np.stack([m.joints[:, :, names.index(f"{s}_toe")] for s in "lr"], 2).astype(np.float64)
+    d = toe - heel
+    length = np.sqrt((d * d).sum(-1))
+    uz = d[..., 2] / np.maximum(length, 1e-9)
+    horiz = np.sqrt(np.maximum(1.0 - uz * uz, 0.0))
+    b = int(np.flatnonzero(m.segment_names == "l_foot")[0])
+    half_depth = 0.5 * float(m.segment_size[b, 1])
+    low = 0.5 * (heel[..., 2] + toe[..., 2]) - 0.5 * length * np.abs(uz) - half_depth * horiz
+    return low, heel, toe, None
+
+
+def glide_frames(m: Motion) -> np.ndarray:
+    """(F, P) True where the engine lets the feet glide: the root moves faster than 11 m/s
+    (``GLIDE_M_PER_FRAME``: server moves, a kick's shift on top of a sprint) into or out of
+    the frame, and 2 frames on either side (as :func:`stimuli.animation.animate` does)."""
+    f, p = m.root.shape[:2]
+    fast = np.zeros((f, p), bool)
+    if f > 1:
+        fast[1:] = np.hypot(*np.diff(m.root, axis=0).transpose(2, 0, 1)) > D.GLIDE_M_PER_FRAME
+    out = fast.copy()
+    for d in (1, 2):
+        out[d:] |= fast[:-d]
+        out[:-d] |= fast[d:]
+    return out
 
 
 def kick_mask(m: Motion, kick_frames=None, kick_players=None, width=KICK_WINDOW) -> np.ndarray:
@@ -85,6 +117,10 @@ def measure(m: Motion, game=None) -> dict:
     out: dict = {"condition": m.condition, "frames": m.n_frames, "players": m.n_players,
                  "kicks": int(m.kicks.shape[0])}
     names = list(m.joint_names)
+    # absent players (disconnected: not drawn) are left out of every figure
+    here = np.asarray(m.present, bool)
+    pair_here = here[1:] & here[:-1]
+    out["absent_player_frames"] = int((~here).sum())
     # -- root vs log at cycle frames, outside kicks
     if game is not None:
         from stimuli.game import N_SLOTS, slot_name
@@ -99,7 +135,7 @@ def measure(m: Motion, game=None) -> dict:
         kf, kp = _log_kick_frames(m, game)
         mask = kick_mask(m) | kick_mask(m, kf, kp)
         err = np.hypot(*(m.root[even] - log).transpose(2, 0, 1)) * 100.0
-        sel = ~mask[even]
+        sel = ~mask[even] & here[even]
         out["root_error_cm_max"] = float(err[sel].max()) if sel.any() else 0.0
         out["root_cycle_frames_checked"] = int(sel.sum())
         out["root_cycle_frames_in_kicks"] = int((~sel).sum())
@@ -127,7 +163,7 @@ def measure(m: Motion, game=None) -> dict:
         out["kicks_over_3cm"] = 0
     # -- feet: ground, sliding, steps
     low, heel, toe, _ = _foot_geometry(m)
-    out["below_ground_cm_max"] = float(max(0.0, -low.min()) * 100.0)
+    out["below_ground_cm_max"] = float(max(0.0, -low[here].min()) * 100.0) if here.any() else 0.0
     ground = low < D.ON_GROUND_M
     # touchdowns with hysteresis: on the ground below 1 cm, in the air again above 4 cm
     state = ground.copy()
@@ -135,12 +171,30 @@ def measure(m: Motion, game=None) -> dict:
     for k in range(1, state.shape[0]):
         state[k] = np.where(ground[k], True, np.where(air[k], False, state[k - 1]))
     both = ground[1:] & ground[:-1]
+    glide = glide_frames(m)
+    both &= (~(glide[1:] | glide[:-1]) & pair_here)[..., None]
     dh = np.linalg.norm(np.diff(heel[..., :2], axis=0), axis=-1)
     dt_ = np.linalg.norm(np.diff(toe[..., :2], axis=0), axis=-1)
     slide = np.minimum(dh, dt_)[both] * 100.0
     out["slide_cm_median"] = float(np.median(slide)) if slide.size else 0.0
     out["slide_cm_p90"] = float(np.percentile(slide, 90)) if slide.size else 0.0
-    touch = state[1:] & ~state[:-1]                           # (F-1, P, 2)
+    out["slide_cm_p95"] = float(np.percentile(slide, 95)) if slide.size else 0.0
+    out["slide_cm_p99"] = float(np.percentile(slide, 99)) if slide.size else 0.0
+    # the worst 20 s window (windows every 10 s) of a longer motion
+    win, hop = 20 * D.FPS, 10 * D.FPS
+    if both.shape[0] > win:
+        s_all = np.minimum(dh, dt_) * 100.0
+        p95, p99 = [], []
+        for a in range(0, both.shape[0] - win + hop, hop):
+            v = s_all[a:a + win][both[a:a + win]]
+            if v.size:
+                p95.append(np.percentile(v, 95))
+                p99.append(np.percentile(v, 99))
+        out["slide_cm_p95_window_max"] = float(max(p95, default=0.0))
+        out["slide_cm_p99_window_max"] = float(max(p99, default=0.0))
+    out["slide_frames_checked"] = int(slide.size)
+    out["slide_frames_gliding"] = int(((ground[1:] & ground[:-1]) & ~both).sum())
+    touch = state[1:] & ~state[:-1] & pair_here[..., None]    # (F-1, P, 2)
     per_player = touch.sum(axis=2).astype(np.int64)           # (F-1, P)
     win = D.FPS
     if per_player.shape[0] >= win:
@@ -154,7 +208,7 @@ def measure(m: Motion, game=None) -> dict:
     rel = m.joints.astype(np.float64) - pel
     jump = np.linalg.norm(np.diff(rel, axis=0), axis=-1).max(axis=-1)        # (F-1, P)
     moved = np.hypot(*np.diff(m.root, axis=0).transpose(2, 0, 1))
-    jump = np.where(moved > D.TELEPORT_M / 2, 0.0, jump)
+    jump = np.where((moved > D.TELEPORT_M / 2) | ~pair_here, 0.0, jump)
     out["joint_jump_m_max"] = float(jump.max()) if jump.size else 0.0
     # -- condition invariants: pose relative to root and heading
     h = np.radians(m.heading)[..., None]
@@ -196,7 +250,7 @@ def check(fig: dict) -> list[str]:
             bad.append(f"{key} = {fig[key]:.4g} > {limit}")
     cond = fig.get("condition")
     if cond in ("none", "kick"):
-        bad = [b for b in bad if not b.startswith("slide_cm_median")]   # the neutral pose glides
+        bad = [b for b in bad if not b.startswith("slide_cm_")]   # the neutral pose glides
     if cond == "none" and fig["pose_change_m_max"] > 1e-4:
         bad.append(f"none: pose changes by {fig['pose_change_m_max']:.4g} m relative to root/heading")
     if cond in ("none", "run") and fig["kicks"]:

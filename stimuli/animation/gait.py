@@ -350,6 +350,17 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
             elif k == "ankle_z":
                 run = body.ANKLE_HEIGHT + (run - body.ANKLE_HEIGHT) * lift
             feet[k][foot] = mix(walk, run, STAND[k][foot])
+    # stance feet: the ankle from the blended pitch, pivoting about the heel (pitch < 0) or the
+    # toe (pitch > 0), so that the rolling foot keeps one point on the ground whatever the
+    # tables' blend (their pivots differ) and the heel lift of a slow run did to the ankle
+    for foot in (0, 1):
+        c = contact[..., foot]
+        pitch = feet["pitch"][foot][c]
+        off = np.where(pitch < 0, f32(body.HEEL[0]), f32(body.TOE[0]))
+        oz = f32(body.HEEL[2])                                     # heel and toe: same height
+        cp, sp = np.cos(pitch), np.sin(pitch)
+        feet["pivot_dx"][foot][c] = off - (off * cp + oz * sp)
+        feet["ankle_z"][foot][c] = f32(body.ANKLE_HEIGHT) + oz - (-off * sp + oz * cp)
     p.update(feet)
     p["lateral"] = np.stack([mix(WALK_TABLE.lateral[i], RUN_TABLE.lateral[i], STAND_LATERAL[i])
                              for i in (0, 1)])
@@ -376,14 +387,14 @@ def _wrap(a):
 def _ffill_index(mask):
     """For each frame the index of the latest frame (<= it) where ``mask`` holds, else -1."""
     f = mask.shape[0]
-    idx = np.where(mask, np.arange(f)[:, None], -1)
+    idx = np.where(mask, np.arange(f, dtype=np.int32)[:, None], np.int32(-1))
     return np.maximum.accumulate(idx, axis=0)
 
 
 def _bfill_index(mask):
     """For each frame the index of the next frame (>= it) where ``mask`` holds, else F."""
     f = mask.shape[0]
-    idx = np.where(mask, np.arange(f)[:, None], f)
+    idx = np.where(mask, np.arange(f, dtype=np.int32)[:, None], np.int32(f))
     return np.minimum.accumulate(idx[::-1], axis=0)[::-1]
 
 
@@ -396,9 +407,10 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
     """World pose parameters (dict of (F, P[, 3]) arrays) from blended gait parameters.
 
     The flat foot moves along the direction of ``travel`` (rad), sideways offsets follow the body
-    ``heading`` (rad). With ``hold`` the stance foot stays exactly where it touched down;
-    ``breaks`` (F, P) bool marks frames after which nothing is held (server moves).
-    Computed per coordinate on (F, P) arrays (numpy is far slower on short trailing axes).
+    ``heading`` (rad). With ``hold`` the stance foot stays exactly where it was put down (see
+    :func:`_hold_feet`); ``breaks`` (F, P) bool marks frames after which nothing is held
+    (server moves). Computed per coordinate on (F, P) arrays (numpy is far slower on short
+    trailing axes).
     """
     f, n = heading.shape
     f32 = np.float32
@@ -411,78 +423,163 @@ def world_pose(p, root, heading, travel, hold=True, breaks=None):
     rel = tr32 - hd32
     pelvis_z = np.asarray(p["pelvis_z"], f32)
     out = {
-        "pelvis": np.stack([rx, ry, pelvis_z], -1),
         "pelvis_yaw": heading + p["pelvis_twist"],
         "torso_yaw": heading + p["torso_twist"],
         # leaning into the run only when running forwards (upright when backing off)
         "torso_lean": p["lean"] * (0.5 + 0.5 * np.cos(rel)),
     }
-    cols = np.arange(n)[None, :]
     # sideways the feet step wider apart, so that they pass each other less
     wide = 1.0 + 0.8 * np.abs(np.sin(rel))
-    brk = np.zeros((f, n), bool) if breaks is None else breaks
-    epoch = np.cumsum(brk, axis=0, dtype=np.int32)
-    if hold:
-        hip_yaw = out["pelvis_yaw"].astype(f32)
-        hcs, hsn = np.cos(hip_yaw), np.sin(hip_yaw)
-        frame = np.arange(f)[:, None]
-        reach2 = (body.LEG_REACH - 0.005) ** 2
-    for foot, side in ((0, "l"), (1, "r")):
+    feet = []
+    for foot in (0, 1):
         # the table's foot, following the root
         fyaw_t = heading + TOE_OUT[foot]
         cf, sf = np.cos(fyaw_t.astype(f32)), np.sin(fyaw_t.astype(f32))
         fx, pdx = p["flat_x"][foot], p["pivot_dx"][foot]
         lat = p["lateral"][foot] * wide
         ox, oy = fx * ct - lat * sh, fx * st + lat * ch          # flat foot from the root
-        tx, ty = rx + (ox + pdx * cf), ry + (oy + pdx * sf)       # the table's ankle
-        az = np.ascontiguousarray(p["ankle_z"][foot])
-        contact = p["contact"][foot] > 0.5
-        ax, ay, fyaw = tx, ty, fyaw_t
-        if hold:
-            # the stance foot stays where (and as) it touched down
-            down = contact.copy()
-            down[1:] &= ~contact[:-1]
-            start = _ffill_index(down | brk)
-            held = contact & (start >= 0)
-            idx = np.where(held, start, frame) * n + cols
-            fyaw = _take(fyaw_t, idx)
-            cfh, sfh = np.cos(fyaw.astype(f32)), np.sin(fyaw.astype(f32))
-            ax = _take(rx + ox, idx) + pdx * cfh
-            ay = _take(ry + oy, idx) + pdx * sfh
-            # a held foot the hip can no longer reach (the body sped up during the stance)
-            # lets go: for the rest of that stance it slides along with the table's stance
-            # foot (which the hip reaches) rather than lifting off early (an extra step)
-            sgn = 1.0 if foot == 0 else -1.0
-            dx = ax - (rx - sgn * body.HIP_HALF_WIDTH * hsn)
-            dy = ay - (ry + sgn * body.HIP_HALF_WIDTH * hcs)
-            dz = az - pelvis_z
-            over = contact & (dx * dx + dy * dy + dz * dz > reach2)
-            if over.any():
-                let_go = held & (_ffill_index(over) >= start)
-                ax, ay = np.where(let_go, tx, ax), np.where(let_go, ty, ay)
-                fyaw = np.where(let_go, fyaw_t, fyaw)
-            # the swing foot takes the held foot's offset from the table along, fading to zero
-            last = _ffill_index(contact)
-            nxt = _bfill_index(contact)
-            swing = ~contact & (last >= 0)
-            lst = np.where(swing, last, 0)
-            span = np.where(nxt < f, nxt - lst, 8)
-            u = np.clip((frame - lst) / np.maximum(span, 1), 0, 1)
-            li = lst * n + cols
-            same = _take(epoch, li) == epoch                      # no server move since the lift-off
-            fade = np.where(swing & same, 1.0 - _smooth(u), 0.0)
-            ex, ey = _take(ax - tx, li) * fade, _take(ay - ty, li) * fade
-            ey_yaw = _take(_wrap(fyaw - fyaw_t), li) * fade
-            ax, ay = np.where(swing, tx + ex, ax), np.where(swing, ty + ey, ay)
-            fyaw = np.where(swing, fyaw_t + ey_yaw, fyaw)
-        out[f"{side}_ankle"] = np.stack([ax, ay, az], -1)
-        out[f"{side}_foot_yaw"] = fyaw
+        feet.append({"fx": rx + ox, "fy": ry + oy, "pdx": pdx, "yaw": fyaw_t,
+                     "tx": rx + (ox + pdx * cf), "ty": ry + (oy + pdx * sf),
+                     "az": np.ascontiguousarray(p["ankle_z"][foot]), "pitch": p["pitch"][foot],
+                     "contact": p["contact"][foot] > 0.5})
+    if hold:
+        pelvis_z = _hold_feet(feet, rx, ry, pelvis_z, out["pelvis_yaw"], breaks)
+    out["pelvis"] = np.stack([rx, ry, pelvis_z], -1)
+    for foot, side in ((0, "l"), (1, "r")):
+        ft = feet[foot]
+        out[f"{side}_ankle"] = np.stack([ft.get("ax", ft["tx"]), ft.get("ay", ft["ty"]), ft["az"]], -1)
+        out[f"{side}_foot_yaw"] = ft.get("fyaw", ft["yaw"])
         out[f"{side}_foot_pitch"] = np.array(p["pitch"][foot])
         out[f"{side}_shoulder_flex"] = np.array(p["shoulder_flex"][foot])
         out[f"{side}_elbow"] = np.array(p["elbow"][foot])
         out[f"{side}_shoulder_abd"] = np.array(p["abd"][foot])
-        out[f"{side}_contact"] = contact
+        out[f"{side}_contact"] = ft["contact"]
     return out
+
+
+def _hold_feet(feet, rx, ry, pelvis_z, hip_yaw, breaks):
+    """Plant the stance feet; returns the pelvis height (lowered where a leg needs the reach).
+
+    Each stance foot stays in one spot (turned as it touched down): the mean of the table's
+    stance-foot positions over the stance. Where the body's motion and the table's agree
+    (steady running) that is the touchdown spot; where they do not (rcssserver's dashes from
+    standstill, stops, sudden turns) it is the spot the hip reaches best during the whole
+    stance, a step placed where the body is going. Where the hip still is too far from it,
+    the knees bend (the pelvis is lowered, smoothly, by at most ``MAX_CROUCH_M``). A stance
+    whose mean spot is out of reach somewhere even so is held at its touchdown spot instead,
+    and where that gets out of reach the foot lifts off early (low, ``EARLY_LIFT_M``): its
+    next step starts there. The swing foot fades from the offset of the stance it left to
+    that of the stance it goes to and clears the ground in proportion to how far it goes.
+    ``feet``: per foot dicts of the table's foot (``ax``, ``ay``, ``fyaw``, ``az`` and
+    ``contact`` filled in or replaced in place). One pass, numpy on (F, P) arrays.
+    """
+    f, n = rx.shape
+    f32 = np.float32
+    brk = np.zeros((f, n), bool) if breaks is None else breaks
+    epoch = np.cumsum(brk, axis=0, dtype=np.int32)
+    hcs, hsn = np.cos(hip_yaw.astype(f32)), np.sin(hip_yaw.astype(f32))
+    frame = np.arange(f)[:, None]
+    cols = np.arange(n)[None, :]
+    reach2 = (body.LEG_REACH - 0.005) ** 2
+    drop = np.zeros((f, n), f32)
+    for foot, ft in enumerate(feet):
+        contact = ft["contact"]
+        down = contact.copy()
+        down[1:] &= ~contact[:-1]
+        begin = down | brk
+        start = _ffill_index(begin)
+        held = contact & (start >= 0)
+        last = contact.copy()
+        last[:-1] &= ~(contact[1:] & ~begin[1:])            # the stance's last frame
+        end = _bfill_index(last)
+        s_i = np.where(held, start, frame)
+        e_i = np.where(held, np.minimum(end, f - 1), frame)
+        fyaw = _take(ft["yaw"], s_i * n + cols)
+        cfh, sfh = np.cos(fyaw.astype(f32)), np.sin(fyaw.astype(f32))
+        inv = 1.0 / (e_i - s_i + 1)
+        lo_i, hi_i = s_i * n + cols, (e_i + 1) * n + cols
+        spot = []
+        for c in (ft["fx"], ft["fy"]):
+            cum = np.zeros((f + 1, n))
+            np.cumsum(c, axis=0, out=cum[1:])
+            spot.append((_take(cum, hi_i) - _take(cum, lo_i)) * inv)
+        sgn = 1.0 if foot == 0 else -1.0
+        hip_x = rx - sgn * body.HIP_HALF_WIDTH * hsn
+        hip_y = ry + sgn * body.HIP_HALF_WIDTH * hcs
+        ax = spot[0] + ft["pdx"] * cfh
+        ay = spot[1] + ft["pdx"] * sfh
+        h2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
+        # a stance whose mean spot the hip cannot reach at some frame even crouching (it
+        # spans a dash from standstill, say) is held at its touchdown spot instead, until
+        # the foot lifts early (below)
+        dz = ft["az"] - (pelvis_z - D.MAX_CROUCH_M)
+        miss = np.zeros((f + 1, n), np.int32)
+        np.cumsum(held & (h2 + dz * dz > reach2), axis=0, out=miss[1:])
+        bad = held & (_take(miss, hi_i) > _take(miss, lo_i))
+        if bad.any():
+            ax = np.where(bad, _take(ft["fx"], lo_i) + ft["pdx"] * cfh, ax)
+            ay = np.where(bad, _take(ft["fy"], lo_i) + ft["pdx"] * sfh, ay)
+            h2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
+        # the pelvis height at which the hip just reaches the held ankle
+        need = ft["az"] + np.sqrt(np.maximum(reach2 - h2, 0.0))
+        np.maximum(drop, np.where(held, pelvis_z - need, 0.0), out=drop)
+        ft.update(ax=ax, ay=ay, fyaw=fyaw, held=held, start=start, h2=h2)
+    drop = np.minimum(drop, D.MAX_CROUCH_M)
+    if drop.any():
+        # bend the knees smoothly: a running maximum over +-h frames, then a triangular mean
+        # over +-h (never below the drop needed at any frame)
+        h = D.BLEND_HALF_WINDOW
+        wide = drop.copy()
+        for d in range(1, h + 1):
+            np.maximum(wide[d:], drop[:-d], out=wide[d:])
+            np.maximum(wide[:-d], drop[d:], out=wide[:-d])
+        pelvis_z = pelvis_z - _ease(wide).astype(f32)
+    for foot, ft in enumerate(feet):
+        contact, held, start = ft["contact"], ft["held"], ft["start"]
+        ax, ay, fyaw = ft["ax"], ft["ay"], ft["fyaw"]
+        tx, ty, fyaw_t = ft["tx"], ft["ty"], ft["yaw"]
+        dz = ft["az"] - pelvis_z
+        over = contact & (ft["h2"] + dz * dz > reach2)
+        if over.any():
+            # a foot even the bent leg cannot reach lifts off early: the next step starts
+            # now (the swing to the next stance spot, in the air)
+            let_go = held & (_ffill_index(over) >= start)
+            contact = contact & ~let_go
+        # the swing foot fades from the held foot's offset from the table at the lift-off to
+        # the next stance's offset at the touchdown (each only without a server move between)
+        last = _ffill_index(contact)
+        nxt = _bfill_index(contact)
+        swing = ~contact & (last >= 0)
+        lst = np.where(swing, last, 0)
+        span = np.where(nxt < f, nxt - lst, 8)
+        # (float32 from here: fractions and offsets of a metre)
+        u = _smooth((frame - lst).astype(f32) / np.maximum(span, 1).astype(f32))
+        li = lst * n + cols
+        ni = np.minimum(nxt, f - 1) * n + cols
+        fade = np.where(swing & (_take(epoch, li) == epoch), f32(1.0) - u, f32(0.0))
+        fade_in = np.where(swing & (nxt < f) & (_take(epoch, ni) == epoch), u, f32(0.0))
+        ex, ey, eyaw = ax - tx, ay - ty, _wrap((fyaw - fyaw_t).astype(f32))
+        ft["ax"] = np.where(swing, tx + _take(ex, li) * fade + _take(ex, ni) * fade_in, ax)
+        ft["ay"] = np.where(swing, ty + _take(ey, li) * fade + _take(ey, ni) * fade_in, ay)
+        ft["fyaw"] = np.where(swing, fyaw_t + _take(eyaw, li) * fade + _take(eyaw, ni) * fade_in,
+                              fyaw)
+        # a swing foot clears the ground (a slow step, an early lift-off) in proportion to how
+        # far it goes: from stance spot to stance spot; standing feet that hardly move stay down
+        travel = np.hypot(_take(ft["ax"], ni) - _take(ax, li), _take(ft["ay"], ni) - _take(ay, li))
+        clear = D.SWING_CLEARANCE_M * np.minimum(travel / D.SWING_CLEARANCE_TRAVEL_M, 1.0)
+        # (quickly: 0.7 of it one frame from the ground, all of it from two frames on)
+        near = np.minimum(frame - lst, np.where(nxt < f, nxt - frame, f))
+        bump = np.where(swing, clear * np.sqrt(np.minimum(near, 2) * 0.5), 0.0).astype(f32)
+        # a foot lifted early rises from its stance height, and lower (a shuffle, not a new
+        # step: the stance it left and the one it goes to are one step of the gait)
+        early = swing & ft["contact"]
+        az = np.where(early, ft["az"] + np.minimum(bump, f32(D.EARLY_LIFT_M)), ft["az"])
+        # elsewhere the lowest corner of the (pitched) foot clears the ground by the bump
+        lift = swing & ~early & (bump > 0)
+        az[lift] = np.maximum(az[lift], bump[lift] - body.foot_lowest_offset(ft["pitch"][lift]))
+        ft["az"] = az
+        ft["contact"] = contact
+    return pelvis_z
 
 
 def keep_above_ground(pose):

@@ -380,7 +380,12 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
         moved = root_xy - root[ev.frame[ei], ev.player[ei]]     # root travel since contact
         moved3 = np.concatenate([moved, np.zeros((moved.shape[0], 1))], -1)
         rj = rel[sel]
-        anchor = np.where((rj == 0) | (rj == 1), 0.0, np.where(rj == 2, 0.5, 1.0))[:, None]
+        # the supporting foot is planted beside the ball from the down-swing to the
+        # follow-through; before and after it steps (low, in the air) with the body, so that
+        # it is never dragged over the ground towards or away from its spot
+        planted = (rj >= -1) & (rj <= 1)
+        anchor = np.where(planted, 0.0, 1.0)[:, None]
+        step_up = np.where(planted, 0.0, D.KICK_STEP_LIFT_M)[:, None] * np.array([0.0, 0.0, 1.0])
         mix("pelvis", np.concatenate([root_xy + lunge[fi, pi], pelvis_z[sel][:, None]], -1))
         if "heading" in pose:
             mix("heading", by, angle=True)
@@ -388,7 +393,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
         for foot, side in ((0, "l"), (1, "r")):
             kicking = kf == foot
             tgt_ankle = np.where(kicking[:, None], kick_ankle[sel] + moved3,
-                                 support[ei] + anchor * moved3)
+                                 support[ei] + anchor * moved3 + step_up)
             tgt_yaw = np.where(kicking, foot_yaw[sel], by)
             tgt_pitch = np.where(kicking, kpitch[sel], 0.0)
             mix(f"{side}_ankle", tgt_ankle)

@@ -25,7 +25,9 @@ class Timeline:
     ``k`` shows cycle ``c0 + k / 2`` (Fe = 2C - 1 frames); the shown frames are
     ``first .. first + 2 * n_cycles - 1``. Per cycle: ``log_frame`` (C,) the game frame used
     (the last show of that time), ``pos`` (C, P, 2), ``body``/``neck`` (C, P) deg,
-    ``ball`` (C, 4), ``stamina`` (C, P) in [0, 1]. ``slots`` (P,) the active players' slots.
+    ``ball`` (C, 4), ``stamina`` (C, P) in [0, 1], ``present`` (C, P) bool: on the field
+    (state != 0; an absent cycle holds the nearest present position). ``slots`` (P,) the
+    active players' slots.
     """
 
     start: int
@@ -39,6 +41,7 @@ class Timeline:
     ball: np.ndarray
     stamina: np.ndarray
     preroll: int
+    present: np.ndarray = None
 
     @property
     def first(self) -> int:
@@ -55,6 +58,14 @@ class Timeline:
     def frame_of_cycle(self, cycle) -> np.ndarray:
         """Extended frame index of simulation cycle ``cycle`` (may be fractional)."""
         return 2 * (np.asarray(cycle) - self.cycles[0])
+
+
+def present_frames(present: np.ndarray) -> np.ndarray:
+    """(2C-1, P) frames from (C, P) presence: a midway frame only where both cycles are."""
+    out = np.empty((2 * present.shape[0] - 1,) + present.shape[1:], bool)
+    out[0::2] = present
+    out[1::2] = present[:-1] & present[1:]
+    return out
 
 
 def lerp_frames(cyc: np.ndarray) -> np.ndarray:
@@ -105,4 +116,5 @@ def build_timeline(game: Game, start_cycle: int, cycles: int, *, preroll=D.PRERO
     smax = float(game.server_param.get("stamina_max", 8000.0) or 8000.0)
     stamina = game.stamina[lf][:, slots, 0].astype(np.float64) / smax
     stamina = np.clip(np.nan_to_num(stamina, nan=1.0), 0.0, 1.0)
-    return Timeline(start_cycle, cycles, want, lf, slots, pos, body, neck, ball, stamina, preroll)
+    return Timeline(start_cycle, cycles, want, lf, slots, pos, body, neck, ball, stamina, preroll,
+                    present)

@@ -4,9 +4,12 @@ Given the games of a competition, every window of every game is scored
 (:func:`stimuli.attacks.windows.score_windows`). For each ordered pair the candidates are the
 windows of the games where the two met, with the attacker attacking; they are ranked by
 
-1. ending in a goal by the attacker (goal windows first),
-2. score (higher first),
-3. log file name, then start cycle (earlier first), so ties are broken the same way each time.
+1. the same players on the field throughout (windows in which a player leaves or joins the
+   field, a disconnect in a public log, come last; ``roster_changes`` in selection.csv counts
+   the changes of the chosen window, and a warning says so),
+2. ending in a goal by the attacker (goal windows first),
+3. score (higher first),
+4. log file name, then start cycle (earlier first), so ties are broken the same way each time.
 
 Pairs are then served one at a time: first the pairs that have a goal window (two goal windows
 never overlap: a window holds no goal before its last cycle), then the others, the most
@@ -34,6 +37,7 @@ SELECTION_COLUMNS = [
     "ends_in_goal", "goal_cycle", "ball_progress_m", "score", "attacker_rank", "defender_rank",
     "counter_progress_m", "depth_m", "retreat_m", "territory_m", "penalty_entries", "shots",
     "kicks_attacker", "kicks_defender", "kick_share", "nearest_share", "stoppage_cycles",
+    "roster_changes",
 ]
 
 
@@ -108,7 +112,7 @@ def _overlaps(a_start: int, a_end: int, taken: list[tuple[int, int]]) -> bool:
 
 
 def select_sequences(games, cycles: int = defaults.CYCLES,
-                     settings: AttackSettings | None = None) -> Selection:
+                     settings: AttackSettings | None = None, per_pair: int = 1) -> Selection:
     """Pick the best attack window for every ordered pair of teams in ``games``.
 
     Parameters
@@ -120,6 +124,9 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
         Window length in simulation cycles (200 = 20 s).
     settings
         Weights and thresholds (:class:`AttackSettings` defaults when None).
+    per_pair
+        Sequences per ordered pair (a study's ``[sequences] per_pair``): picked in rounds, the
+        first round exactly as with 1, so that no pair's later windows take another's first.
 
     Returns
     -------
@@ -145,7 +152,8 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
     scored = []
     for g in games:
         if not _named(g):
-            warnings.append(f"{Path(str(g.path)).name}: the log names no teams; skipped")
+            from stimuli.standings import unranked_reason
+            warnings.append(f"{Path(str(g.path)).name}: {unranked_reason(g)}; skipped")
             continue
         w = score_windows(g, n, s)
         if not len(w):
@@ -158,20 +166,21 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
     pairs = [(a, d) for a in teams for d in teams if a != d]
     met = {(a, d) for g in games if _named(g)
            for a, d in (tuple(g.team_names), tuple(g.team_names)[::-1])}
-    per_pair = {}
+    per_pair_windows = {}
     for (a, d), grp in cands.groupby(["attacker", "defender"], sort=True):
-        per_pair[(a, d)] = grp.sort_values(
-            ["ends_in_goal", "score", "log", "start_cycle"],
-            ascending=[False, False, True, True], kind="mergesort")
+        grp = grp.assign(_steady=grp["roster_changes"] == 0)
+        per_pair_windows[(a, d)] = grp.sort_values(
+            ["_steady", "ends_in_goal", "score", "log", "start_cycle"],
+            ascending=[False, False, False, True, True], kind="mergesort").drop(columns="_steady")
 
     def constraint(pair):
-        grp = per_pair[pair]
+        grp = per_pair_windows[pair]
         has_goal = bool(grp["ends_in_goal"].iloc[0])
         return (not has_goal, len(grp), float(grp["score"].iloc[0]), pair)
 
-    todo = sorted((p for p in pairs if p in per_pair), key=constraint)
+    todo = sorted((p for p in pairs if p in per_pair_windows), key=constraint)
     for a, d in pairs:
-        if (a, d) in per_pair:
+        if (a, d) in per_pair_windows:
             continue
         if (a, d) not in met:
             warnings.append(f"{a} -> {d}: the two teams never met in these games; no sequence")
@@ -182,19 +191,33 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
 
     taken: dict[str, list[tuple[int, int]]] = {}
     chosen = []
-    for pair in todo:
-        grp = per_pair[pair]
-        pick = None
-        for row in grp.itertuples(index=False):
-            if not _overlaps(row.start_cycle, row.end_cycle, taken.get(row.log, [])):
-                pick = row
-                break
-        if pick is None:
-            warnings.append(f"{pair[0]} -> {pair[1]}: every usable window overlaps a sequence "
-                            "already chosen for another pair; no sequence")
-            continue
-        taken.setdefault(pick.log, []).append((pick.start_cycle, pick.end_cycle))
-        chosen.append(pick._asdict())
+    want = int(per_pair)
+    got = {pair: 0 for pair in todo}
+    for rnd in range(want):
+        for pair in todo:
+            if got[pair] < rnd:         # this pair ran out of windows in an earlier round
+                continue
+            pick = None
+            for row in per_pair_windows[pair].itertuples(index=False):
+                if not _overlaps(row.start_cycle, row.end_cycle, taken.get(row.log, [])):
+                    pick = row
+                    break
+            if pick is None:
+                if rnd == 0:
+                    warnings.append(f"{pair[0]} -> {pair[1]}: every usable window overlaps a "
+                                    "sequence already chosen for another pair; no sequence")
+                else:
+                    warnings.append(f"{pair[0]} -> {pair[1]}: only {rnd} of {want} sequences "
+                                    "(no further window that overlaps none already chosen)")
+                continue
+            if pick.roster_changes:
+                warnings.append(f"{pair[0]} -> {pair[1]}: no free usable window keeps the same "
+                                f"players on the field; in {pick.log} cycles {pick.start_cycle}.."
+                                f"{pick.end_cycle} players leave or join it {pick.roster_changes} "
+                                "time(s) (column roster_changes; absent players are not drawn)")
+            taken.setdefault(pick.log, []).append((pick.start_cycle, pick.end_cycle))
+            chosen.append(pick._asdict())
+            got[pair] += 1
 
     out = pd.DataFrame(chosen)
     if len(out):
@@ -206,7 +229,7 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
         out["sequence_id"] = [f"s{i + 1:0{width}d}" for i in range(len(out))]
         out["ends_in_goal"] = out["ends_in_goal"].astype(bool)
         for col in ("start_cycle", "end_cycle", "goal_cycle", "penalty_entries", "shots",
-                    "kicks_attacker", "kicks_defender", "stoppage_cycles"):
+                    "kicks_attacker", "kicks_defender", "stoppage_cycles", "roster_changes"):
             out[col] = out[col].astype(int)
         out = out[SELECTION_COLUMNS]
     else:

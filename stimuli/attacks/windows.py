@@ -40,6 +40,7 @@ WINDOW_COLUMNS = [
     "candidate", "ends_in_goal", "goal_cycle", "ball_progress_m", "counter_progress_m",
     "depth_m", "retreat_m", "territory_m", "penalty_entries", "shots", "kicks_attacker",
     "kicks_defender", "kick_share", "nearest_share", "stoppage_cycles", "score",
+    "roster_changes",
 ]
 
 
@@ -93,12 +94,7 @@ def _window_sums(per_cycle: np.ndarray, first: np.ndarray, last: np.ndarray) -> 
 
 
 def _goal_geometry(game: Game) -> tuple[float, float]:
-    sp = game.server_param or {}
-    try:
-        goal_width = float(sp.get("goal_width", defaults.GOAL_WIDTH))
-    except (TypeError, ValueError):
-        goal_width = defaults.GOAL_WIDTH
-    return defaults.PITCH_HALF_LENGTH, goal_width
+    return defaults.PITCH_HALF_LENGTH, game.goal_width
 
 
 def score_windows(game: Game, cycles: int = defaults.CYCLES,
@@ -225,6 +221,11 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
         )
 
     stop = _window_sums(stoppage.astype(np.float64), first, last)
+    # players who leave or join the field (state 0: disconnected) within the window
+    present = game.state[cf] != 0
+    change = np.zeros(C, np.float64)
+    change[1:] = (present[1:] != present[:-1]).sum(axis=1)
+    roster = _window_sums(change, first + 1, last) if n > 1 else np.zeros(W)
     parts = []
     for side, other, code, other_code in (("l", "r", 1, 2), ("r", "l", 2, 1)):
         r, ro = rows[side], rows[other]
@@ -269,5 +270,6 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
             "nearest_share": np.round(nearest_share, 4),
             "stoppage_cycles": stop.astype(np.int64),
             "score": np.round(score, 3),
+            "roster_changes": roster.astype(np.int64),
         }))
     return pd.concat(parts, ignore_index=True)[WINDOW_COLUMNS]

@@ -7,6 +7,7 @@ process and publish the newest animated state into a latest-value shared-memory 
 (:mod:`~stimuli.live.latest`); the *viewer* (:mod:`~stimuli.live.viewer`, pyglet + moderngl
 drawing the renderer's scene) runs in the main process and always draws the newest state:
 when drawing is slow, frames are dropped, never delayed. :mod:`~stimuli.live.replay` is a
-small monitor-protocol server that plays a log over UDP (tests, demos);
+small monitor-protocol server that plays a log over UDP (tests, demos; also a real server's
+life cycle); :mod:`~stimuli.live.connection` the connection state the overlay shows;
 :mod:`~stimuli.live.sound` synthesises the kick sound. Settings: :mod:`~stimuli.live.defaults`.
 """

@@ -29,8 +29,11 @@ import numpy as np
 from stimuli.animation import CONDITIONS, animate, body
 from stimuli.animation import defaults as AD
 from stimuli.errors import StimuliError
-from stimuli.game import N_SLOTS, Game, slot_of
+from stimuli.game import N_SLOTS, PLAYMODE_INDEX, Game, slot_of
 from stimuli.live import defaults as D
+
+TIME_OVER = PLAYMODE_INDEX["time_over"]
+BEFORE_KICK_OFF = PLAYMODE_INDEX["before_kick_off"]
 
 J = len(body.JOINT_NAMES)
 STATE_DTYPE = np.dtype([
@@ -43,7 +46,27 @@ STATE_DTYPE = np.dtype([
     ("input_hz", "f8"), ("anim_hz", "f8"), ("anim_ms", "f8"),
     ("newest_step", "i8"), ("n_steps", "i8"), ("paused", "u1"), ("speed", "f4"),
     ("condition", "i4"), ("live", "u1"), ("message", "S96"),
+    # the connection state (stimuli.live.connection), goal width, live pacing
+    ("state", "i4"), ("state_changes", "i4"), ("state_text", "S80"), ("silent_s", "f4"),
+    ("goal_width", "f4"), ("behind_s", "f4"), ("pace", "u1"),
 ])
+#: Live pacing (see :class:`Pipeline`).
+PACES = ("realtime", "server")
+
+
+def goal_width_of(server_param: dict | None, game=None) -> float:
+    """The goal width (m): the game's own (``Game.goal_width``) when it has one, else the
+    ``goal_width`` of the server parameters, else rcssserver's default."""
+    from stimuli.render import defaults as RD
+
+    own = getattr(game, "goal_width", None)
+    if own is not None and np.isfinite(own) and float(own) > 0:
+        return float(own)
+    try:
+        value = float((server_param or {}).get("goal_width", RD.GOAL_WIDTH))
+    except (TypeError, ValueError):
+        return float(RD.GOAL_WIDTH)
+    return value if np.isfinite(value) and value > 0 else float(RD.GOAL_WIDTH)
 
 
 def step_game(game: Game) -> Game:
@@ -201,6 +224,7 @@ class LogSource:
         if game.n_frames == 0:
             raise StimuliError(f"{path}: the log has no show frames to play")
         self.log = game
+        self.goal_width = goal_width_of(game.server_param, game)
         self.game = step_game(game)
         self.n_steps = game.n_frames
         self.team_names = game.team_names
@@ -257,9 +281,16 @@ class ServerSource:
         from stimuli.live.feed import LiveGame, MonitorClient
 
         self.client = MonitorClient(host, port, version)
+        self.address = f"{host}:{port}"
         self.game = LiveGame("ULG6" if version >= 5 else "ULG5")
         self.errors = 0
         self.last_error = ""
+        self.last_error_t = 0.0
+
+    @property
+    def goal_width(self) -> float:
+        """From the server's ``server_param`` message (the default until it came)."""
+        return goal_width_of(self.game.server_param)
 
     @property
     def n_steps(self) -> int:
@@ -281,6 +312,7 @@ class ServerSource:
             except LogError as exc:      # a damaged datagram: skip it, say so in the status
                 self.errors += 1
                 self.last_error = str(exc)[:90]
+                self.last_error_t = time.monotonic()
         return new
 
     def game_of(self, lo, hi):
@@ -324,22 +356,50 @@ class Pipeline:
     buffer : :class:`stimuli.live.latest.LatestBuffer` of :data:`STATE_DTYPE`.
     condition : initial animation detail.
     lookahead : live look-ahead in steps.
+    pace : live only: 'realtime' (a server faster than real time, e.g. in synchronous mode,
+        is shown at 10 steps per second, buffered ahead) or 'server' (follow the server:
+        always the newest step).
     """
 
-    def __init__(self, source, buffer, condition: str = "both", lookahead: int = D.LOOKAHEAD_STEPS):
+    def __init__(self, source, buffer, condition: str = "both", lookahead: int = D.LOOKAHEAD_STEPS,
+                 pace: str = "realtime"):
+        from stimuli.live.connection import ConnectionState
+
+        if pace not in PACES:
+            raise StimuliError(f"--pace {pace!r}: expected one of {', '.join(PACES)}")
         self.source, self.buffer = source, buffer
         self.lookahead = int(lookahead)
+        self.pace = pace
         self.anim = Animator(source.game_of, condition)
-        self.pending: deque = deque()          # (due time, Frame, arrival time)
+        self.pending: deque = deque()          # log: (due time, Frame, arrival); live: (step, ...)
         self.kick_seq = 0
         self.in_rate, self.out_rate = _Rate(), _Rate()
         self.published = 0
-        self.message = ""
+        self._message, self._message_t = "", 0.0
         self.live_paused = False
         self.last_record = None
-        self._held_t = 0.0
+        self._last_write = 0.0
+        self.clock = None                      # live: the (fractional) step shown now
+        self._clock_t = 0.0
+        self.behind_s = 0.0
+        self.following = True
+        self.last_show_t = 0.0
+        self.flushed = False
+        self._resets = 0
+        self.conn = ConnectionState(getattr(source, "address", "")) if source.live else None
         if not source.live:
             self.anim.reset(int(source.clock_step()))
+
+    # -- messages -----------------------------------------------------------------------------
+    @property
+    def message(self) -> str:
+        """The newest message, until :data:`~stimuli.live.defaults.MESSAGE_S` has passed."""
+        if self._message and time.monotonic() - self._message_t > D.MESSAGE_S:
+            self._message = ""
+        return self._message
+
+    def say(self, text: str):
+        self._message, self._message_t = str(text)[:96], time.monotonic()
 
     # -- control ------------------------------------------------------------------------------
     def control(self, cmd: tuple):
@@ -358,13 +418,13 @@ class Pipeline:
                 self._restart()
         elif kind == "seek":
             if src.live:
-                self.message = "seek is not possible on a live game"
+                self.say("seek is not possible on a live game")
             else:
                 src.seek(src.clock_step() + float(cmd[1]) / D.STEP_S)
                 self._restart()
         elif kind == "speed":
             if src.live:
-                self.message = "speed is fixed by the server on a live game"
+                self.say("speed is fixed by the server on a live game")
             else:
                 src.set_speed(float(cmd[1]))
                 self._restart()
@@ -373,6 +433,8 @@ class Pipeline:
         self.pending.clear()
         if self.source.live:
             nxt = self.anim.next_step
+            if self.clock is not None:
+                nxt = int(np.floor(self.clock))
             self.anim.reset(nxt if nxt is not None else 0)
         else:
             self.anim.reset(int(self.source.clock_step()))
@@ -383,69 +445,146 @@ class Pipeline:
         src = self.source
         now = time.monotonic()
         if src.live:
-            new = src.receive(timeout)
-            now = time.monotonic()
-            if new:
-                self.in_rate.add(now, new)
-            known = src.n_steps
-            if self.anim.next_step is None and known:
-                self.anim.reset(max(0, known - 1 - self.lookahead))
-            if self.anim.next_step is not None and self.anim.next_step > known:
-                self.anim.reset(max(0, known - 1 - self.lookahead))   # a new game began
-            upto = known - self.lookahead
-            if self.anim.next_step is not None and upto > self.anim.next_step:
-                frames = self.anim.advance(upto, known)
-                # the newest frames first in line: never behind the input (older dropped)
-                self._schedule_live(frames, now)
-        else:
-            step = src.clock_step(now)
-            # keep a chunk animated ahead of the clock
-            while (self.anim.next_step is not None and self.anim.next_step < src.n_steps
-                   and self.anim.next_step < step + D.PLAYBACK_CHUNK / 2 + 1):
-                upto = min(src.n_steps, self.anim.next_step + D.PLAYBACK_CHUNK)
-                for f in self.anim.advance(upto, src.n_steps):
-                    due = src.time_of(f.step)
-                    if src.paused:       # paused: show the frame it stands at, no other
-                        due = now if f.step <= src.s0 + 1e-9 else float("inf")
-                    self.pending.append((due, f, due))
-            if timeout > 0:
-                time.sleep(min(timeout, 0.005))
-            now = time.monotonic()
-        self._publish_due(now)
+            self._tick_live(timeout)
+            return
+        step = src.clock_step(now)
+        # keep a chunk animated ahead of the clock
+        while (self.anim.next_step is not None and self.anim.next_step < src.n_steps
+               and self.anim.next_step < step + D.PLAYBACK_CHUNK / 2 + 1):
+            upto = min(src.n_steps, self.anim.next_step + D.PLAYBACK_CHUNK)
+            for f in self.anim.advance(upto, src.n_steps):
+                due = src.time_of(f.step)
+                if src.paused:       # paused: show the frame it stands at, no other
+                    due = now if f.step <= src.s0 + 1e-9 else float("inf")
+                self.pending.append((due, f, due))
+        if timeout > 0:
+            time.sleep(min(timeout, 0.005))
+        now = time.monotonic()
+        self._publish_due(now, now)
 
-    def _schedule_live(self, frames, now):
-        g = self.source.game
-        for f in frames:
-            k = int(np.floor(f.step))
-            arrival = float(g.arrival[k]) if k < g.n else now
-            half = (f.step - k) > 0.25
-            self.pending.append((now + (D.STEP_S / 2 if half else 0.0), f, arrival))
-        # more than one step queued: the input ran ahead (burst): keep only the last step
-        while len(self.pending) > 2:
-            _, f, _ = self.pending.popleft()
-            self.kick_seq += f.kicks
-
-    def _publish_due(self, now):
+    def _tick_live(self, timeout):
+        """Live: animate what arrived (keeping the look-ahead, given up at the end of the
+        game), and release the frames on the live clock (see :meth:`_advance_clock`)."""
         src = self.source
-        if self.live_paused and self.last_record is not None and now - self._held_t > 0.5:
-            rec = self.last_record.copy()
-            rec["paused"], rec["input_hz"] = True, self.in_rate.hz(now)
-            rec["newest_step"] = rec["n_steps"] = src.n_steps
-            self.buffer.write(rec)
-            self._held_t = now
+        new = src.receive(timeout)
+        now = time.monotonic()
+        g = src.game
+        if new:
+            self.in_rate.add(now, new)
+            self.last_show_t = now
+        if g.resets != self._resets:              # the server's clock went back: a new game
+            self._resets = g.resets
+            self.pending.clear()
+            self.clock = None
+            self.last_record = None               # the old game's picture goes
+            self.anim.reset(max(0, g.n - 1 - self.lookahead))
+        known = g.n
+        if known:
+            ended = (now - self.last_show_t > D.FLUSH_S
+                     or int(g.arrays["playmode"][known - 1]) == TIME_OVER)
+            self.flushed = ended
+            edge = known if ended else known - self.lookahead     # steps that may be shown
+            if self.anim.next_step is None or self.anim.next_step > known:
+                self.anim.reset(max(0, known - 1 - self.lookahead))
+            if edge > self.anim.next_step:
+                self._advance_clock(edge, now)
+                ahead = edge if self.pace == "server" else min(
+                    edge, int(np.floor(self.clock)) + D.PLAYBACK_CHUNK)
+                if self.anim.next_step < min(edge, int(np.floor(self.clock)) + 2) or (
+                        self.pace == "server"):
+                    try:
+                        frames = self.anim.advance(ahead, known)
+                    except StimuliError as exc:
+                        # steps without active players (before the teams connect) are
+                        # skipped without a word: the state says 'waiting for players'
+                        if any(_players(g, k) for k in range(self.anim.next_step, ahead)):
+                            self.say(str(exc))
+                        self.anim.reset(ahead)
+                        frames = []
+                    for f in frames:
+                        k = int(np.floor(f.step))
+                        self.pending.append((f.step, f, float(g.arrival[k])))
+                    if self.following and frames:
+                        # following, the frames are due from when they exist: the time the
+                        # animation took does not eat into the half-step frame's 50 ms
+                        self._clock_t = time.monotonic()
+            elif self.clock is not None:
+                self._advance_clock(edge, now)
+        self._publish_due(self.clock if self.clock is not None else -1.0, now)
+
+    def _advance_clock(self, edge: int, now: float):
+        """The live clock: it runs at 10 steps per second, never past the newest frame that
+        may be shown (``edge - 0.5``). Following the server (pace 'server', or input at
+        the normal rate with at most a burst's backlog), it jumps to the newest step as soon
+        as it arrives (lowest delay; a burst's older steps are skipped); with a faster
+        server (synchronous mode) under pace 'realtime' it keeps running at 10 steps per
+        second and the backlog grows (``behind_s``)."""
+        newest = edge - 0.5
+        if self.clock is None:
+            self.clock = float(self.anim.next_step if self.anim.next_step is not None else 0)
+        elif not self.live_paused or self.pace == "server":
+            self.clock += (now - self._clock_t) / D.STEP_S
+        self._clock_t = now
+        behind = (newest - self.clock) * D.STEP_S
+        follow = self.pace == "server" or (
+            self.in_rate.hz(now) <= D.FAST_INPUT_HZ and behind <= D.BACKLOG_S)
+        self.following = follow
+        if follow and not self.live_paused:
+            self.clock = max(self.clock, edge - 1.0)
+        elif behind > D.BACKLOG_S:
+            self._skip_idle(edge)
+        self.clock = min(self.clock, newest)
+        self.behind_s = self._backlog_s(edge)
+
+    def _backlog_s(self, edge: int) -> float:
+        """Seconds of game between the step shown and the newest one that may be shown; a
+        waiting server's repeated before-kick-off shows (skipped, see :meth:`_skip_idle`)
+        do not count."""
+        k = int(np.floor(self.clock))
+        if edge - 1 - k <= 2 * D.BACKLOG_S / D.STEP_S:
+            return max(0.0, (edge - 0.5 - self.clock) * D.STEP_S)
+        g = self.source.game
+        cyc, mode = g.arrays["time"][k:edge], g.arrays["playmode"][k:edge]
+        idle = (mode[1:] == BEFORE_KICK_OFF) & (cyc[1:] == cyc[:-1])
+        return float((len(idle) - int(idle.sum())) * D.STEP_S)
+
+    def _skip_idle(self, edge: int):
+        """A synchronous server waiting for the kick-off sends its before-kick-off show as
+        fast as it can (thousands, all of the same cycle): buffered, that would be minutes of
+        standing. Skip such a run to its last second before the newest step."""
+        g = self.source.game
+        k = int(np.floor(self.clock))
+        if k >= edge - 1 or int(g.arrays["playmode"][k]) != BEFORE_KICK_OFF:
+            return
+        cyc, mode = g.arrays["time"][k:edge], g.arrays["playmode"][k:edge]
+        run = np.flatnonzero((cyc != cyc[0]) | (mode != BEFORE_KICK_OFF))
+        end = k + (int(run[0]) if len(run) else edge - k)     # first step after the run
+        keep = int(round(1.0 / D.STEP_S))
+        if end - k > 2 * keep:
+            self.clock = float(end - keep)
+            self.anim.reset(end - keep)
+            while self.pending and self.pending[0][0] < self.clock:
+                self.kick_seq += self.pending.popleft()[1].kicks
+
+    def _publish_due(self, due_key: float, now: float):
+        """Publish the newest pending frame whose key (log: due time; live: step) has come;
+        otherwise re-publish the last record at least every HEARTBEAT_S (state, rates)."""
         latest = None
-        while self.pending and self.pending[0][0] <= now:
-            due, f, arrival = self.pending.popleft()
+        while self.pending and self.pending[0][0] <= due_key:
+            _, f, arrival = self.pending.popleft()
             if latest is not None:
                 self.kick_seq += latest[0].kicks       # a dropped frame's kick still sounds
             latest = (f, arrival)
-        if latest is None:
-            return
-        if self.live_paused:
+        if latest is not None and self.live_paused:
             self.kick_seq += latest[0].kicks
+            latest = None
+        if latest is None:
+            if now - self._last_write >= D.HEARTBEAT_S:
+                self._heartbeat(now)
             return
         f, arrival = latest
         self.kick_seq += f.kicks
+        src = self.source
         rec = self.buffer.record()
         cycle, mode, score = src.info(int(np.floor(f.step)))
         names = src.team_names
@@ -455,13 +594,19 @@ class Pipeline:
         rec["present"], rec["joints"] = f.present, f.joints
         rec["heading"], rec["head_yaw"], rec["stamina"] = f.heading, f.head_yaw, f.stamina
         rec["ball"], rec["ball_radius"] = f.ball, self.anim.radius
-        rec["kick_seq"] = self.kick_seq
-        rec["arrival"], rec["published"] = arrival, time.monotonic()
+        rec["arrival"] = arrival
         self.out_rate.add(now)
+        self.published += 1
+        self._write(rec, now)
+
+    def _status(self, rec, now: float):
+        """The fields that describe the pipeline, not the frame."""
+        src, a = self.source, self.anim
+        rec["kick_seq"] = self.kick_seq
+        rec["published"] = time.monotonic()
         rec["input_hz"] = self.in_rate.hz(now) if src.live else (
             0.0 if src.paused else src.speed / D.STEP_S)
         rec["anim_hz"] = self.out_rate.hz(now)
-        a = self.anim
         rec["anim_ms"] = 1000.0 * a.seconds / max(a.calls, 1)
         rec["newest_step"] = src.n_steps - 1
         rec["n_steps"] = src.n_steps
@@ -469,65 +614,125 @@ class Pipeline:
         rec["speed"] = 1.0 if src.live else src.speed
         rec["condition"] = CONDITIONS.index(a.condition)
         rec["live"] = src.live
-        msg = self.message or (getattr(src, "last_error", "") and
-                               f"skipped damaged message: {src.last_error}")
+        rec["goal_width"] = src.goal_width
+        rec["behind_s"] = self.behind_s
+        rec["pace"] = PACES.index(self.pace)
+        if self.conn is not None:
+            g = src.game
+            k = g.n - 1
+            if self.clock is not None and self.behind_s >= 0.5:   # buffered: what is shown
+                k = min(k, int(np.floor(self.clock)))
+            last_rx = src.client.last_rx
+            self.conn.update(now, last_rx=last_rx, players=_players(g, k),
+                             playmode=int(g.arrays["playmode"][k]) if k >= 0 else 0,
+                             score=tuple(g.arrays["score"][k]) if k >= 0 else (0, 0),
+                             teams=g.team_names, resets=g.resets)
+            rec["state"], rec["state_changes"] = self.conn.state, self.conn.changes
+            rec["state_text"] = self.conn.text.encode()[:80]
+            rec["silent_s"] = now - last_rx if last_rx > 0 else 0.0
+        else:
+            from stimuli.live.connection import LOG
+            at_end = a.next_step is not None and a.next_step >= src.n_steps and not self.pending
+            rec["state"] = LOG
+            rec["state_text"] = b"end of the log" if at_end else b""
+        msg = self.message or (getattr(src, "last_error_t", 0) > now - D.MESSAGE_S and
+                               f"skipped damaged message: {src.last_error}") or ""
         rec["message"] = msg.encode()[:96]
+
+    def _write(self, rec, now):
+        self._status(rec, now)
         self.buffer.write(rec)
         self.last_record = rec
-        self.published += 1
+        self._last_write = now
 
-    def publish_waiting(self, text: str):
+    def _heartbeat(self, now: float):
+        """The last record again with the current status (a frame-less record before any)."""
+        if self.last_record is not None:
+            rec = self.last_record.copy()
+        else:
+            rec = self.buffer.record()
+            rec["step"] = -1
+            if self.source.live:
+                rec["teams"] = [(n or "").encode()[:32] for n in self.source.team_names]
+        self._write(rec, now)
+
+    def publish_waiting(self, text: str = ""):
         """A record without players (before the first show), so the viewer can say why."""
-        rec = self.buffer.record()
-        rec["message"] = text.encode()[:96]
-        rec["live"] = self.source.live
-        rec["step"] = -1
-        self.buffer.write(rec)
+        if text:
+            self.say(text)
+        self._heartbeat(time.monotonic())
 
 
-def run_pipeline(spec: dict, buffer_name: str, control, stop, ready=None):
+def _players(game, k: int) -> int:
+    """Active players in step ``k`` of a :class:`~stimuli.live.feed.LiveGame` (0 if none)."""
+    if k < 0 or k >= game.n:
+        return 0
+    return int((game.arrays["state"][k] != 0).sum())
+
+
+def _watch_signals():
+    """In the pipeline process: SIGINT and SIGHUP go to the whole process group (ctrl-c, a
+    closed terminal) - the viewer handles them and stops this process; SIGTERM sent to this
+    process alone ends it cleanly. Returns the flag list that SIGTERM sets."""
+    import signal
+
+    stop = []
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    return stop
+
+
+def run_pipeline(spec: dict, buffer_name: str, conn):
     """The viewer's source + animation process (target of ``multiprocessing.Process``).
 
     ``spec``: {'log': path, 'start': cycle, 'speed': x} or {'server': (host, port),
-    'version': N}; plus 'condition'. ``control``: a queue of commands (see
-    :meth:`Pipeline.control`); ``stop``: an event; ``ready``: a queue that gets 'ok' or the
-    error message of a failed start.
+    'version': N, 'pace': 'realtime'|'server'}; plus 'condition', 'lookahead'. ``conn``: this
+    end of a ``multiprocessing.Pipe``: it first sends 'ok' or the error message of a failed
+    start, then receives commands (see :meth:`Pipeline.control`) and ``('stop',)``; the
+    other end closing (the viewer ended, however) also ends this process. A pipe, not
+    queues and events: it holds no named semaphores that a killed process could leak.
     """
+    import os
+
     from stimuli.live.latest import LatestBuffer
 
+    stopped = _watch_signals()
+    parent = os.getppid()
     buf = LatestBuffer(STATE_DTYPE, name=buffer_name)
+    source = None
     try:
-        if "server" in spec:
-            host, port = spec["server"]
-            source = ServerSource(host, port, spec.get("version", D.MONITOR_VERSION))
-        else:
-            source = LogSource(spec["log"], spec.get("start"), spec.get("speed", 1.0))
-        pipe = Pipeline(source, buf, spec.get("condition", "both"),
-                        spec.get("lookahead", D.LOOKAHEAD_STEPS))
-    except StimuliError as exc:
-        if ready is not None:
-            ready.put(str(exc))
-        buf.close()
-        return
-    if ready is not None:
-        ready.put("ok")
-    if source.live:
-        pipe.publish_waiting(f"waiting for the server at {spec['server'][0]}:{spec['server'][1]}")
-    try:
-        while not stop.is_set():
+        try:
+            if "server" in spec:
+                host, port = spec["server"]
+                source = ServerSource(host, port, spec.get("version", D.MONITOR_VERSION))
+            else:
+                source = LogSource(spec["log"], spec.get("start"), spec.get("speed", 1.0))
+            pipe = Pipeline(source, buf, spec.get("condition", "both"),
+                            spec.get("lookahead", D.LOOKAHEAD_STEPS),
+                            spec.get("pace", "realtime"))
+        except StimuliError as exc:
+            conn.send(str(exc))
+            return
+        conn.send("ok")
+        pipe.publish_waiting()
+        while not stopped and os.getppid() == parent:
             try:
-                while True:
-                    pipe.control(control.get_nowait())
-            except _queue.Empty:
-                pass
+                while conn.poll():
+                    cmd = conn.recv()
+                    if cmd[0] == "stop":
+                        return
+                    pipe.control(cmd)
             except (EOFError, OSError):
-                break
-            try:
-                pipe.tick(0.01)
-            except StimuliError as exc:     # e.g. a window without active players: say so
-                pipe.message = str(exc)[:96]
-                pipe.anim.reset((pipe.anim.next_step or 0) + 1)
+                return
+            pipe.tick(0.01)
+    except (BrokenPipeError, EOFError):
+        pass
     finally:
-        if source.live:
+        if source is not None and source.live:
             source.close()
         buf.close()
+        try:
+            conn.close()
+        except OSError:
+            pass

@@ -3,7 +3,8 @@
 ``vrc bench view`` prints (and returns as a dict):
 
 1. render frames per second of the viewer window at 1280x720 (the animation process running
-   beside it, as in use), per antialiasing setting;
+   beside it, as in use), per antialiasing setting held fixed, and with the viewer's default
+   adaptive quality (4x MSAA asked for; a step down while frames miss the 33 ms budget);
 2. the animation rate under a live 10 Hz stream of 22 players (the replay server on
    127.0.0.1 -> UDP -> monitor client -> incremental animation -> shared buffer), without a
    window: frames published per second, milliseconds per animation call, the largest lag
@@ -20,11 +21,11 @@ from stimuli.xdisplay import x_display
 
 
 def render_rate(log, size=(1280, 720), antialias="msaa4", seconds=8.0, start=2000,
-                camera="corner") -> dict:
+                camera="corner", adaptive=False) -> dict:
     from stimuli.live.viewer import Viewer
 
     with Viewer({"log": str(log), "start": start}, size=size, camera=camera, sound=False,
-                antialias=antialias, notice=lambda m: None) as v:
+                antialias=antialias, notice=lambda m: None, adaptive=adaptive) as v:
         v.run(frames=5, continuous=True)             # warm up (shaders, first frames)
         v.rendered, v.render_times, v.delays = 0, [], []
         return v.run(seconds=seconds, continuous=True)
@@ -65,8 +66,8 @@ def animation_rate(log, seconds=10.0, start=2000, lookahead=None) -> dict:
                     "anim_ms_per_call": 1000 * (pipe.anim.seconds - sec0) / max(calls, 1),
                     "anim_calls_per_s": calls / el,
                     "cpu_share_of_one_core": (pipe.anim.seconds - sec0) / el,
-                    "lag_steps_max": float(np.max(lags[10:])) if len(lags) > 10 else float("nan"),
-                    "lag_steps_median": float(np.median(lags)) if lags else float("nan")}
+                    "lag_steps_max": float(np.max(lags[10:])) if len(lags) > 10 else None,
+                    "lag_steps_median": float(np.median(lags)) if lags else None}
         finally:
             src.close()
             buf.close()
@@ -91,7 +92,8 @@ def _free_port() -> int:
     return port
 
 
-def delay(log, size=(1280, 720), seconds=10.0, start=2000, antialias="msaa4") -> dict:
+def delay(log, size=(1280, 720), seconds=10.0, start=2000, antialias="msaa4",
+          adaptive=True) -> dict:
     """The server in its own process (as rcssserver is), the viewer drawing as in use."""
     import multiprocessing as mp
 
@@ -103,7 +105,8 @@ def delay(log, size=(1280, 720), seconds=10.0, start=2000, antialias="msaa4") ->
     server.start()
     try:
         with Viewer({"server": ("127.0.0.1", port)}, size=size, camera="corner",
-                    sound=False, antialias=antialias, notice=lambda m: None) as v:
+                    sound=False, antialias=antialias, notice=lambda m: None,
+                    adaptive=adaptive, wait=True) as v:      # the server may start slowly
             v.run(frames=5, wait_for_players=30)
             v.rendered, v.render_times, v.delays = 0, [], []
             return v.run(seconds=seconds)
@@ -113,24 +116,31 @@ def delay(log, size=(1280, 720), seconds=10.0, start=2000, antialias="msaa4") ->
 
 
 def run_all(log, seconds=8.0, size=(1280, 720), antialias=("msaa4", "none"), out=print) -> dict:
+    import os
+
     with x_display():
-        res = {"log": str(log), "size": f"{size[0]}x{size[1]}"}
-        for aa in antialias:
-            r = render_rate(log, size, aa, seconds)
-            res[f"render_{aa}"] = r
-            out(f"render {size[0]}x{size[1]} {aa}: {r['render_fps']:.1f} frames/s "
-                f"(draw {r['draw_ms_median']:.1f} ms median; animation beside it "
-                f"{r['anim_fps']:.1f} fps)")
+        res = {"log": str(log), "size": f"{size[0]}x{size[1]}",
+               "load_before": [round(v, 2) for v in os.getloadavg()]}
+        out(f"machine load (1, 5, 15 min) before: {res['load_before']} on {os.cpu_count()} cores")
+        for aa, adaptive in [(a, False) for a in antialias] + [(antialias[0], True)]:
+            r = render_rate(log, size, aa, seconds, adaptive=adaptive)
+            name = f"render_{aa}" + ("_adaptive" if adaptive else "")
+            res[name] = r
+            out(f"render {size[0]}x{size[1]} {aa}{' adaptive' if adaptive else ''}: "
+                f"{r['render_fps']:.1f} frames/s (draw {r['draw_ms_median']:.1f} ms median; "
+                f"animation beside it {r['anim_fps']:.1f} fps; drawn at {r['quality']})")
         a = animation_rate(log, seconds)
         res["animation"] = a
         out(f"animation under a 10 Hz stream, {a['players']} players: {a['anim_fps']:.1f} "
             f"frames/s published, input {a['input_hz']:.1f} Hz, {a['anim_ms_per_call']:.1f} ms "
             f"per call ({a['anim_calls_per_s']:.1f} calls/s, {100 * a['cpu_share_of_one_core']:.0f}% "
-            f"of a core), lag behind input max {a['lag_steps_max']:.1f} steps")
+            f"of a core), lag behind input max {a['lag_steps_max'] or 0:.1f} steps")
         d = delay(log, size, seconds, antialias=antialias[0])
         res["delay"] = d
-        out(f"show arrival -> first display ({antialias[0]}, window drawing at "
-            f"{d['render_fps']:.1f} fps): median {d['delay_s_median']:.3f} s, p95 "
+        out(f"show arrival -> first display ({antialias[0]} adaptive, {d['quality']}, window "
+            f"drawing at {d['render_fps']:.1f} fps): median {d['delay_s_median']:.3f} s, p95 "
             f"{d['delay_s_p95']:.3f} s, max {d['delay_s_max']:.3f} s over "
             f"{d['steps_displayed']} displayed frames (goal < 0.5 s)")
+        res["load_after"] = [round(v, 2) for v in os.getloadavg()]
+        out(f"machine load (1, 5, 15 min) after: {res['load_after']}")
         return res

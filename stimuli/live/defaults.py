@@ -61,3 +61,33 @@ CORNER_SWITCH_M = 10.0
 SOUND_RATE = 44100
 KICK_SOUND_S = 0.12
 KICK_SOUND_LEVEL = 0.6
+
+#: Connection states (stimuli/live/connection.py): the server counts as silent after this
+#: long without a datagram (it sends one show per 0.1 s step); 'reconnected' is shown this long.
+SILENT_S = 1.0
+RECONNECTED_S = 3.0
+#: No show for this long (or the play mode went to time_over): the look-ahead is given up and
+#: the last shows of the game are animated and drawn.
+FLUSH_S = 0.4
+#: The record is re-published at least this often, so that the overlay's state, rates and
+#: silence counter stay current when no frame is due.
+HEARTBEAT_S = 0.25
+#: A message (e.g. 'seek is not possible on a live game') stays in the status line this long.
+MESSAGE_S = 4.0
+#: --pace realtime: input faster than this (shows/s over the last 2 s) is a synchronous (or
+#: fast-forwarding) server: its game is shown at 10 steps/s and buffered ahead. A backlog of
+#: up to BACKLOG_S seconds at normal input rates is a burst and is skipped (the newest shown).
+FAST_INPUT_HZ = 15.0
+BACKLOG_S = 1.0
+#: Without --wait, no datagram from the server within this many seconds ends the viewer
+#: (exit status 2).
+CONNECT_TIMEOUT_S = 10.0
+#: Adaptive quality (viewer): the frame budget (s) and the antialiasing / render-scale steps
+#: tried in turn when the median draw time over the last ADAPT_FRAMES frames misses it; one
+#: step back up once it stays under UPGRADE_SHARE of the budget for ADAPT_UP_S seconds.
+FRAME_BUDGET_S = 1.0 / 30.0
+QUALITY_STEPS = (("msaa4", 1.0), ("msaa2", 1.0), ("none", 1.0), ("none", 0.75),
+                 ("none", 0.5))
+ADAPT_FRAMES = 12
+UPGRADE_SHARE = 0.7
+ADAPT_UP_S = 4.0

@@ -10,6 +10,16 @@ logs as monitor version 4, ULG6 as version 5), whatever version the client asked
 
 Used by the tests (the viewer's ``--server`` path end to end without rcssserver) and for
 demos: ``vrc view --serve-log LOG [--port 6000]``.
+
+Life-cycle mode (``lifecycle=True``; ``vrc view --serve-log LOG --lifecycle``) behaves like a
+real server's life: it waits for a monitor; sends shows without players for
+``no_players_s`` (the teams have not connected yet); the first show of the log in
+``before_kick_off`` for ``pre_kickoff_s`` (the players stand, nobody kicked off); plays the log
+from ``start_cycle`` to ``end_cycle``; switches to ``time_over`` and sends the final show for
+``final_s``; then quits (closes its sockets: monitors meet silence and ICMP 'port
+unreachable'). With ``restart_s`` it starts again on the same port that many seconds later,
+knowing no monitor (they must say ``dispinit`` again, as with a restarted rcssserver), for
+``games`` games in all.
 """
 from __future__ import annotations
 
@@ -58,13 +68,31 @@ class ReplayServer:
     start_cycle : begin with the first show at or after this cycle.
     loop : start again at the end.
     wait_for_client : hold the clock until the first client connects (tests, demos).
+    lifecycle : play a real server's life cycle (see the module docstring), with
+        ``no_players_s``, ``pre_kickoff_s``, ``final_s``, ``restart_s`` (None: quit for good),
+        ``games``.
+    end_cycle : stop after the last show at or before this cycle.
     """
 
     def __init__(self, log, host: str = "127.0.0.1", port: int = D.MONITOR_PORT, *,
                  speed: float = 1.0, start_cycle: int = 0, loop: bool = False,
-                 wait_for_client: bool = True):
+                 wait_for_client: bool = True, lifecycle: bool = False,
+                 end_cycle: int | None = None, no_players_s: float = 1.0,
+                 pre_kickoff_s: float = 2.0, final_s: float = 0.5,
+                 restart_s: float | None = None, games: int = 1):
         if speed <= 0:
             raise StimuliError(f"replay speed must be positive, not {speed}")
+        for name, v in (("no_players_s", no_players_s), ("pre_kickoff_s", pre_kickoff_s),
+                        ("final_s", final_s), ("restart_s", restart_s or 0.0)):
+            if v < 0:
+                raise StimuliError(f"replay server: {name} must not be negative, not {v}")
+        if int(games) < 1:
+            raise StimuliError(f"replay server: games must be at least 1, not {games}")
+        self.lifecycle, self.end_cycle = bool(lifecycle), end_cycle
+        self.no_players_s, self.pre_kickoff_s, self.final_s = no_players_s, pre_kickoff_s, final_s
+        self.restart_s, self.games = restart_s, int(games)
+        self.phase = "waiting for a monitor"
+        self.games_played = 0
         self.path = str(log)
         lines = read_log_lines(log)
         self.header = [line for line in lines[1:60] if line.startswith(_HEADER)]
@@ -76,13 +104,14 @@ class ReplayServer:
                 self.start_index = i
                 break
         self.speed, self.loop, self.wait_for_client = float(speed), loop, wait_for_client
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind((host, int(port)))
-        except OSError as exc:
-            raise StimuliError(f"replay server: cannot listen on {host}:{port} ({exc})") from None
-        self.sock.settimeout(0.02)
-        self.host, self.port = self.sock.getsockname()
+        self.end_index = len(self.body)
+        if end_cycle is not None:
+            for i in range(len(self.body) - 1, -1, -1):
+                line = self.body[i]
+                if line.startswith("(show ") and int(line[6:line.index(" ", 6)]) <= end_cycle:
+                    self.end_index = i + 1
+                    break
+        self._bind(host, port)
         self.clients: dict[tuple, socket.socket] = {}
         self.versions: dict[tuple, float] = {}
         self.sent_shows = 0
@@ -92,6 +121,15 @@ class ReplayServer:
         self._thread: threading.Thread | None = None
         self.team = ("null", "null", 0, 0)
         self.mode = PLAYMODE_INDEX["before_kick_off"]
+
+    def _bind(self, host, port):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, int(port)))
+        except OSError as exc:
+            raise StimuliError(f"replay server: cannot listen on {host}:{port} ({exc})") from None
+        self.sock.settimeout(0.02)
+        self.host, self.port = self.sock.getsockname()
 
     # -- protocol -----------------------------------------------------------------------------
     def _send(self, client, text: str):
@@ -150,6 +188,10 @@ class ReplayServer:
     # -- running ------------------------------------------------------------------------------
     def run(self, max_seconds: float | None = None, max_shows: int | None = None):
         """Serve until the log ends (or ``stop()``, ``max_seconds``, ``max_shows``)."""
+        if self.lifecycle:
+            self._run_lifecycle(max_seconds)
+            self.finished.set()
+            return
         t_end = None if max_seconds is None else time.monotonic() + max_seconds
         dt = D.STEP_S / self.speed
         i = self.start_index
@@ -166,7 +208,7 @@ class ReplayServer:
                 break
             if max_shows is not None and self.sent_shows >= max_shows:
                 break
-            if i >= len(self.body):
+            if i >= self.end_index:
                 if not self.loop:
                     break
                 i = 0
@@ -195,6 +237,101 @@ class ReplayServer:
             next_t = max(next_t + dt, t - dt)      # never burst to catch up more than a step
         self.finished.set()
 
+    # -- life-cycle mode ----------------------------------------------------------------------
+    def _wait(self, until: float, t_end: float | None) -> bool:
+        """Serve the listening port until ``until``; False when stopped or out of time."""
+        while True:
+            now = time.monotonic()
+            if self._stop.is_set() or (t_end is not None and now > t_end):
+                return False
+            if now >= until:
+                return True
+            self.sock.settimeout(max(0.001, min(0.02, until - now)))
+            self._accept()
+
+    def _broadcast(self, text: str):
+        for c in list(self.clients):
+            self._send(c, text)
+
+    def _phase_shows(self, show, seconds: float, t_end) -> bool:
+        """Send ``show()`` once per step for ``seconds``."""
+        dt = D.STEP_S / self.speed
+        t0 = next_t = time.monotonic()
+        while next_t < t0 + seconds - 1e-9:
+            if not self._wait(next_t, t_end):
+                return False
+            self._poll_clients()
+            self._broadcast(show())
+            self.sent_shows += 1
+            next_t += dt
+        return True
+
+    def _run_lifecycle(self, max_seconds):
+        t_end = None if max_seconds is None else time.monotonic() + max_seconds
+        dt = D.STEP_S / self.speed
+        first_show = next(line for line in self.body if line.startswith("(show "))
+        while self.games_played < self.games and not self._stop.is_set():
+            self.phase = "waiting for a monitor"
+            self.team, self.mode = ("null", "null", 0, 0), PLAYMODE_INDEX["before_kick_off"]
+            while not self.clients:
+                if not self._wait(time.monotonic() + 0.05, t_end):
+                    return
+            self.phase = "no players"
+            bko = PLAYMODE_INDEX["before_kick_off"]
+            if not self._phase_shows(lambda: f"(show 0 (pm {bko}) (tm null null 0 0) "
+                                     "((b) 0 0 0 0))", self.no_players_s, t_end):
+                return
+            self.phase = "before kick-off"
+            team = next((line for line in self.body if line.startswith("(team ")), None)
+            if team is not None:            # the teams have connected: their names, 0 : 0
+                self._track(team)
+                self.team = self.team[:2] + (0, 0)
+            self.mode = bko
+            self._broadcast(f"(team 0 {' '.join(str(v) for v in self.team)})")
+            self._broadcast("(playmode 0 before_kick_off)")
+            if not self._phase_shows(lambda: self.monitor_show(first_show), self.pre_kickoff_s,
+                                     t_end):
+                return
+            self.phase = "play"
+            for line in self.body[:self.start_index]:
+                self._track(line)
+            next_t = time.monotonic()
+            last = first_show
+            for i in range(self.start_index, self.end_index):
+                line = self.body[i]
+                if not line.startswith("(show "):
+                    self._track(line)
+                    self._broadcast(line)
+                    continue
+                if not self._wait(next_t, t_end):
+                    return
+                self._poll_clients()
+                self._broadcast(self.monitor_show(line))
+                self.sent_at.append((i, time.monotonic()))
+                self.sent_shows += 1
+                last = line
+                next_t = max(next_t + dt, time.monotonic() - dt)
+            self.phase = "time over"
+            cycle = int(last[6:last.index(" ", 6)])
+            self.mode = PLAYMODE_INDEX["time_over"]
+            self._broadcast(f"(playmode {cycle} time_over)")
+            if not self._phase_shows(lambda: self.monitor_show(last), self.final_s, t_end):
+                return
+            self.games_played += 1
+            self.phase = "quit"
+            port = self.port
+            for addr in list(self.clients):
+                self._drop(addr)
+            self.sock.close()
+            if self.restart_s is None or self.games_played >= self.games:
+                return
+            until = time.monotonic() + self.restart_s
+            while time.monotonic() < until:
+                if self._stop.is_set() or (t_end is not None and time.monotonic() > t_end):
+                    return
+                time.sleep(0.02)
+            self._bind(self.host, port)
+
     def _track(self, line: str):
         m = _PM_RE.match(line)
         if m:
@@ -211,13 +348,20 @@ class ReplayServer:
         self._thread.start()
         return self
 
+    def request_stop(self):
+        """Ask :meth:`run` to return soon (safe from a signal handler)."""
+        self._stop.set()
+
     def stop(self):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
         for addr in list(self.clients):
             self._drop(addr)
-        self.sock.close()
+        try:
+            self.sock.close()
+        except OSError:
+            pass
 
     def __enter__(self):
         return self

@@ -12,10 +12,19 @@ Keys: space pause; left/right seek -/+5 s; up/down (or +/-) speed; c next camera
 2 broadcast, 3 free orbit - drag with the mouse, scroll to zoom, 4 player view); tab /
 shift-tab next / previous player (player view); d animation detail none/run/kick/both;
 s stamina display; m sound; h help; escape / q quit.
+
+Shutting down: q, escape and closing the window end the viewer with status 0; SIGINT
+(ctrl-c), SIGTERM and SIGHUP end it cleanly with 128 + the signal's number, and so does the
+loss of the X display (as a hangup, 129). Cleanly means: the animation process is told to
+stop and joined (it also ends by itself when this process is gone: its pipe closes), the
+shared-memory buffer is unlinked, no traceback. The control channel is a pipe, not queues
+and events, so that no named semaphore exists to be leaked.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -29,11 +38,27 @@ from stimuli.game import PLAYMODES, slot_name
 from stimuli.live import defaults as D
 from stimuli.live.animator import STATE_DTYPE, run_pipeline
 from stimuli.live.latest import LatestBuffer
+from stimuli.live import connection as C
 from stimuli.render import camera as cam
 from stimuli.render import defaults as RD
 from stimuli.render import scene
 
 CAMERAS = ("corner", "broadcast", "free", "player")
+#: The signals that end the viewer cleanly (exit status 128 + number).
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(BaseException):
+    """A signal arrived while the viewer was starting (or outside its draw loop)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def exit_status(signum) -> int:
+    """0 for a user's quit (no signal), 128 + the signal's number otherwise."""
+    return 0 if not signum else 128 + int(signum)
 
 PRESENT_VS = """
 #version 330
@@ -106,7 +131,8 @@ class Viewer:
 
     def __init__(self, spec: dict, size=D.WINDOW_SIZE, camera: str = "corner",
                  sound: bool = True, visible: bool = True, antialias: str = RD.ANTIALIAS,
-                 stamina: bool = False, notice=None):
+                 stamina: bool = False, notice=None, adaptive: bool = True,
+                 connect_timeout: float | None = D.CONNECT_TIMEOUT_S, wait: bool = False):
         if camera not in CAMERAS:
             raise StimuliError(f"camera {camera!r}: expected one of {', '.join(CAMERAS)}")
         self.spec = dict(spec)
@@ -118,10 +144,26 @@ class Viewer:
         self.show_help = False
         self.sound_on = sound
         self.orbit = dict(D.ORBIT)
-        self.defender = "l"
-        self._target = None
         self._last_t = None
         self.condition = self.spec.get("condition", "both")
+        self.connect_timeout, self.wait = connect_timeout, bool(wait)
+        self.exit_signal = None           # the signal that ended the viewer (None: a quit)
+        self.exit_reason = ""             # '', 'quit', 'closed', 'signal', 'no server', ...
+        self._running = self._closing = False
+        self.state, self.state_text = None, ""
+        self.states_seen: list[str] = []
+        self.cams = cam.LiveCamera(self.width / self.height, "l", D.CAMERA_SMOOTH_S,
+                                   switch_m=D.CORNER_SWITCH_M)
+        # adaptive quality: an index into D.QUALITY_STEPS, starting at the asked antialiasing
+        self.adaptive = bool(adaptive)
+        self.quality = next((i for i, (aa, sc) in enumerate(D.QUALITY_STEPS)
+                             if aa == antialias and sc == 1.0), 0)
+        self._quality_top = self.quality
+        self.quality_changes = 0
+        self._frame_times: list[float] = []
+        self._under_since = None
+        self._old_handlers = {}
+        self._watch_signals()
         # statistics
         self.rendered = 0
         self.render_times: list[float] = []
@@ -136,56 +178,118 @@ class Viewer:
         self.seq = 0
         self.last_viewproj = None
         self._status_drawn, self._status_msg = 0.0, None
-        self._start_pipeline()
         try:
+            self._start_pipeline()
             self._open_window(visible, antialias)
-        except Exception:
+        except BaseException:
             self.close()
             raise
         from stimuli.live.sound import KickSound
         self.sound = KickSound(sound, notice=self.notice)
 
+    # -- signals ------------------------------------------------------------------------------
+    def _watch_signals(self):
+        """SIGINT, SIGTERM, SIGHUP: in the draw loop they end it (then a clean close);
+        before it, they interrupt the start (:class:`Interrupted`, then a clean close)."""
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in SIGNALS:
+            self._old_handlers[sig] = signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, frame):
+        if self.exit_signal is None:
+            self.exit_signal = int(signum)
+        self.exit_reason = self.exit_reason or "signal"
+        self.closed = True
+        if not self._running and not self._closing:
+            raise Interrupted(signum)
+
+    def _restore_signals(self):
+        for sig, old in self._old_handlers.items():
+            try:
+                signal.signal(sig, old)
+            except (TypeError, ValueError):
+                pass
+        self._old_handlers = {}
+
+    def _watch_display(self):
+        """Losing the X connection makes Xlib call its I/O error handler and then exit(): so
+        the handler cleans up (stops the animation process, unlinks the buffer) and ends
+        the process itself, as a hangup."""
+        try:
+            from pyglet.libs.x11 import xlib
+        except Exception:           # not X11 (nothing to watch)
+            return
+
+        def lost(display):
+            try:
+                self.notice("vrc view: the X display was lost; stopping")
+                self.exit_signal, self.exit_reason = int(signal.SIGHUP), "display lost"
+                self._closing = True
+                self._stop_pipeline()
+            finally:
+                os._exit(exit_status(signal.SIGHUP))
+            return 0
+
+        self._xio_handler = xlib.XIOErrorHandler(lost)       # kept alive with the viewer
+        xlib.XSetIOErrorHandler(self._xio_handler)
+
     # -- processes ------------------------------------------------------------------------------
     def _start_pipeline(self):
         ctx = mp.get_context("spawn")
         self.buffer = LatestBuffer(STATE_DTYPE)
-        self.control = ctx.Queue()
-        self.stop_event = ctx.Event()
-        ready = ctx.Queue()
+        self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=run_pipeline, name="vrc-view-animation",
-                                args=(self.spec, self.buffer.name, self.control,
-                                      self.stop_event, ready), daemon=True)
+                                args=(self.spec, self.buffer.name, child), daemon=True)
         self.proc.start()
-        try:
-            status = ready.get(timeout=120)
-        except Exception:
-            status = "the animation process did not start within 120 s"
+        child.close()
+        status = "the animation process did not start within 120 s"
+        t_end = time.monotonic() + 120
+        while time.monotonic() < t_end:
+            if self.conn.poll(0.1):
+                try:
+                    status = self.conn.recv()
+                except EOFError:
+                    status = "the animation process ended at its start"
+                break
+            if not self.proc.is_alive():
+                status = "the animation process ended at its start"
+                break
         if status != "ok":
-            self.close()
             raise StimuliError(status)
 
     def send(self, *cmd):
-        self.control.put(cmd)
+        try:
+            self.conn.send(cmd)
+        except (OSError, ValueError):      # the animation process is gone: run() notices
+            pass
 
     # -- window ---------------------------------------------------------------------------------
     def _open_window(self, visible, antialias):
         import moderngl
-        import pyglet
-        from pyglet import gl
 
-        from stimuli.render.renderer import Renderer
-
-        config = gl.Config(double_buffer=True, depth_size=24, major_version=3,
-                           minor_version=3, forward_compatible=True)
         try:
+            import pyglet
+            from pyglet import gl
+
+            config = gl.Config(double_buffer=True, depth_size=24, major_version=3,
+                               minor_version=3, forward_compatible=True)
             self.window = pyglet.window.Window(self.width, self.height, caption=D.TITLE,
                                                config=config, visible=visible, vsync=False,
                                                resizable=True)
         except Exception as exc:      # no display, no GL 3.3 configuration
             raise StimuliError(f"cannot open a window ({exc}); is there an X display "
                                "(DISPLAY, or Xvfb)?") from None
+        self._watch_display()
         self.ctx = moderngl.create_context()
-        self.renderer = Renderer(self.width, self.height, antialias=antialias, ctx=self.ctx)
+        self.goal_width = RD.GOAL_WIDTH
+        aa, scale = D.QUALITY_STEPS[self.quality]
+        if aa != antialias:                 # an antialiasing that is not a quality step
+            aa, scale, self.adaptive = antialias, 1.0, False
+        self._antialias = aa
+        self.renderer = self._make_renderer(aa, scale)
         self.p_present = self.ctx.program(vertex_shader=PRESENT_VS, fragment_shader=PRESENT_FS)
         self.p_present["u_image"].value = 0
         self.vao_present = self.ctx.vertex_array(self.p_present, [])
@@ -205,6 +309,69 @@ class Viewer:
         w.on_draw = lambda: None
         self.closed = False
 
+    def _make_renderer(self, antialias: str, scale: float = 1.0):
+        """The 3D renderer at the window's size times ``scale`` (the picture is stretched
+        to the window when shown), with the current goal width."""
+        from stimuli.render.renderer import Renderer
+
+        w, h = max(16, int(round(self.width * scale))), max(16, int(round(self.height * scale)))
+        key = (w, h, antialias, round(self.goal_width, 4))
+        cache = self.__dict__.setdefault("_renderers", {})
+        if key not in cache:              # kept: switching back and forth costs nothing
+            if len(cache) >= 6:
+                cache.pop(next(iter(cache)))
+            cache[key] = Renderer(w, h, antialias=antialias, ctx=self.ctx,
+                                  goal_width=self.goal_width)
+        self.render_scale = scale
+        return cache[key]
+
+    def _set_quality(self, index: int):
+        aa, scale = D.QUALITY_STEPS[index]
+        self.quality = index
+        self.quality_changes += 1
+        self._antialias = aa
+        self.renderer = self._make_renderer(aa, scale)
+        self._frame_times.clear()
+        self._under_since = None
+
+    def _adapt(self, seconds: float):
+        """Adaptive quality: one step down when the median frame time of the last
+        ADAPT_FRAMES frames misses the budget; one step back up (never above the asked
+        antialiasing) when it has stayed well under it for ADAPT_UP_S seconds."""
+        if not self.adaptive:
+            return
+        ft = self._frame_times
+        ft.append(seconds)
+        if len(ft) < D.ADAPT_FRAMES:
+            return
+        del ft[:-D.ADAPT_FRAMES]
+        med = float(np.median(ft))
+        now = time.monotonic()
+        wait = getattr(self, "_up_wait", D.ADAPT_UP_S)
+        if med > D.FRAME_BUDGET_S and self.quality < len(D.QUALITY_STEPS) - 1:
+            # a step up that had to be taken back soon: wait twice as long before the next
+            # try (no see-saw); otherwise the wait starts again at ADAPT_UP_S
+            recent_up = now - getattr(self, "_up_t", -1e9) < 3 * D.ADAPT_UP_S
+            self._up_wait = min(2 * wait, 64.0) if recent_up else D.ADAPT_UP_S
+            self._set_quality(self.quality + 1)
+        elif med < D.UPGRADE_SHARE * D.FRAME_BUDGET_S and self.quality > self._quality_top:
+            if self._under_since is None:
+                self._under_since = now
+            elif now - self._under_since >= wait:
+                self._up_t = now
+                self._set_quality(self.quality - 1)
+        else:
+            self._under_since = None
+
+    def quality_label(self) -> str:
+        aa, scale = D.QUALITY_STEPS[self.quality] if self.adaptive else (self._antialias, 1.0)
+        text = {"msaa4": "4x MSAA", "msaa2": "2x MSAA", "none": "no AA"}[aa]
+        if scale != 1.0:
+            text += f" {int(round(100 * scale))}% res"
+        if self.adaptive and self.quality != self._quality_top:
+            text += " (adaptive)"
+        return text
+
     def _on_resize(self, width, height):
         if (width, height) != (self.width, self.height):
             self._resized = (time.monotonic(), width, height)
@@ -215,24 +382,24 @@ class Viewer:
         t, width, height = self._resized
         if time.monotonic() - t < 0.3 or width < 64 or height < 64:
             return
-        from stimuli.render.renderer import Renderer
-
         self._resized = None
         self.width, self.height = int(width), int(height)
-        self.renderer = Renderer(self.width, self.height, antialias=self.renderer.antialias,
-                                 ctx=self.ctx)
+        self.cams.aspect = self.width / self.height
+        self.renderer = self._make_renderer(self._antialias, self.render_scale)
         self.top = TextStrip(self.ctx, self.width, 40, 20)
         self.bottom = TextStrip(self.ctx, self.width, 24, 13)
         self.help = TextStrip(self.ctx, self.width, 24, 13)
 
     def _on_close(self):
         self.closed = True
+        self.exit_reason = self.exit_reason or "window closed"
 
     def _on_key(self, symbol, modifiers):
         from pyglet.window import key
 
         if symbol in (key.ESCAPE, key.Q):
             self.closed = True
+            self.exit_reason = self.exit_reason or "quit"
         elif symbol == key.SPACE:
             self.send("pause")
         elif symbol == key.LEFT:
@@ -283,55 +450,24 @@ class Viewer:
         present = np.flatnonzero(rec["present"])
         return present, [slot_name(int(s)) for s in present]
 
-    def _camera(self, rec, present, ids, dt):
-        """Eye, target, vertical FOV (world frame) of the current camera."""
-        aspect = self.width / self.height
-        ball = scene.to_world(np.asarray(rec["ball"], np.float64))
-        a = 1.0 if self._target is None else 1.0 - np.exp(-dt / D.CAMERA_SMOOTH_S)
-        self._target = ball.copy() if self._target is None else self._target + a * (ball - self._target)
-        target = self._target.copy()
-        target[2] = np.clip(target[2], 0.0, 3.0) * 0.5
+    def _camera(self, rec, present, ids, dt) -> "cam.CameraFrame":
+        """The current camera's frame, from the clips' camera model (its per-frame variant,
+        :class:`stimuli.render.camera.LiveCamera`)."""
+        c = self.cams
         kind = self.camera
         if kind == "player" and len(present):
             p = self.player_index % len(present)
-            slot = present[p]
             head = body.JOINT_NAMES.index("head") if "head" in body.JOINT_NAMES else 0
-            eye = scene.to_world(np.asarray(rec["joints"][slot, head], np.float64))
-            s = RD.CAMERA_SETTINGS["player"]
-            yaw = -np.radians(float(rec["head_yaw"][slot]))
-            pitch = np.radians(s["pitch"])
-            fwd = np.array([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), np.sin(pitch)])
-            eye = eye + 0.12 * fwd * np.array([1, 1, 0])
-            self.view_label = f"player {ids[p]}"
-            return eye, eye + 10 * fwd, s["fov"]
+            slot = present[p]
+            c.follow(rec["ball"], dt)           # keep the ball filter current
+            return c.player_camera(rec["joints"][slot, head], float(rec["head_yaw"][slot]),
+                                   f"player {ids[p]}")
         if kind == "free":
+            c.follow(rec["ball"], dt)
             o = self.orbit
-            az, el = np.radians(o["azimuth"]), np.radians(o["elevation"])
-            centre = np.array([0.0, 0.0, 0.0])
-            eye = centre + o["distance"] * np.array([np.cos(el) * np.cos(az),
-                                                     np.cos(el) * np.sin(az), np.sin(el)])
-            self.view_label = "free orbit"
-            return eye, centre, o["fov"]
-        if kind == "broadcast":
-            s = RD.CAMERA_SETTINGS["broadcast"]
-            # on the stand of the monitor's lower touch line (log y > 0), as the renderer's
-            eye = np.array([s["x"], -(RD.PITCH_WIDTH / 2 + s["distance"]), s["height"]])
-            fov = float(cam._zoom(eye[None], target[None], aspect, s["view_span"],
-                                  s["fov_min"], s["fov_max"])[0])
-            self.view_label = "broadcast"
-            return eye, target, fov
-        # corner: behind the defending team's goal; the ends change with the ball's half
-        bx = float(rec["ball"][0])
-        if self.defender == "l" and bx > D.CORNER_SWITCH_M:
-            self.defender = "r"
-        elif self.defender == "r" and bx < -D.CORNER_SWITCH_M:
-            self.defender = "l"
-        s = RD.CAMERA_SETTINGS["corner"]
-        eye = cam.corner_eye(self.defender)
-        fov = float(cam._zoom(eye[None], target[None], aspect, s["view_span"], s["fov_min"],
-                              s["fov_max"])[0])
-        self.view_label = f"corner ({'left' if self.defender == 'l' else 'right'} goal)"
-        return eye, target, fov
+            return c.orbit_camera(o["distance"], o["elevation"], o["azimuth"], o["fov"])
+        # corner (behind the defending goal; it changes ends with the ball's half) or broadcast
+        return c.ball_camera("broadcast" if kind == "broadcast" else "corner", rec["ball"], dt)
 
     def _geometry(self, rec, present, ids):
         """Boxes and ball of the frame, through the renderer's own clip geometry."""
@@ -386,25 +522,44 @@ class Viewer:
             flags.append("PAUSED")
         if not rec["live"] and abs(float(rec["speed"]) - 1.0) > 1e-3:
             flags.append(f"x{float(rec['speed']):g}")
+        if rec["live"] and float(rec["behind_s"]) >= 0.5:
+            flags.append(f"{float(rec['behind_s']):.1f} s behind the server")
         score = f"{int(rec['score'][0])} : {int(rec['score'][1])}"
-        right = (f"{mins:02d}:{secs:02d}   {'cycle ' if w >= 960 else ''}{cyc}   "
-                 f"{mode.replace('_', ' ')}"
-                 + ("   " + " ".join(flags) if flags else ""))
         font = self.top.font
         sw = font.getlength(score)
+        x_right_name = int(w / 2 + sw / 2 + 24)
+        room = w - 14 - (x_right_name + font.getlength(names[1]) + 16)
+        right = ""
+        for cycle_word in ("cycle ", ""):       # shorter when the right team's name is long
+            right = (f"{mins:02d}:{secs:02d}   {cycle_word}{cyc}   {mode.replace('_', ' ')}"
+                     + ("   " + " ".join(flags) if flags else ""))
+            if font.getlength(right) <= room:
+                break
         self.top.set([(names[0], 14, a), (score, int(w / 2 - sw / 2), white),
-                      (names[1], int(w / 2 + sw / 2 + 24), b),
+                      (names[1], x_right_name, b),
                       (right, int(w - 14 - font.getlength(right)), white)])
-        delay = np.median(self.delays[-50:]) if self.delays else float("nan")
-        status = (f"input {float(rec['input_hz']):4.1f} Hz | animation {float(rec['anim_hz']):4.1f}"
-                  f" fps ({float(rec['anim_ms']):.0f} ms/call) | render {self.render_hz:4.1f} fps"
-                  f" | delay {delay:.2f} s | {getattr(self, 'view_label', self.camera)} |"
-                  f" {CONDITIONS[int(rec['condition'])]}"
-                  f"{' | stamina' if self.show_stamina else ''}"
-                  f"{'' if self.sound.available and self.sound_on else ' | no sound'}")
-        msg = rec["message"].decode(errors="replace")
-        if msg:
-            status += f" | {msg}"
+        live_now = rec["live"] and int(rec["state"]) in (C.LIVE, C.RECONNECTED)
+        delay = (f"delay {np.median(self.delays[-50:]):.2f} s"
+                 if self.delays and live_now else "")
+        state = rec["state_text"].decode(errors="replace")
+        # the parts of the status line in their order, each with a rank: when the line is
+        # too long for the window, the parts of the highest rank go first
+        parts = [(0, state), (3, f"input {float(rec['input_hz']):4.1f} Hz"),
+                 (4, f"animation {float(rec['anim_hz']):4.1f} fps"),
+                 (9, f"{float(rec['anim_ms']):.0f} ms/call"),
+                 (1, f"render {self.render_hz:4.1f} fps {self.quality_label()}"), (2, delay),
+                 (2, rec["message"].decode(errors="replace")),
+                 (5, getattr(self, "view_label", self.camera)),
+                 (6, CONDITIONS[int(rec["condition"])]),
+                 (7, "stamina" if self.show_stamina else ""),
+                 (8, "" if self.sound.available and self.sound_on else "no sound")]
+        parts = [p for p in parts if p[1]]
+        status = " | ".join(t for _, t in parts)
+        while len(parts) > 1 and self.bottom.font.getlength(status) > w - 16:
+            worst = max(r for r, _ in parts)
+            parts = [p for p in parts if p[0] != worst]
+            status = " | ".join(t for _, t in parts)
+        msg = rec["message"].decode(errors="replace") + state
         now = time.monotonic()
         if now - self._status_drawn >= 0.5 or msg != self._status_msg:   # legible, cheap
             self.bottom.set([(status, 8, (230, 230, 230))])
@@ -413,6 +568,15 @@ class Viewer:
             self.help.set([("space pause  <- -> seek 5 s  up/down speed  c/1-4 camera  tab player"
                             "  d detail  s stamina  m sound  drag/scroll orbit  q quit", 8,
                             (255, 255, 200))])
+
+    def _follow_state(self, rec):
+        """Print the connection state once per change (the overlay always shows it)."""
+        state = int(rec["state"])
+        text = rec["state_text"].decode(errors="replace")
+        if state != self.state and text and state != C.LOG:
+            self.notice(f"vrc view: {text}")
+            self.states_seen.append(C.NAMES[state])
+        self.state, self.state_text = state, text
 
     def draw(self) -> bool:
         """Draw the newest state; returns True if a record was drawn."""
@@ -425,21 +589,28 @@ class Viewer:
         dt = 0.05 if self._last_t is None else min(max(now - self._last_t, 0.0), 1.0)
         self._last_t = now
         self.record, self.seq = rec, seq
+        self._follow_state(rec)
+        gw = float(rec["goal_width"])
+        if gw > 0 and abs(gw - self.goal_width) > 1e-3:   # the server's parameters came
+            self.goal_width = gw
+            self.renderer = self._make_renderer(self._antialias, self.render_scale)
         ctx = self.ctx
-        t0 = time.perf_counter()
+        t0 = self._t_draw0 = time.perf_counter()
         fbw, fbh = self.window.get_framebuffer_size()
         if rec["step"] >= 0:
             present, ids = self._players(rec)
-            eye, target, fov = self._camera(rec, present, ids, dt)
-            vp = cam.perspective(fov, self.width / self.height) @ cam.look_at(
-                eye, target, np.array([0.0, 0.0, 1.0]))
+            frame = self._camera(rec, present, ids, dt)
+            self.view_label = frame.label
+            vp = frame.view_projection(self.width / self.height)
             boxes, ball = self._geometry(rec, present, ids)
-            self.renderer._draw(vp, eye, boxes, ball)
+            draw = self.renderer.draw
+            draw(vp, frame.eye, boxes, ball)
             self.last_viewproj = vp
         ctx.screen.use()
         ctx.viewport = (0, 0, fbw, fbh)
         ctx.disable(ctx.DEPTH_TEST | ctx.CULL_FACE)
-        ctx.clear(0.1, 0.1, 0.1)
+        if rec["step"] < 0:       # (a drawn scene covers the whole window: no clear)
+            ctx.clear(0.1, 0.1, 0.1)
         if rec["step"] >= 0:
             self.renderer.main_tex.use(0)
             self.p_present["u_rect"].value = (-1.0, -1.0, 1.0, 1.0)
@@ -469,6 +640,10 @@ class Viewer:
         """Show the drawn frame; records the show-to-display delay of a new step."""
         self.window.flip()
         now = time.monotonic()
+        t0 = getattr(self, "_t_draw0", None)
+        if t0 is not None:
+            self._adapt(time.perf_counter() - t0)
+            self._t_draw0 = None
         rec = self.record
         self.rendered += 1
         self._status_frames += 1
@@ -510,71 +685,129 @@ class Viewer:
         t_first = None
         counted = 0
         img = None
-        while not self.closed:
-            now = time.monotonic()
-            if seconds is not None and now - t_start > seconds:
-                break
-            if t_first is None and now - t_start > wait_for_players and frames is not None:
-                break
-            pyglet.clock.tick()
-            self.window.dispatch_events()
-            if not self.proc.is_alive():
-                self.notice("vrc view: the animation process ended")
-                break
-            seq = self.buffer.sequence
-            if continuous or seq != self.seq or self._status_frames == 0:
-                if self.draw():
-                    has_players = self.record["step"] >= 0 and self.record["present"].any()
-                    if has_players and t_first is None:
-                        t_first = time.monotonic()
-                    if frames is not None and has_players:
-                        counted += 1
-                        if counted >= frames and screenshot is not None:
-                            img = self.screenshot(screenshot)
-                    self.flip()
-                    if frames is not None and counted >= frames:
+        live = "server" in self.spec
+        said_wait = False
+        if live and self.state is None:
+            host, port = self.spec["server"]
+            self.state, self.state_text = C.CONNECTING, f"connecting to {host}:{port}"
+            self.notice(f"vrc view: {self.state_text}")
+            self.states_seen.append(C.NAMES[C.CONNECTING])
+        self._running = True
+        try:
+            while not self.closed:
+                now = time.monotonic()
+                if seconds is not None and now - t_start > seconds:
+                    break
+                if t_first is None and now - t_start > wait_for_players and frames is not None:
+                    break
+                if live and self.state in (None, C.CONNECTING):
+                    if self.wait and not said_wait and now - t_start > 1.0:
+                        host, port = self.spec["server"]
+                        self.notice(f"vrc view: no server at {host}:{port} yet; waiting "
+                                    "(--wait; ctrl-c ends)")
+                        said_wait = True
+                    elif (not self.wait and self.connect_timeout is not None
+                          and now - t_start > self.connect_timeout):
+                        self.exit_reason = "no server"
                         break
-            else:
-                time.sleep(0.002)
-        if screenshot is not None and img is None and self.record is not None:
-            img = self.screenshot(screenshot)
+                pyglet.clock.tick()
+                self.window.dispatch_events()
+                if not self.proc.is_alive():
+                    self.notice("vrc view: the animation process ended")
+                    self.exit_reason = "animation process ended"
+                    break
+                seq = self.buffer.sequence
+                if continuous or seq != self.seq or self._status_frames == 0:
+                    if self.draw():
+                        has_players = self.record["step"] >= 0 and self.record["present"].any()
+                        if has_players and t_first is None:
+                            t_first = time.monotonic()
+                        if frames is not None and has_players:
+                            counted += 1
+                            if counted >= frames and screenshot is not None:
+                                img = self.screenshot(screenshot)
+                        self.flip()
+                        if frames is not None and counted >= frames:
+                            break
+                    else:                   # nothing published yet
+                        time.sleep(0.005)
+                else:
+                    time.sleep(0.002)
+            if screenshot is not None and img is None and self.record is not None:
+                img = self.screenshot(screenshot)
+        finally:
+            self._running = False
         return self.stats(time.monotonic() - (t_first or t_start))
 
     def stats(self, elapsed: float) -> dict:
-        rt = np.array(self.render_times[5:] or self.render_times or [np.nan])
-        d = np.array(self.delays or [np.nan])
+        """The measured figures; what was not measured is None (JSON null, never NaN)."""
+        rt = np.array(self.render_times[5:] or self.render_times)
+        d = np.array(self.delays)
         rec = self.record
-        return {"frames_drawn": self.rendered, "elapsed_s": elapsed,
-                "render_fps": self.rendered / elapsed if elapsed > 0 else float("nan"),
-                "draw_ms_median": float(np.median(rt) * 1000),
-                "steps_displayed": self.displayed_steps,
-                "delay_s_median": float(np.median(d)), "delay_s_p95": float(np.percentile(d, 95)),
-                "delay_s_max": float(np.max(d)),
-                "input_hz": float(rec["input_hz"]) if rec is not None else float("nan"),
-                "anim_fps": float(rec["anim_hz"]) if rec is not None else float("nan"),
-                "anim_ms_per_call": float(rec["anim_ms"]) if rec is not None else float("nan"),
-                "kicks": int(rec["kick_seq"]) if rec is not None else 0,
-                "buffer_retries": self.buffer.retries}
 
-    def close(self):
-        stop = getattr(self, "stop_event", None)
-        if stop is not None:
-            stop.set()
+        def num(x):
+            return float(x) if x is not None and np.isfinite(x) else None
+
+        res = {"frames_drawn": self.rendered, "elapsed_s": num(elapsed),
+               "render_fps": num(self.rendered / elapsed) if elapsed > 0 else None,
+               "draw_ms_median": num(np.median(rt) * 1000) if rt.size else None,
+               "steps_displayed": self.displayed_steps,
+               "delay_s_median": num(np.median(d)) if d.size else None,
+               "delay_s_p95": num(np.percentile(d, 95)) if d.size else None,
+               "delay_s_max": num(np.max(d)) if d.size else None,
+               "input_hz": num(rec["input_hz"]) if rec is not None else None,
+               "anim_fps": num(rec["anim_hz"]) if rec is not None else None,
+               "anim_ms_per_call": num(rec["anim_ms"]) if rec is not None else None,
+               "kicks": int(rec["kick_seq"]) if rec is not None else 0,
+               "buffer_retries": self.buffer.retries if self.buffer is not None else 0,
+               "quality": self.quality_label(), "quality_changes": self.quality_changes,
+               "state": self.state_text or None, "states": list(self.states_seen),
+               "behind_s": num(rec["behind_s"]) if rec is not None and rec["live"] else None,
+               "goal_width": self.goal_width, "exit": self.exit_reason or "done"}
+        return res
+
+    def _stop_pipeline(self):
+        """Tell the animation process to stop and wait for it (terminate it if it hangs);
+        unlink the shared buffer."""
+        conn = getattr(self, "conn", None)
+        if conn is not None:
+            try:
+                conn.send(("stop",))
+            except (OSError, ValueError):
+                pass
         proc = getattr(self, "proc", None)
         if proc is not None:
             proc.join(timeout=10)
             if proc.is_alive():
                 proc.terminate()
                 proc.join(timeout=5)
-        if getattr(self, "window", None) is not None:
-            try:
-                self.window.close()
-            except Exception:
-                pass
-            self.window = None
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5)
+        if conn is not None:
+            conn.close()
+            self.conn = None
         if getattr(self, "buffer", None) is not None:
             self.buffer.close()
             self.buffer = None
+
+    def close(self):
+        """End everything this viewer started: the animation process, the window, the
+        shared buffer; signals go back to their old handlers. Safe to call twice."""
+        self._closing = True
+        try:
+            self._stop_pipeline()
+            if getattr(self, "window", None) is not None:
+                try:
+                    self.window.close()
+                except Exception:
+                    pass
+                self.window = None
+            sound = getattr(self, "sound", None)
+            if sound is not None and hasattr(sound, "close"):
+                sound.close()
+        finally:
+            self._restore_signals()
 
     def __enter__(self):
         return self

@@ -32,6 +32,9 @@ def _load_bytes(path: Path) -> bytes:
         raise LogError(path, "no such file")
     if path.is_dir():
         raise LogError(path, "is a directory; expected a game log file (.rcg or .rcg.gz)")
+    head = _head(path)
+    if head is not None and not detect_version(head):
+        return head       # not a log: the parser names what it starts with; nothing more read
     data = path.read_bytes()
     if data[:2] == b"\x1f\x8b":
         try:
@@ -42,6 +45,22 @@ def _load_bytes(path: Path) -> bytes:
         except (OSError, zlib.error) as exc:
             raise LogError(path, f"damaged gzip stream ({exc}); expected a valid .gz file") from None
     return data
+
+
+_HEAD = 4096
+
+
+def _head(path: Path) -> bytes | None:
+    """The first bytes of the log (decompressed if gzip): enough to tell a log from other input,
+    so that a device such as /dev/zero or a large non-log file is never read to its end."""
+    with open(path, "rb") as fh:
+        raw = fh.read(_HEAD)
+    if raw[:2] != b"\x1f\x8b":
+        return raw
+    try:
+        return zlib.decompressobj(wbits=31).decompress(raw, _HEAD)
+    except zlib.error:
+        return None       # damaged at once: the full read reports the gzip error
 
 
 def detect_version(data: bytes) -> str:

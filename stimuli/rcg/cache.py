@@ -47,6 +47,7 @@ def load(path: Path) -> Game | None:
         with np.load(file, allow_pickle=False) as z:
             meta = json.loads(str(z["_meta"]))
             arrays = {k: z[k] for k in z.files if k != "_meta"}
+        meta["path"] = str(path)      # as this caller named the file, not the first reader
         meta["team_names"] = tuple(meta["team_names"])
         meta["playmode_changes"] = [tuple(x) for x in meta["playmode_changes"]]
         meta["messages"] = [tuple(x) for x in meta["messages"]]

@@ -252,6 +252,11 @@ class _ShowChunks:
 def parse_text(lines: list[str], path: str, version: str, *, lenient: bool = False) -> dict:
     """Parse the lines of a ULG4/5/6 text log into the reader's raw dict."""
     last_line = max((i for i, l in enumerate(lines) if l.strip()), default=0) + 1
+    last = lines[last_line - 1] if lines else ""
+    # the last line counts as cut only if it looks cut: no newline after it, or its brackets
+    # not closed; a complete line that is malformed is reported as what it is
+    if last_line < len(lines) and last.count("(") <= last.count(")"):
+        last_line = -1
     shows = _ShowChunks(path, version, lenient, last_line)
     mode = PLAYMODE_INDEX["before_kick_off"]
     score = (0, 0)

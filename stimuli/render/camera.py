@@ -20,9 +20,13 @@ All positions are in the renderer's right-handed world frame (log x, -log y, z u
 ``top``
     Straight down on the whole pitch, oriented like the 2D monitor (for checks).
 
-The ball is tracked without jitter: the whole clip is known in advance, so the aim point is
-the ball's path filtered by a zero-phase Gaussian (no lag, no overshoot); zoom follows the
-smoothed distance.
+One camera model, two variants. :func:`camera_path` computes a whole clip at once: the whole
+clip is known in advance, so the aim point is the ball's path filtered by a zero-phase
+Gaussian (no lag, no overshoot); zoom follows the smoothed distance. :class:`LiveCamera` is
+the per-frame variant of the same code for the live viewer (only the past is known): the same
+eye positions (:func:`corner_eye`, :func:`broadcast_eye`, :func:`player_view`), aim point
+(:func:`aim_point`) and zoom (:func:`zoom_fov`), with the ball followed by a causal
+exponential filter instead of the Gaussian.
 """
 from __future__ import annotations
 
@@ -74,8 +78,9 @@ def _smooth(x: np.ndarray, seconds: float, fps: float = D.FPS) -> np.ndarray:
     return gaussian_filter1d(np.asarray(x, dtype=np.float64), sigma, axis=0, mode="nearest")
 
 
-def _zoom(eye, target, aspect, span, fov_min, fov_max):
-    """Vertical FOV that shows about ``span`` metres across at the target's distance."""
+def zoom_fov(eye, target, aspect, span, fov_min, fov_max):
+    """Vertical FOV (degrees) that shows about ``span`` metres across at the target's
+    distance, clipped to ``fov_min .. fov_max``; ``eye``/``target`` (..., 3)."""
     dist = np.linalg.norm(target - eye, axis=-1)
     hfov = 2 * np.arctan(span / 2 / np.maximum(dist, 1e-3))
     vfov = np.degrees(2 * np.arctan(np.tan(hfov / 2) / aspect))
@@ -91,6 +96,41 @@ def corner_eye(defender_side: str, settings: dict | None = None) -> np.ndarray:
     if defender_side == "r":      # goal at x = +52.5, looking -x: right = +y
         return np.array([hx + s["back"], hy + s["side"], s["height"]])
     raise StimuliError(f"defending side must be 'l' or 'r', not {defender_side!r}")
+
+
+def broadcast_eye(settings: dict | None = None) -> np.ndarray:
+    """World position of the broadcast camera: on the stand of the 2D monitor's lower touch
+    line (log y > 0, world y < 0), so the left team's goal is on the left of the image."""
+    s = {**D.CAMERA_SETTINGS["broadcast"], **(settings or {})}
+    return np.array([s["x"], -(D.PITCH_WIDTH / 2 + s["distance"]), s["height"]])
+
+
+def aim_point(ball_world: np.ndarray) -> np.ndarray:
+    """Where the ball cameras look for a (smoothed) ball position (world, (..., 3)): the ball,
+    its height halved and capped (a lofted ball does not tilt the view to the sky)."""
+    target = np.array(ball_world, dtype=np.float64, copy=True)
+    target[..., 2] = np.clip(target[..., 2], 0.0, 3.0) * 0.5
+    return target
+
+
+def player_view(head_world: np.ndarray, yaw_world: np.ndarray, pitch_deg: float):
+    """A player's own view: (eye, target) from the head joint (world, (..., 3)) along the
+    head's yaw (world radians, (...)), pitched ``pitch_deg`` down; the eye sits 12 cm in front
+    of the face so that the own head is not in the picture."""
+    yaw = np.asarray(yaw_world, dtype=np.float64)
+    pitch = np.radians(pitch_deg)
+    fwd = np.stack([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch),
+                    np.broadcast_to(np.sin(pitch), yaw.shape)], axis=-1)
+    eye = np.asarray(head_world, dtype=np.float64) + 0.12 * fwd * np.array([1.0, 1.0, 0.0])
+    return eye, eye + fwd * 10.0
+
+
+def orbit_eye(distance: float, elevation_deg: float, azimuth_deg: float,
+              centre=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """World eye of an orbit around ``centre`` (a ``free`` camera given by angles)."""
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return np.asarray(centre, dtype=np.float64) + distance * np.array(
+        [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
 
 
 def camera_path(spec: str, motion, defender_side: str = "l", aspect: float = 16 / 9,
@@ -110,14 +150,10 @@ def camera_path(spec: str, motion, defender_side: str = "l", aspect: float = 16 
     ball = to_world(np.asarray(motion.ball, dtype=np.float64))
     F = ball.shape[0]
     if kind in ("corner", "broadcast"):
-        target = _smooth(ball, s["smooth_s"])
-        target[:, 2] = np.clip(target[:, 2], 0.0, 3.0) * 0.5
-        if kind == "corner":
-            eye = np.broadcast_to(corner_eye(defender_side, s), (F, 3)).copy()
-        else:
-            eye = np.broadcast_to([s["x"], -(D.PITCH_WIDTH / 2 + s["distance"]), s["height"]],
-                                  (F, 3)).copy()
-        fov = _zoom(eye, target, aspect, s["view_span"], s["fov_min"], s["fov_max"])
+        target = aim_point(_smooth(ball, s["smooth_s"]))
+        one = corner_eye(defender_side, s) if kind == "corner" else broadcast_eye(s)
+        eye = np.broadcast_to(one, (F, 3)).copy()
+        fov = zoom_fov(eye, target, aspect, s["view_span"], s["fov_min"], s["fov_max"])
         params = {"kind": kind, "eye": [round(float(v), 3) for v in eye[0]], **s,
                   "defender_side": defender_side, "frame": "world = (log x, -log y, z)"}
         return CameraPath(spec, eye, target, fov, params=params)
@@ -157,11 +193,8 @@ def camera_path(spec: str, motion, defender_side: str = "l", aspect: float = 16 
     yaw_log = np.unwrap(np.asarray(motion.head_yaw[:, p], dtype=np.float64), period=360.0)
     yaw = -np.radians(yaw_log)                             # log -> world angle
     yaw = _smooth(yaw, s["smooth_s"])
-    pitch = np.radians(s["pitch"])
-    fwd = np.stack([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch),
-                    np.full(F, np.sin(pitch))], axis=-1)
-    eye = eye + 0.12 * fwd * np.array([1, 1, 0])       # in front of the face: skip own head
-    return CameraPath(spec, eye, eye + fwd * 10.0, np.full(F, s["fov"]),
+    eye, target = player_view(eye, yaw, s["pitch"])
+    return CameraPath(spec, eye, target, np.full(F, s["fov"]),
                       params={"kind": kind, "player": arg, **s})
 
 
@@ -196,3 +229,98 @@ def perspective(fov_deg: float, aspect: float, near: float = D.NEAR, far: float 
 def view_projection(path: CameraPath, k: int, aspect: float) -> np.ndarray:
     """Projection @ view of frame ``k``."""
     return perspective(float(path.fov[k]), aspect) @ look_at(path.eye[k], path.target[k], path.up)
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class CameraFrame:
+    """Eye, target and vertical field of view of one frame (world frame)."""
+
+    eye: np.ndarray
+    target: np.ndarray
+    fov: float
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    label: str = ""
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        """Projection @ view of this frame."""
+        return perspective(self.fov, aspect) @ look_at(self.eye, self.target, self.up)
+
+
+class LiveCamera:
+    """The per-frame variant of :func:`camera_path` for the live viewer.
+
+    The same eyes, aim point and zoom as the clips; the ball is followed by a causal
+    exponential filter (time constant ``smooth_s``) since the future is not known, and the
+    corner camera may change ends when the ball is ``switch_m`` metres into the other half
+    (the clips' corner camera keeps the defending team's end).
+
+    Parameters
+    ----------
+    aspect : width / height of the image.
+    defender_side : 'l' or 'r': the end of the corner camera at the start.
+    smooth_s : time constant of the ball filter (seconds).
+    switch_m : corner camera: change ends past this many metres into the other half
+        (``None``: never).
+    settings : {kind: overrides of :data:`stimuli.render.defaults.CAMERA_SETTINGS`}.
+    """
+
+    def __init__(self, aspect: float = 16 / 9, defender_side: str = "l", smooth_s: float = 0.5,
+                 switch_m: float | None = None, settings: dict | None = None):
+        corner_eye(defender_side)                  # checks the side
+        self.aspect = float(aspect)
+        self.defender = defender_side
+        self.smooth_s = float(smooth_s)
+        self.switch_m = switch_m
+        self.settings = {k: {**v, **(settings or {}).get(k, {})}
+                         for k, v in D.CAMERA_SETTINGS.items()}
+        self._ball = None
+
+    def reset(self):
+        """Forget the filtered ball (a seek, a new game)."""
+        self._ball = None
+
+    def follow(self, ball_log, dt: float) -> np.ndarray:
+        """Advance the ball filter by ``dt`` seconds to ``ball_log``; the world aim point."""
+        ball = to_world(np.asarray(ball_log, dtype=np.float64))
+        if self._ball is None or self.smooth_s <= 0:
+            self._ball = ball
+        else:
+            a = 1.0 - np.exp(-max(float(dt), 0.0) / self.smooth_s)
+            self._ball = self._ball + a * (ball - self._ball)
+        return aim_point(self._ball)
+
+    def ball_camera(self, kind: str, ball_log, dt: float) -> CameraFrame:
+        """A ``corner`` or ``broadcast`` frame looking at the (filtered) ball."""
+        target = self.follow(ball_log, dt)
+        s = self.settings[kind]
+        if kind == "corner":
+            bx = float(np.asarray(ball_log)[0])
+            if self.switch_m is not None:
+                if self.defender == "l" and bx > self.switch_m:
+                    self.defender = "r"
+                elif self.defender == "r" and bx < -self.switch_m:
+                    self.defender = "l"
+            eye = corner_eye(self.defender, s)
+            label = f"corner ({'left' if self.defender == 'l' else 'right'} goal)"
+        elif kind == "broadcast":
+            eye, label = broadcast_eye(s), "broadcast"
+        else:
+            raise StimuliError(f"ball camera {kind!r}: expected corner or broadcast")
+        fov = float(zoom_fov(eye, target, self.aspect, s["view_span"], s["fov_min"], s["fov_max"]))
+        return CameraFrame(eye, target, fov, label=label)
+
+    def player_camera(self, head_log, head_yaw_log: float, label: str = "player") -> CameraFrame:
+        """A player's own view from his head joint (log coordinates) and head yaw (log degrees)."""
+        s = self.settings["player"]
+        eye, target = player_view(to_world(np.asarray(head_log, dtype=np.float64)),
+                                  -np.radians(float(head_yaw_log)), s["pitch"])
+        return CameraFrame(eye, target, float(s["fov"]), label=label)
+
+    def orbit_camera(self, distance: float, elevation_deg: float, azimuth_deg: float,
+                     fov: float | None = None, centre=(0.0, 0.0, 0.0)) -> CameraFrame:
+        """A free camera orbiting ``centre`` (world)."""
+        eye = orbit_eye(distance, elevation_deg, azimuth_deg, centre)
+        return CameraFrame(eye, np.asarray(centre, dtype=np.float64),
+                           float(self.settings["free"]["fov"] if fov is None else fov),
+                           label="free orbit")

@@ -56,10 +56,14 @@ SKY_COLOURS = ("#9CC4E8", "#E4EEF6")        # zenith, horizon
 SUN_DIRECTION = (0.25, 0.35, -1.0)
 AMBIENT = 0.62
 SHADOW_STRENGTH = 0.45
+#: soft shadows: penumbra half-width at the ground (m) and its growth per metre of height
+SHADOW_PENUMBRA = (0.03, 0.07)
 
 #: Antialiasing of edges: "msaa4" (4x multisampling, resolved by a shader), "msaa2" or
 #: "none". Field lines and nets are antialiased analytically in their shaders in any case.
 ANTIALIAS = "msaa4"
+#: Every antialiasing mode (the one list the commands' choices= and the study's checks use).
+ANTIALIAS_MODES = ("msaa4", "msaa2", "none")
 
 #: Cameras (metres, seconds, degrees). See :mod:`stimuli.render.camera`.
 CAMERA = "corner"

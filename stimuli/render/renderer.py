@@ -3,8 +3,9 @@
 Per frame, on one moderngl (EGL) context:
 
 1. the scene, straight into the image that is read back (no multisampling): the ground
-   (procedural pitch with analytically antialiased markings), the shadows (every box and the
-   ball flattened along the sun, one instanced draw), all boxes of players and goals in ONE
+   (procedural pitch with analytically antialiased markings) darkened by the shadows (soft,
+   analytic: every box and the ball casts a capsule along the sun with a penumbra; two
+   instanced draws of small quads, see ``scene.SHADOW_FS``), all boxes of players and goals in ONE
    instanced draw, the ball, the sky (only where nothing else is), the nets (blended). The
    projection is flipped vertically, so the image in memory is top row first;
 2. antialiasing where it is needed: only the boxes, ball and shadows have aliased edges (the
@@ -113,10 +114,9 @@ class Renderer:
         # programs
         self.p_box = ctx.program(vertex_shader=scene.BOX_VS, fragment_shader=scene.LIT_FS)
         self.p_ball = ctx.program(vertex_shader=scene.BALL_VS, fragment_shader=scene.LIT_FS)
-        self.p_sbox = ctx.program(vertex_shader=scene.SHADOW_BOX_VS,
-                                  fragment_shader=scene.SHADOW_FS)
-        self.p_sball = ctx.program(vertex_shader=scene.SHADOW_BALL_VS,
-                                   fragment_shader=scene.SHADOW_FS)
+        self.p_shadow = ctx.program(vertex_shader=scene.SHADOW_VS, fragment_shader=scene.SHADOW_FS)
+        self.p_shadow_apply = ctx.program(vertex_shader=scene.SHADOW_VS,
+                                          fragment_shader=scene.SHADOW_APPLY_FS)
         self.p_ground = ctx.program(vertex_shader=scene.GROUND_VS,
                                     fragment_shader=scene.ground_fs(self.goal_width))
         self.p_net = ctx.program(vertex_shader=scene.NET_VS, fragment_shader=scene.NET_FS)
@@ -126,9 +126,10 @@ class Renderer:
         for p in (self.p_box, self.p_ball):
             p["u_sun"].value = tuple(self.sun)
             p["u_ambient"].value = D.AMBIENT
-        for p in (self.p_sbox, self.p_sball):
+        for p in (self.p_shadow, self.p_shadow_apply):
             p["u_sun"].value = tuple(self.sun)
-            p["u_strength"].value = D.SHADOW_STRENGTH
+            p["u_penumbra"].value = D.SHADOW_PENUMBRA
+        self.p_shadow["u_strength"].value = D.SHADOW_STRENGTH
         self.p_resolve["u_image"].value = 0
 
         # geometry
@@ -136,15 +137,18 @@ class Renderer:
         sphere_mesh = scene.uv_sphere()
         sphere = ctx.buffer(sphere_mesh.tobytes())
         self.n_sphere = len(sphere_mesh)
-        self.inst = ctx.buffer(reserve=self.max_boxes * scene.INSTANCE_FLOATS * 4, dynamic=True)
+        # the boxes, then the ball as a box (its shadow's caster only)
+        self.inst = ctx.buffer(reserve=(self.max_boxes + 1) * scene.INSTANCE_FLOATS * 4,
+                               dynamic=True)
         names = ("i_centre", "i_ax", "i_ay", "i_az", "i_colour")
         self.vao_box = ctx.vertex_array(self.p_box, [(cube, "3f 3f", "in_pos", "in_normal"),
                                                      (self.inst, "3f 3f 3f 3f 3f/i", *names)])
-        self.vao_sbox = ctx.vertex_array(self.p_sbox, [(cube, "3f 12x", "in_pos"),
-                                                       (self.inst, "3f 3f 3f 3f 12x/i",
-                                                        *names[:4])])
+        quad = ctx.buffer(scene.shadow_quad().tobytes())
+        self.vao_shadow, self.vao_shadow_apply = (
+            ctx.vertex_array(prog, [(quad, "2f", "in_corner"),
+                                    (self.inst, "3f 3f 3f 3f 12x/i", *names[:4])])
+            for prog in (self.p_shadow, self.p_shadow_apply))
         self.vao_ball = ctx.vertex_array(self.p_ball, [(sphere, "3f 3f", "in_pos", "in_normal")])
-        self.vao_sball = ctx.vertex_array(self.p_sball, [(sphere, "3f 12x", "in_pos")])
         self.vao_ground = ctx.vertex_array(
             self.p_ground, [(ctx.buffer(scene.ground_quad().tobytes()), "3f", "in_pos")])
         nets = scene.net_quads(self.goal_width)
@@ -190,29 +194,42 @@ class Renderer:
         return {"antialias": self.antialias, "samples": self.samples, "output": self.output,
                 "goal_width": self.goal_width, "sun_direction": [float(v) for v in self.sun],
                 "ambient": D.AMBIENT, "shadow_strength": D.SHADOW_STRENGTH,
+                "shadows": "analytic soft capsules", "shadow_penumbra": list(D.SHADOW_PENUMBRA),
                 "ball_min_radius": D.BALL_MIN_RADIUS}
 
     # -----------------------------------------------------------------------------------
-    def _draw_scene(self, vp: bytes, inv_vp: bytes, eye, n: int, ball4) -> None:
-        """Every draw call of the scene into the bound framebuffer."""
+    def _draw_scene(self, fbo, vp: bytes, inv_vp: bytes, eye, n: int, ball4) -> None:
+        """Every draw call of the scene into ``fbo`` (bound, cleared to alpha 0)."""
+        import moderngl
+
         ctx = self.ctx
         ctx.enable(ctx.DEPTH_TEST)
         ctx.front_face = "cw"              # the flipped projection mirrors the winding
         ctx.depth_func = "<="
+        # the ground (its alpha 0, for the shadows; written whole: a masked channel would
+        # make the software rasteriser read the image back)
         self.p_ground["u_viewproj"].write(vp)
         self.p_ground["u_eye"].value = eye
         self.vao_ground.render()
-        # shadows: '<' so that overlapping shadows darken once (see scene.SHADOW_FS)
+        # soft shadows (scene.SHADOW_FS), no depth test (they lie on the ground): their
+        # coverage into the alpha channel (MAX: where shadows overlap the darkest counts),
+        # then the same quads darken the colour by it once (colour * (1 - alpha), and the
+        # alpha back to 0, so that an overlapping quad finds nothing left to darken). Only
+        # the shadows' pixels are blended, never the whole ground.
+        ctx.disable(ctx.DEPTH_TEST)
         ctx.enable(ctx.BLEND)
-        ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
-        ctx.depth_func = "<"
-        self.p_sbox["u_viewproj"].write(vp)
-        self.vao_sbox.render(instances=n)
-        self.p_sball["u_viewproj"].write(vp)
-        self.p_sball["u_ball"].value = ball4
-        self.vao_sball.render(vertices=self.n_sphere)
+        ctx.blend_equation = moderngl.MAX
+        _mask(fbo, (False, False, False, True))
+        self.p_shadow["u_viewproj"].write(vp)
+        self.vao_shadow.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n + 1)
+        _mask(fbo, (True, True, True, True))
+        ctx.blend_equation = moderngl.FUNC_ADD
+        ctx.blend_func = moderngl.ZERO, moderngl.ONE_MINUS_DST_ALPHA, moderngl.ZERO, moderngl.ZERO
+        self.p_shadow_apply["u_viewproj"].write(vp)
+        self.vao_shadow_apply.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n + 1)
         ctx.disable(ctx.BLEND)
-        ctx.depth_func = "<="
+        ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+        ctx.enable(ctx.DEPTH_TEST)
         ctx.enable(ctx.CULL_FACE)
         self.p_box["u_viewproj"].write(vp)
         self.vao_box.render(instances=n)
@@ -229,20 +246,24 @@ class Renderer:
         ctx.depth_mask = True
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
 
-    def _draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
-        """Render one frame into ``fbo_main`` (GPU side; nothing is read back here)."""
+    def draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
+        """Render one frame into ``fbo_main`` / ``main_tex`` (GPU side; nothing is read back).
+
+        The live viewer shows ``main_tex`` in its window; clips read frames back with
+        :meth:`render` or :meth:`frames`.
+        """
         allboxes = np.concatenate([self.static_boxes, np.asarray(boxes, dtype="f4")])
         n = len(allboxes)
         if n > self.max_boxes:
             raise StimuliError(f"{n} boxes in a frame: more than the renderer's {self.max_boxes}")
-        self.inst.write(np.ascontiguousarray(allboxes).tobytes())
+        self.inst.write(np.ascontiguousarray(np.concatenate([allboxes, scene.ball_box(ball)])).tobytes())
         ball4 = tuple(float(v) for v in ball)
         m = FLIP_Y @ viewproj
         vp, inv_vp = _f4(m), _f4(np.linalg.inv(m))
         eye3 = tuple(float(v) for v in eye)
         self.fbo_main.use()
-        self.fbo_main.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        self._draw_scene(vp, inv_vp, eye3, n, ball4)
+        self.fbo_main.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self._draw_scene(self.fbo_main, vp, inv_vp, eye3, n, ball4)
         if not self.samples:
             self.last_rects = []
             return
@@ -259,8 +280,8 @@ class Renderer:
             # clear only the rectangle: a whole clear makes llvmpipe touch (and later store)
             # the whole multisampled image, which costs more than the rectangles themselves
             self.fbo_ms.scissor = rect
-            self.fbo_ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0, viewport=rect)
-            self._draw_scene(vp, inv_vp, eye3, n, ball4)
+            self.fbo_ms.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=rect)
+            self._draw_scene(self.fbo_ms, vp, inv_vp, eye3, n, ball4)
         self.fbo_ms.scissor = None
         self.fbo_main.use()
         self.ms_tex.use(0)
@@ -280,7 +301,7 @@ class Renderer:
 
     def render(self, viewproj, eye, boxes, ball) -> bytes:
         """One frame, synchronously: RGBA bytes, top row first (whatever ``output`` is)."""
-        self._draw(viewproj, eye, boxes, ball)
+        self.draw(viewproj, eye, boxes, ball)
         return self.fbo_main.read(components=4, alignment=1)
 
     # -----------------------------------------------------------------------------------
@@ -303,7 +324,7 @@ class Renderer:
         ks = range(len(ball)) if frames is None else frames
         pending = None
         for i, k in enumerate(ks):
-            self._draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
+            self.draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
             self._convert()
             pbo = self.pbos[i % 2]
             self.fbo_read.read_into(pbo, components=4, alignment=1)
@@ -312,6 +333,13 @@ class Renderer:
             pending = pbo
         if pending is not None:
             yield pending.read()
+
+
+def _mask(fbo, mask) -> None:
+    """Set a framebuffer's colour mask for the draws that follow (moderngl applies a
+    framebuffer's mask to the GL state when it is bound: bind it again)."""
+    fbo.color_mask = mask
+    fbo.use()
 
 
 _CUBE_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
@@ -424,6 +452,12 @@ def clip_geometry(motion, defender_side: str = "l", colours: dict | None = None)
     heads = [i for i, n in enumerate(names) if "head" in n.lower() or "neck" in n.lower()]
     boxes = scene.player_boxes(motion.joints, motion.heading, seg_j, motion.segment_size, pc,
                                head_yaw=getattr(motion, "head_yaw", None), head_segments=heads)
+    # players off the field (disconnected, state 0) are not drawn while absent: their boxes
+    # shrink to nothing (no fragments, no shadow; the box count stays fixed per frame)
+    present = getattr(motion, "present", None)
+    if present is not None and not np.all(present):
+        gone = np.repeat(~np.asarray(present, bool), len(names), axis=1)
+        boxes[gone, 3:12] = 0.0
     ball_w = scene.to_world(np.asarray(motion.ball, dtype=np.float64))
     r_log = float(motion.ball_radius)
     r = max(r_log, D.BALL_MIN_RADIUS)

@@ -271,41 +271,83 @@ void main() {
 }
 """.replace("BALL_COLOUR", _vec3(hex_rgb(D.BALL_COLOUR)))
 
-# Shadows: every box and the ball flattened along the sun onto a plane just above the ground
-# and drawn in the main pass with depth writes on and the depth test '<': where shadows
-# overlap, the first one fills the pixel and the others fail the test, so overlapping
-# segments never darken twice (no stencil needed), and multisampling smooths their edges.
-SHADOW_LIFT = 0.01
-SHADOW_BOX_VS = """
+# Shadows, analytic and soft: every box (and the ball, as a box around it) casts a capsule
+# on the ground: the segment between its longest axis' two end centres, flattened along the
+# sun, widened by the box's half thickness. Each is one screen quad (its 2D bounding rectangle
+# plus the penumbra) whose fragments compute their coverage in closed form: full inside,
+# fading out over a penumbra that grows with the height of the casting point (sharp where a
+# foot touches the ground, soft under the head) and is never narrower than a pixel, so there
+# are no jagged edges, holes or aliasing at any camera distance and no shadow map at all.
+# Their coverage goes into the ALPHA channel only (after the ground, whose alpha stays 0),
+# with MAX blending (where shadows overlap, the darkest counts, independent of order); then
+# the same quads, with SHADOW_APPLY_FS, multiply the colour by (1 - alpha) and set the alpha
+# to 0, so a pixel is darkened once however many quads cover it.
+SHADOW_VS = """
 #version 330
 uniform mat4 u_viewproj;
 uniform vec3 u_sun;
-in vec3 in_pos; in vec3 in_normal;
-in vec3 i_centre; in vec3 i_ax; in vec3 i_ay; in vec3 i_az; in vec3 i_colour;
+uniform vec2 u_penumbra;        // metres at the ground, metres per metre of height
+in vec2 in_corner;
+in vec3 i_centre; in vec3 i_ax; in vec3 i_ay; in vec3 i_az;
+out vec2 v_xy;
+flat out vec2 v_a; flat out vec2 v_b; flat out vec3 v_rp;
+vec2 flat2(vec3 p) { return p.xy - u_sun.xy * (max(p.z, 0.0) / u_sun.z); }
 void main() {
-    vec3 p = i_centre + mat3(i_ax, i_ay, i_az) * in_pos;
-    vec2 g = p.xy - u_sun.xy * (max(p.z, 0.0) / u_sun.z);
-    gl_Position = u_viewproj * vec4(g, LIFT, 1.0);
+    // the capsule runs along the box's longest axis (a limb's, a crossbar's)
+    float lx = length(i_ax), ly = length(i_ay), lz = length(i_az);
+    vec3 ax = i_az;
+    float r = 0.5 * max(lx, ly);
+    if (lx > ly && lx > lz) { ax = i_ax; r = 0.5 * max(ly, lz); }
+    else if (ly > lx && ly > lz) { ax = i_ay; r = 0.5 * max(lx, lz); }
+    vec3 pa = i_centre - 0.5 * ax, pb = i_centre + 0.5 * ax;
+    vec2 a = flat2(pa), b = flat2(pb);
+    float qa = u_penumbra.x + u_penumbra.y * max(min(pa.z, pb.z), 0.0);
+    float qb = u_penumbra.x + u_penumbra.y * max(max(pa.z, pb.z), 0.0);
+    if (pa.z > pb.z) { float t = qa; qa = qb; qb = t; }
+    float m = r + max(qa, qb) + 0.05;
+    // a box shrunk to nothing (an absent player's) casts nothing: a degenerate quad
+    vec2 g = (lx + ly + lz > 0.0) ? mix(min(a, b) - m, max(a, b) + m, in_corner * 0.5 + 0.5) : a;
+    v_xy = g; v_a = a; v_b = b; v_rp = vec3(r, qa, qb);
+    gl_Position = u_viewproj * vec4(g, 0.0, 1.0);
 }
-""".replace("LIFT", str(SHADOW_LIFT))
-SHADOW_BALL_VS = """
-#version 330
-uniform mat4 u_viewproj;
-uniform vec3 u_sun;
-uniform vec4 u_ball;
-in vec3 in_pos; in vec3 in_normal;
-void main() {
-    vec3 p = u_ball.xyz + u_ball.w * in_pos;
-    vec2 g = p.xy - u_sun.xy * (max(p.z, 0.0) / u_sun.z);
-    gl_Position = u_viewproj * vec4(g, LIFT, 1.0);
-}
-""".replace("LIFT", str(SHADOW_LIFT))
+"""
 SHADOW_FS = """
 #version 330
 uniform float u_strength;
+in vec2 v_xy;
+flat in vec2 v_a; flat in vec2 v_b; flat in vec3 v_rp;
 out vec4 f_colour;
-void main() { f_colour = vec4(0.0, 0.0, 0.0, u_strength); }
+void main() {
+    vec2 ab = v_b - v_a;
+    float t = clamp(dot(v_xy - v_a, ab) / max(dot(ab, ab), 1e-8), 0.0, 1.0);
+    float d = length(v_xy - (v_a + t * ab));
+    float pen = max(mix(v_rp.y, v_rp.z, t), 1.5 * fwidth(d));
+    float cov = 1.0 - smoothstep(v_rp.x - pen, v_rp.x + pen, d);
+    f_colour = vec4(0.0, 0.0, 0.0, u_strength * cov);
+}
 """
+
+
+SHADOW_APPLY_FS = """
+#version 330
+out vec4 f_colour;
+void main() { f_colour = vec4(0.0); }
+"""
+
+
+def shadow_quad() -> np.ndarray:
+    """(4, 2) float32 corners of the shadow quad (a triangle strip)."""
+    return np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype="f4")
+
+
+def ball_box(ball4) -> np.ndarray:
+    """(1, INSTANCE_FLOATS) float32: the ball (world centre, radius) as a box, for its shadow."""
+    x, y, z, r = (float(v) for v in ball4)
+    out = np.zeros((1, INSTANCE_FLOATS), "f4")
+    out[0, 0:3] = (x, y, z)
+    out[0, 3], out[0, 7], out[0, 11] = 2 * r, 2 * r, 2 * r
+    return out
+
 
 GROUND_VS = """
 #version 330
@@ -393,7 +435,7 @@ void main() {
     // haze towards the horizon
     float dist = length(vec3(q, 0.0) - u_eye);
     c = mix(c, SKY_HORIZON, smoothstep(120.0, 440.0, dist));
-    f_colour = vec4(c, 1.0);
+    f_colour = vec4(c, 0.0);     // alpha 0: the shadows' coverage goes there (SHADOW_FS)
 }
 """
 

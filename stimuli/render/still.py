@@ -34,7 +34,6 @@ def still(log, cycle: int, *, camera: str = D.CAMERA, condition: str = "both",
     defender : side of team A ('l'/'r'); default: the team that did not kick last.
     """
     from stimuli.animation import animate
-    from stimuli.build import goal_width_of
     from stimuli.game import Game
     from stimuli.rcg import read_game
     from stimuli.render.renderer import Renderer, rgb
@@ -55,7 +54,7 @@ def still(log, cycle: int, *, camera: str = D.CAMERA, condition: str = "both",
     if defender is None:
         defender = "r" if attacking_side(game, int(cycle)) == "l" else "l"
     width, height = resolution
-    r = Renderer(width, height, antialias=antialias, goal_width=goal_width_of(game))
+    r = Renderer(width, height, antialias=antialias, goal_width=game.goal_width)
     k = int(np.argmin(np.abs(np.asarray(motion.cycle) - cycle)))
     frame = next(iter(r.frames(motion, camera, defender, frames=[k])))
     return rgb(frame, width, height).copy()

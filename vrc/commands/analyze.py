@@ -1,15 +1,19 @@
 """``vrc analyze``: the statistics report of a data directory."""
 from __future__ import annotations
 
+from pathlib import Path
+
 NAME = "analyze"
 HELP = "statistics report (ANOVA, post-hoc tests, skill correlations, figures) of session data"
 DESCRIPTION = """\
 Reads DATA_DIR/<participant>/trials.csv of every participant (practice trials dropped), checks the
 data, and writes OUT/results.json, OUT/report.md, OUT/report.html, tidy CSV tables and figures
-(PNG + SVG): the repeated-measures ANOVA over the 4 animation levels (with Mauchly's test and the
-Greenhouse-Geisser correction, eta squared), Holm-corrected post-hoc tests, the correlation of
-grades with the teams' objective skill (also as a repeated-measures correlation) and the share of
-trials in which the higher-ranked team got the higher grade, beside the paper's published values.
+(PNG + SVG): the repeated-measures ANOVA over the conditions (the paper's 4 animation levels;
+Mauchly's test, Greenhouse-Geisser correction, eta squared), where the conditions fully cross two
+or more factors (the paper's running x kicking) the factorial ANOVA with an interaction plot, Holm-corrected
+post-hoc tests, the correlation of grades with the teams' objective skill (also as a
+repeated-measures correlation) and the share of trials in which the higher-ranked team got the
+higher grade, beside the paper's published values.
 The teams' ranks come from --teams teams.csv (columns team, rank; 1 = best) or from a stimulus
 set (--stimuli DIR, its manifest.json). Participants with missing trials are named and left out
 of the ANOVA. See docs/results.md for every key of results.json."""
@@ -24,18 +28,56 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, metavar="OUT", help="folder for the report")
     parser.add_argument("--exclude", nargs="+", default=[], metavar="ID",
                         help="participant IDs to leave out of every analysis (named in the report)")
+    parser.add_argument("--exclude-late-trials", type=int, default=None, metavar="N",
+                        help="leave out main trials with more than N late flips (frames_late; "
+                             "listed in the report); default: keep every trial and report")
+
+
+def _check_out(out: Path) -> None:
+    """Refuse an --out that cannot take the report, before any work (and leave nothing)."""
+    from analysis.errors import AnalysisError
+    if out.exists() and not out.is_dir():
+        raise AnalysisError(f"--out {out}: exists and is not a folder; expected a folder for "
+                            f"the report")
+    made, p = [], out.absolute()
+    while not p.exists() and p != p.parent:
+        made.append(p)
+        p = p.parent
+    try:
+        for d in reversed(made):
+            d.mkdir()
+        probe = out / ".vrc-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise AnalysisError(f"--out {out}: cannot write there ({exc.strerror or exc}); choose "
+                            f"a writable folder") from None
+    finally:
+        for d in made:
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def run(args) -> int:
     from analysis.load import read_ranks
-    from analysis.report import analyze, apa_anova, fmt_p
+    from analysis.presentation import presentation_summary
+    from analysis.report import analyze, apa_anova, factorial_summary, fmt_p
 
+    _check_out(Path(args.out))
     ranks = read_ranks(teams=args.teams, stimuli=args.stimuli)
-    res = analyze(args.data_dir, ranks, args.out, exclude=args.exclude)
+    res = analyze(args.data_dir, ranks, args.out, exclude=args.exclude,
+                  exclude_late=args.exclude_late_trials)
     a = res["anova"]
     print(f"N = {res['n_participants']} (of {res['n_participants_total']}); animation level: {apa_anova(a)}")
+    print(factorial_summary(res))
+    for note in res.get("notes", []):
+        if note.startswith("data sources:"):       # lab and online sessions read alike
+            print(note)
     for p, why in res["participants_left_out"].items():
         print(f"left out of the ANOVA: {p}: {why}")
+    print(presentation_summary(res["presentation"]))
     c = res["correlation"]
     print(f"grades vs skill: r = {_num(c['r'])}, {fmt_p(c['p'])}, n = {c['n']}; rm_corr r = "
           f"{_num(res['rm_corr']['r'])}; higher-ranked team higher grade "

@@ -22,7 +22,7 @@ def add_arguments(parser) -> None:
                         help="game log (default: data/logs/g02_*.rcg.gz)")
     parser.add_argument("--resolution", default="%dx%d" % D.RESOLUTION, metavar="WxH")
     parser.add_argument("--frames", type=int, default=400, help="frames per clip (default 400)")
-    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=["msaa4", "msaa2", "none"])
+    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=list(D.ANTIALIAS_MODES))
     parser.add_argument("--preset", default=D.VIDEO_PRESET, help="libx264 preset")
     parser.add_argument("--camera", default=D.CAMERA)
     parser.add_argument("--jobs", default="1,2", metavar="N[,N...]",
@@ -34,6 +34,10 @@ def add_arguments(parser) -> None:
                              "as a build does)")
     parser.add_argument("--skip-render-only", action="store_true",
                         help="only time the end-to-end pipeline")
+    parser.add_argument("--compare", metavar="DIR",
+                        help="then run the same benchmark on the checkout in DIR (its stimuli "
+                             "package, e.g. a git worktree of the previous commit), right after "
+                             "this one, for before/after figures from one run")
 
 
 def _clip(args_tuple):
@@ -48,14 +52,13 @@ def _clip(args_tuple):
     if jobs > 1 and "LP_NUM_THREADS" not in os.environ:      # as a build with --jobs does
         os.environ["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
     from stimuli.animation import animate
-    from stimuli.build import goal_width_of
     from stimuli.rcg import read_game
     from stimuli.render.renderer import Renderer, yuv_ok
     from stimuli.video import VideoWriter
 
     game = read_game(log)
     motion = animate(game, start, cycles, condition=cond)
-    r = Renderer(w, h, antialias=aa, goal_width=goal_width_of(game),
+    r = Renderer(w, h, antialias=aa, goal_width=game.goal_width,
                  output=("yuv420p" if yuv_ok(w, h) else "rgba") if output == "auto" else output)
     list(r.frames(motion, camera, "l", frames=range(2)))      # warm up (shader compilation)
     c0 = os.times()
@@ -89,10 +92,29 @@ def run(args) -> int:
     from pathlib import Path
 
     from stimuli.attacks import select_sequences
-    from stimuli.build import parse_resolution
+    from stimuli.stimset import parse_resolution
     from stimuli.errors import StimuliError
     from stimuli.rcg import read_game
 
+    if getattr(args, "compare", None):
+        import subprocess
+        import sys
+
+        other = Path(args.compare).resolve()
+        if not (other / "stimuli" / "render").is_dir():
+            raise StimuliError(f"--compare {args.compare}: no stimuli/render package in {other}")
+        argv = [a for a in sys.argv[1:]]
+        if "--compare" in argv:
+            i = argv.index("--compare")
+            del argv[i:i + 2]
+        argv = [a for a in argv if not a.startswith("--compare=")]
+        print(f"== this checkout ({Path(__file__).resolve().parents[2]})", flush=True)
+        args.compare = None
+        rc = run(args)
+        print(f"== compare: {other}", flush=True)
+        env = dict(os.environ, PYTHONPATH=str(other))
+        sub = subprocess.run([sys.executable, "-m", "vrc"] + argv, env=env, check=False)
+        return rc or sub.returncode
     w, h = parse_resolution(args.resolution)
     if args.frames < 2 or args.frames % 2:
         raise StimuliError(f"--frames {args.frames}: expected an even number >= 2")

@@ -2,7 +2,7 @@
 import sys
 
 from stimuli.rcg import read_games
-from stimuli.standings import standings
+from stimuli.standings import standings, unranked_reason
 
 GROUP = "logs"
 NAME = "table"
@@ -20,7 +20,14 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    table = standings(read_games(args.files, lenient=args.lenient))
+    games = read_games(args.files, lenient=args.lenient)
+    table = standings(games)
+    for dup, first in table.attrs.get("duplicates", []):
+        print(f"note: {dup}: the same game as {first}; counted once", file=sys.stderr)
+    for g in games:
+        why = unranked_reason(g)
+        if why:
+            print(f"note: {g.path}: {why}; left out", file=sys.stderr)
     if table.empty:
         print("vrc: no game in these logs has two named teams; nothing to rank", file=sys.stderr)
         return 1

@@ -10,8 +10,10 @@ NAME = "run"
 HELP = "run the experiment with one participant (or a simulated participant)"
 DESCRIPTION = """\
 Run the paper's procedure with one participant: instructions, about 10 practice trials, the
-main trials (every clip of the stimulus set once, in a random order reproducible from --seed and
-the participant ID), then the debrief questions. Every trial is saved to
+main trials (every clip of the stimulus set once: sequences x the study's conditions, in a
+random order reproducible from --seed and the participant ID), then the debrief questions. The
+design comes from the stimulus set's study (docs/study.md): its conditions, practice trials,
+breaks and grade scale; --practice and --break-every replace the study's values. Every trial is saved to
 DATA/<participant>/trials.csv the moment it ends. Esc asks for confirmation, then saves and quits;
 continue later with --resume. docs/session.md describes every file.
 
@@ -41,10 +43,12 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=defaults.EXPERIMENT_SEED,
                    help=f"experiment seed; the trial order comes from it and the participant ID "
                         f"(default {defaults.EXPERIMENT_SEED})")
-    p.add_argument("--practice", type=int, default=defaults.PRACTICE_TRIALS, metavar="N",
-                   help=f"practice trials (default {defaults.PRACTICE_TRIALS})")
-    p.add_argument("--break-every", type=int, default=defaults.BREAK_EVERY, metavar="N",
-                   help=f"a break after every N main trials, 0 = none (default {defaults.BREAK_EVERY})")
+    p.add_argument("--practice", type=int, default=None, metavar="N",
+                   help=f"practice trials (default: the set's study; the paper's: "
+                        f"{defaults.PRACTICE_TRIALS})")
+    p.add_argument("--break-every", type=int, default=None, metavar="N",
+                   help=f"a break after every N main trials, 0 = none (default: the set's study; "
+                        f"the paper's: {defaults.BREAK_EVERY})")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--fullscreen", dest="fullscreen", action="store_true", default=defaults.FULLSCREEN,
                    help="full screen (default)")
@@ -71,6 +75,14 @@ def add_arguments(p) -> None:
                         "then answers No (goes on)")
     p.add_argument("--speed", type=float, default=1.0, metavar="F",
                    help="play clips and waits F times faster (simulated sessions only)")
+    p.add_argument("--refresh-hz", type=float, default=defaults.REFRESH_HZ, metavar="HZ",
+                   help=f"nominal refresh rate where no vsync paces the flips (Xvfb, remote "
+                        f"desktops); with vsync the measured rate is used (default "
+                        f"{defaults.REFRESH_HZ:g})")
+    p.add_argument("--late-policy", default=defaults.LATE_POLICY, choices=defaults.LATE_POLICIES,
+                   help="a frame not decoded in time: 'hold' keeps every frame's full number of "
+                        "flips (the clip ends later), 'catch-up' shortens the next frames; no "
+                        f"frame is ever skipped (default {defaults.LATE_POLICY})")
 
 
 def run(args) -> int:
@@ -82,6 +94,7 @@ def run(args) -> int:
                         session=args.session, resume=args.resume, simulate=args.simulate,
                         simulate_seed=args.simulate_seed,
                         simulate_abort_at=args.simulate_abort_at,
-                        simulate_cancel_at=args.simulate_cancel_at, speed=args.speed)
+                        simulate_cancel_at=args.simulate_cancel_at, speed=args.speed,
+                        refresh_hz=args.refresh_hz, late_policy=args.late_policy)
     result = run_session(cfg)
     return 0 if result.status == "complete" else 3

@@ -14,11 +14,16 @@ Example:
   vrc stimuli animate data/logs/g01_Chaser_6-vs-Zoner_32.rcg.gz --start 1000 --out motion.npz --bvh bvh/"""
 
 
+def _conditions() -> tuple[str, ...]:
+    from stimuli.animation.conditions import CONDITIONS   # the one list of them
+    return CONDITIONS
+
+
 def add_arguments(p):
     p.add_argument("log", metavar="LOG", help="game log (.rcg or .rcg.gz)")
     p.add_argument("--start", type=int, required=True, metavar="CYCLE", help="first simulation cycle")
     p.add_argument("--cycles", type=int, default=200, metavar="N", help="cycles to animate (default 200)")
-    p.add_argument("--condition", default="both", choices=["none", "run", "kick", "both"],
+    p.add_argument("--condition", default="both", choices=list(_conditions()),
                    help="animation condition (default both)")
     p.add_argument("--out", default="motion.npz", metavar="FILE.npz", help="output (default motion.npz)")
     p.add_argument("--bvh", metavar="DIR", help="also write one BVH file per player into DIR")

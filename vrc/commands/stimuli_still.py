@@ -13,6 +13,11 @@ examples:
   vrc stimuli still LOG --cycle 2170 --camera player:l3 --condition none --out view.png"""
 
 
+def _conditions() -> tuple[str, ...]:
+    from stimuli.animation.conditions import CONDITIONS   # the one list of them
+    return CONDITIONS
+
+
 def add_arguments(parser) -> None:
     from stimuli.render import defaults as D
 
@@ -21,13 +26,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--camera", default=D.CAMERA,
                         help="corner (default), broadcast, free:X,Y,Z,TX,TY,TZ[,FOV], "
                              "player:ID or top")
-    parser.add_argument("--condition", default="both", choices=["none", "run", "kick", "both"],
+    parser.add_argument("--condition", default="both", choices=list(_conditions()),
                         help="animation condition (default both)")
     parser.add_argument("--defender", choices=["l", "r"],
                         help="side of the defending team A (default: the side that did not "
                              "kick last)")
     parser.add_argument("--resolution", default="%dx%d" % D.RESOLUTION, metavar="WxH")
-    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=["msaa4", "msaa2", "none"])
+    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=list(D.ANTIALIAS_MODES))
     parser.add_argument("--out", required=True, metavar="PNG", help="output image")
 
 
@@ -36,7 +41,7 @@ def run(args) -> int:
 
     from PIL import Image
 
-    from stimuli.build import parse_resolution
+    from stimuli.stimset import parse_resolution
     from stimuli.errors import StimuliError
     from stimuli.render import still
 

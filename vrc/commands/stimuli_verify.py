@@ -7,8 +7,10 @@ HELP = "check every clip's hash, frame count, frame rate, size and duration"
 DESCRIPTION = """\
 Reads DIR/manifest.json and checks that every sequence has a clip in every condition, that
 every clip (and sound file) exists with the recorded SHA-256, and that each video is H.264
-yuv420p with the recorded frame count (2 per cycle), 20 frames/s, size and duration and no
-audio track. Prints one line per problem; exits 1 if there is any, 0 if the set is complete."""
+yuv420p with the recorded frame count (cycles x fps / 10: 2 per cycle at 20 frames/s), its
+condition's frame rate, size and duration and no audio track; a file in videos/ that the manifest does not list, a clip entry outside the
+sequences x conditions, a path leading outside the set or a field of the wrong type is a problem
+too. Prints one line per problem; exits 1 if there is any, 0 if the set is complete."""
 
 
 def add_arguments(parser) -> None:
@@ -21,7 +23,7 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from stimuli.build import verify_stimulus_set
+    from stimuli.stimset import verify_stimulus_set
 
     problems = verify_stimulus_set(args.dir, check_hashes=not args.no_hash)
     for p in problems:

@@ -1,0 +1,28 @@
+"""The one SHA-256 helper of :mod:`stimuli`: hashes of files and bytes, as lowercase hex."""
+from __future__ import annotations
+
+import hashlib
+
+CHUNK = 1 << 20
+
+
+def sha256_file(path, chunk: int = CHUNK) -> str:
+    """SHA-256 of a file's bytes, read in ``chunk``-byte blocks (memory stays flat)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(chunk), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_bytes(data: bytes) -> str:
+    """SHA-256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_chunks(chunks) -> str:
+    """SHA-256 of the concatenation of an iterable of byte strings."""
+    h = hashlib.sha256()
+    for c in chunks:
+        h.update(c)
+    return h.hexdigest()

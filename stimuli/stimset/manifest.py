@@ -1,0 +1,166 @@
+"""manifest.json of a stimulus set (docs/manifest.md): its parts, writing and reading it.
+
+The manifest is written last and atomically; a rebuild that changed nothing keeps the old
+``created`` time so the file stays byte for byte the same (sessions record its hash).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from stimuli.errors import StimuliError
+from stimuli.render import defaults as D
+
+FORMAT = "vrc-stimulus-set"
+FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+STATE_DIR = ".build"
+SEQUENCE_KEYS = ["sequence_id", "log", "start_cycle", "end_cycle", "attacker", "defender",
+                 "attacker_side", "attacker_rank", "defender_rank", "ends_in_goal", "goal_cycle",
+                 "ball_progress_m"]
+#: Keys every entry of ``clips`` has (others: ``view_span``, ``sound`` where they apply).
+CLIP_KEYS = ("file", "sequence_id", "condition", "frames", "fps", "width", "height",
+             "duration_s", "sha256", "frames_sha256", "frames_format", "kicks", "camera")
+TEAM_KEYS = ["team", "rank", "games", "wins", "draws", "losses", "goals_for", "goals_against",
+             "points"]
+
+
+def json_default(o):
+    """``json.dumps(default=...)`` for numpy scalars and arrays."""
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def dumps(obj, indent=2) -> bytes:
+    return json.dumps(obj, indent=indent, default=json_default).encode()
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a synced temporary file and a rename."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise StimuliError(f"{path}: cannot write ({exc.strerror or exc})") from exc
+
+
+def content_text(m: dict) -> str:
+    """The manifest as text without ``created`` (compared as text: NaN never equals NaN)."""
+    return json.dumps({k: v for k, v in m.items() if k != "created"}, sort_keys=True,
+                      default=json_default)
+
+
+def same_content(a: dict, b: dict) -> bool:
+    """True where two manifests differ at most in their ``created`` time."""
+    return content_text(a) == content_text(b)
+
+
+def keep_creation_time(old_bytes: bytes | None, manifest: dict) -> dict:
+    """A resumed build that changed nothing leaves the manifest byte for byte as it was, so a
+    session started on this set (it records the manifest's hash) can still be resumed."""
+    try:
+        old = json.loads(old_bytes) if old_bytes else None
+    except ValueError:
+        old = None
+    if not isinstance(old, dict):
+        return manifest
+    if same_content(old, manifest):
+        return {**manifest, "created": old.get("created", manifest["created"])}
+    return manifest
+
+
+def write_manifest(out: Path, manifest: dict) -> None:
+    atomic_write(Path(out) / MANIFEST, dumps(manifest))
+
+
+def read_manifest(out) -> dict:
+    """The manifest of the set in ``out`` (StimuliError naming the file where unreadable)."""
+    path = Path(out) / MANIFEST
+    try:
+        m = json.loads(path.read_text())
+    except OSError as exc:
+        raise StimuliError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    except ValueError as exc:
+        raise StimuliError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise StimuliError(f"{path}: not a stimulus-set manifest (format {FORMAT!r} expected)")
+    return m
+
+
+def records(df, cols) -> list[dict]:
+    """Rows of a table as dicts of plain Python values (only the columns present)."""
+    out = []
+    for row in df.to_dict(orient="records"):
+        out.append({c: (row[c].item() if isinstance(row.get(c), np.generic) else row.get(c))
+                    for c in cols if c in row})
+    return out
+
+
+def sequences(table) -> list[dict]:
+    """The manifest's ``sequences`` from the selection table."""
+    out = records(table, SEQUENCE_KEYS)
+    for s in out:
+        s["defender_side"] = "l" if s["attacker_side"] == "r" else "r"
+        s["team_a"], s["team_b"] = s["defender"], s["attacker"]
+        s["ends_in_goal"] = bool(s["ends_in_goal"])
+    return out
+
+
+def settings(study, selection, gl) -> dict:
+    """The manifest's ``settings`` for a checked :class:`~stimuli.stimset.study.Study` (the
+    OpenGL strings come from the clip records: this process need not open a context).
+
+    ``fps``, ``frames``, ``camera`` describe the study's [render] defaults; a condition with its
+    own camera, fps or view span says so in ``study.conditions`` and in its clips' entries.
+    """
+    from stimuli.render.camera import parse as parse_camera
+    camera = study.camera
+    kind, arg = parse_camera(camera)
+    cam_settings = dict(D.CAMERA_SETTINGS.get(kind, {}))
+    if study.view_span is not None and "view_span" in cam_settings:
+        cam_settings["view_span"] = float(study.view_span)
+    fps = int(study.fps)
+    per_cycle = fps / 10
+    return {
+        "cycles": int(study.cycles), "fps": fps,
+        "frames_per_cycle": int(per_cycle) if float(per_cycle).is_integer() else per_cycle,
+        "frames": int(study.cycles) * fps // 10, "width": study.resolution[0],
+        "height": study.resolution[1],
+        "camera": {"spec": camera, "kind": kind, "argument": arg, **cam_settings,
+                   "world_frame": "x = log x, y = -log y, z up (right-handed; not mirrored)"},
+        "colours": dict(D.TEAM_COLOURS),
+        "team_roles": {"A": "defender", "B": "attacker"},
+        "conditions": list(study.names),
+        "study": study.to_dict(),
+        "animation_fps": D.FPS,
+        "render": {"antialias": study.antialias, "skin": D.SKIN_COLOUR, "boots": D.BOOT_COLOUR,
+                   "shorts_darken": D.SHORTS_DARKEN, "ball_min_radius": D.BALL_MIN_RADIUS,
+                   "sun_direction": list(D.SUN_DIRECTION), "ambient": D.AMBIENT,
+                   "shadow_strength": D.SHADOW_STRENGTH,
+                   "shadow_penumbra": list(D.SHADOW_PENUMBRA), "gl": gl},
+        "video": {"codec": "h264", "encoder": D.VIDEO_CODEC, "preset": study.preset,
+                  "crf": int(study.crf), "pix_fmt": D.PIXEL_FORMAT, "faststart": True,
+                  "audio": False, "colour": "BT.709 limited range (tagged)",
+                  "frames_sha256": "SHA-256 over the raw frames given to the encoder, in "
+                                   "order, in the clip's frames_format: yuv420p = I420 planes "
+                                   "converted on the GPU, rgba = RGBA rows top first"},
+        "sound": {"wav": bool(study.sound), "muxed_copy": bool(study.mux_sound),
+                  "rate": D.SOUND_RATE, "kick_sound_s": D.KICK_SOUND_S},
+        "selection": {"cycles": selection.cycles, "per_pair": int(study.per_pair),
+                      **selection.settings.as_dict()},
+    }

@@ -1,0 +1,56 @@
+"""``vrc stimuli filmstrip``: consecutive frames of one player tiled on one sheet."""
+from __future__ import annotations
+
+NAME = "filmstrip"
+GROUP = "stimuli"
+HELP = "tile N consecutive frames of one player (close follow camera) with foot contact"
+DESCRIPTION = """\
+Animates the log around --start and renders --frames consecutive frames (20 per second) of
+one player with a close camera that follows him from the side, tiled row by row. Under each
+tile: the frame number, the cycle it shows, and each foot's state: down (with how far a
+planted foot slid since the previous frame; red above 3 cm), air or absent. For judging the
+gait by eye: dash starts, sharp turns, kicks.
+
+examples:
+  vrc stimuli filmstrip data/logs/g02_Passer_0-vs-HELIOS_base_49.rcg.gz --start 2000 --player r4 --out strip.png
+  vrc stimuli filmstrip LOG --start 1510.5 --player l3 --frames 32 --condition run --out turn.png"""
+
+
+def add_arguments(parser) -> None:
+    from stimuli.animation.conditions import CONDITIONS
+    from stimuli.render import defaults as D
+
+    parser.add_argument("log", metavar="LOG", help="a game log (.rcg, .rcg.gz)")
+    parser.add_argument("--start", type=float, required=True, metavar="C",
+                        help="the cycle of the first frame (.5: the frame between two cycles)")
+    parser.add_argument("--player", required=True, metavar="ID", help="player id, e.g. l3 or r10")
+    parser.add_argument("--frames", type=int, default=24, help="consecutive frames (default 24)")
+    parser.add_argument("--condition", default="both", choices=list(CONDITIONS),
+                        help="animation condition (default both)")
+    parser.add_argument("--columns", type=int, default=8, help="tiles per row (default 8)")
+    parser.add_argument("--antialias", default=D.ANTIALIAS, choices=list(D.ANTIALIAS_MODES))
+    parser.add_argument("--out", required=True, metavar="PNG", help="output image")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from PIL import Image
+
+    from stimuli.errors import StimuliError
+    from stimuli.render.filmstrip import filmstrip
+
+    if args.columns < 1:
+        raise StimuliError(f"--columns {args.columns}: expected at least 1")
+    img = filmstrip(args.log, args.start, args.player, frames=args.frames,
+                    condition=args.condition, columns=args.columns, antialias=args.antialias)
+    out = Path(args.out)
+    try:
+        if out.parent and not out.parent.exists():
+            out.parent.mkdir(parents=True)
+        Image.fromarray(img).save(out, format="PNG")
+    except (OSError, ValueError) as exc:
+        raise StimuliError(f"{out}: cannot write the image ({exc})") from exc
+    print(f"{out}: {img.shape[1]}x{img.shape[0]}, {args.frames} frames of {args.player} from "
+          f"cycle {args.start:g}, condition {args.condition}")
+    return 0
