@@ -319,16 +319,36 @@ class SessionStore:
         return "; ".join(notes) or None
 
     # --- trials ----------------------------------------------------------------------------
+    def columns(self, path: Path, current: tuple[str, ...]) -> tuple[str, ...]:
+        """The columns the file at ``path`` was started with.
+
+        Versions only ever append columns, so a session started by an older version has a
+        header that is a prefix of ``current``: a resumed run goes on writing exactly that
+        file's columns (the file stays one consistent table; the newer columns stay empty).
+        """
+        try:
+            with open(path, "rb") as fh:
+                first = fh.readline()
+        except OSError:
+            return current
+        if not first.endswith(b"\n"):
+            return current
+        header = tuple(first.decode("utf-8", "replace").rstrip("\r\n").split(","))
+        return header if 0 < len(header) <= len(current) and header == current[:len(header)] \
+            else current
+
     def append_trial(self, row: dict) -> None:
         missing = [c for c in TRIAL_COLUMNS if c not in row]
         if missing:
             raise ValueError(f"trial row lacks {missing}")
-        append_durable(self.trials_path, _csv_line(row[c] for c in TRIAL_COLUMNS))
+        cols = self.columns(self.trials_path, TRIAL_COLUMNS)
+        append_durable(self.trials_path, _csv_line(row[c] for c in cols))
 
     def append_frames(self, rows: list[dict]) -> None:
         if rows:
+            cols = self.columns(self.frames_path, FRAME_COLUMNS)
             append_durable(self.frames_path,
-                           b"".join(_csv_line(r[c] for c in FRAME_COLUMNS) for r in rows))
+                           b"".join(_csv_line(r[c] for c in cols) for r in rows))
 
     def read_trials(self) -> list[dict]:
         """Rows of trials.csv as dicts of strings (complete rows only)."""
@@ -345,11 +365,13 @@ class SessionStore:
         except csv.Error as exc:      # e.g. a field over csv's limit (a damaged file)
             raise SessionError(f"{self.trials_path}: line {len(rows) + 2}: not a trials.csv "
                                f"row ({exc})") from None
-        header = text.split("\n", 1)[0].split(",") if text else []
-        if header and tuple(header) != TRIAL_COLUMNS:
+        header = tuple(text.split("\n", 1)[0].rstrip("\r").split(",")) if text else ()
+        if header and header != TRIAL_COLUMNS[:len(header)]:
             raise SessionError(f"{self.trials_path}: line 1: unexpected header (not written by "
-                               f"this version of `vrc session run`)")
-        return rows
+                               f"`vrc session run`: expected the columns {', '.join(TRIAL_COLUMNS)})")
+        # An older version's file (fewer columns): the newer columns read as empty.
+        return [{**{c: "" for c in TRIAL_COLUMNS}, **r} for r in rows] \
+            if header and len(header) < len(TRIAL_COLUMNS) else rows
 
     def completed_trials(self) -> set[int]:
         done = set()

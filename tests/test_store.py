@@ -41,6 +41,30 @@ def test_append_and_read_back(tmp_path):
         st.append_trial({"trial": 4})
 
 
+def test_resume_of_a_session_started_by_an_older_version(tmp_path):
+    """Files whose header is an older version's (a prefix of today's columns) stay one table:
+    rows read back with the newer columns empty, new rows carry the file's columns only."""
+    from experiment.store import FRAME_COLUMNS
+    folder = tmp_path / "P01"
+    folder.mkdir()
+    old_t, old_f = TRIAL_COLUMNS[:36], FRAME_COLUMNS[:9]      # before frames_late / late
+    st = SessionStore(folder)
+    st.trials_path.write_text(",".join(old_t) + "\n" + ",".join(
+        str(_row(1)[c]) if c not in ("team_a", "team_b") else "x" for c in old_t) + "\n")
+    st.frames_path.write_text(",".join(old_f) + "\n")
+    assert st.read_trials()[0]["frames_late"] == "" and st.completed_trials() == {1}
+    st.append_trial(_row(2, frames_late=3))
+    st.append_frames([{c: 0 for c in FRAME_COLUMNS}])
+    with open(st.trials_path, newline="") as fh:
+        table = list(csv.reader(fh))
+    assert {len(r) for r in table} == {len(old_t)} and table[2][2] == "2"
+    assert {len(line.split(",")) for line in st.frames_path.read_text().splitlines()} == {9}
+    assert [r["trial"] for r in st.read_trials()] == ["1", "2"]
+    st.trials_path.write_text("participant,trial,colour\n")
+    with pytest.raises(SessionError, match="line 1: unexpected header"):
+        st.read_trials()
+
+
 def test_repair_cuts_partial_row(tmp_path):
     st = SessionStore(tmp_path / "P01")
     st.create()
