@@ -102,17 +102,16 @@ def append_durable(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file, fsync, rename over ``path``, fsync the folder.
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file, fsync, rename over ``path``, fsync the folder.
 
     On failure (e.g. a full disk) the temporary file is removed and ``path`` is unchanged.
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=2, ensure_ascii=False, default=str)
-            fh.write("\n")
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -123,6 +122,32 @@ def write_json_atomic(path: Path, obj) -> None:
             pass
         raise
     _fsync_dir(path.parent)
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """JSON (indented, UTF-8) written with :func:`write_text_atomic`."""
+    write_text_atomic(path, json.dumps(obj, indent=2, ensure_ascii=False, default=str) + "\n")
+
+
+def cut_partial_row(path: Path) -> int:
+    """Cut a trailing unfinished row (a crash mid-write) off the CSV file at ``path``.
+
+    The cut bytes are appended to ``<file>.partial``, so nothing is lost. Returns the number of
+    bytes cut (0 when the file ends with a complete row or does not exist).
+    """
+    path = Path(path)
+    if not path.is_file():
+        return 0
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return 0
+    cut = data.rfind(b"\n") + 1
+    append_durable(path.with_name(path.name + ".partial"), data[cut:] + b"\n")
+    with open(path, "r+b") as fh:
+        fh.truncate(cut)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return len(data) - cut
 
 
 def free_bytes(folder: Path | str) -> tuple[Path, int]:
@@ -219,6 +244,7 @@ class SessionStore:
         self.debrief_path = self.folder / defaults.DEBRIEF_FILE
         self.reserve_path = self.folder / RESERVE_FILE
         self._lock = FolderLock(self.folder)
+        self._columns: dict[Path, tuple[str, ...]] = {}   # each file's header, read once
 
     # --- creating / opening ----------------------------------------------------------------
     def create(self) -> None:
@@ -303,19 +329,10 @@ class SessionStore:
         """
         notes = []
         for path in (self.trials_path, self.frames_path):
-            if not path.is_file():
-                continue
-            data = path.read_bytes()
-            if not data or data.endswith(b"\n"):
-                continue
-            cut = data.rfind(b"\n") + 1
-            append_durable(path.with_name(path.name + ".partial"), data[cut:] + b"\n")
-            with open(path, "r+b") as fh:
-                fh.truncate(cut)
-                fh.flush()
-                os.fsync(fh.fileno())
-            notes.append(f"{path.name}: cut {len(data) - cut} bytes of an unfinished row "
-                         f"(kept in {path.name}.partial)")
+            n = cut_partial_row(path)
+            if n:
+                notes.append(f"{path.name}: cut {n} bytes of an unfinished row "
+                             f"(kept in {path.name}.partial)")
         return "; ".join(notes) or None
 
     # --- trials ----------------------------------------------------------------------------
@@ -326,16 +343,18 @@ class SessionStore:
         header that is a prefix of ``current``: a resumed run goes on writing exactly that
         file's columns (the file stays one consistent table; the newer columns stay empty).
         """
+        if path in self._columns:
+            return self._columns[path]
         try:
             with open(path, "rb") as fh:
                 first = fh.readline()
         except OSError:
-            return current
-        if not first.endswith(b"\n"):
-            return current
+            return current                  # not made yet: nothing to remember
         header = tuple(first.decode("utf-8", "replace").rstrip("\r\n").split(","))
-        return header if 0 < len(header) <= len(current) and header == current[:len(header)] \
-            else current
+        cols = header if first.endswith(b"\n") and 0 < len(header) <= len(current) \
+            and header == current[:len(header)] else current
+        self._columns[path] = cols
+        return cols
 
     def append_trial(self, row: dict) -> None:
         missing = [c for c in TRIAL_COLUMNS if c not in row]
@@ -406,22 +425,10 @@ class SessionStore:
         rows = self.read_trials()
         stem = f"sub-{participant}_task-{task}_beh"
         tsv = self.folder / f"{stem}.tsv"
-        tmp = tsv.with_name(tsv.name + ".tmp")
-        try:
-            with open(tmp, "w", encoding="utf-8", newline="") as fh:
-                fh.write("\t".join(TRIAL_COLUMNS) + "\n")
-                for r in rows:
-                    fh.write("\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a")
-                                       for c in TRIAL_COLUMNS) + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, tsv)
-        except BaseException:
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
-            raise
+        lines = ["\t".join(TRIAL_COLUMNS)] + [
+            "\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a") for c in TRIAL_COLUMNS)
+            for r in rows]
+        write_text_atomic(tsv, "\n".join(lines) + "\n")
         write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task))
         return tsv
 

@@ -34,7 +34,8 @@ from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
-from experiment.store import FRAME_COLUMNS, TRIAL_COLUMNS, append_durable, write_json_atomic
+from experiment.store import (FRAME_COLUMNS, TRIAL_COLUMNS, append_durable, cut_partial_row,
+                              write_json_atomic)
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -181,15 +182,8 @@ class DataSink:
         """trial number -> (choice, grade_a, grade_b, reviews) of the rows in trials.csv."""
         if pid not in self._stored:
             path = self.folder(pid) / lab.TRIALS_FILE
+            cut_partial_row(path)                             # a row cut short by a crash
             data = path.read_bytes() if path.is_file() else b""
-            if data and not data.endswith(b"\n"):         # a row cut short by a crash
-                cut = data.rfind(b"\n") + 1
-                append_durable(path.with_name(path.name + ".partial"), data[cut:] + b"\n")
-                with open(path, "r+b") as fh:
-                    fh.truncate(cut)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                data = data[:cut]
             rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"))))
             self._stored[pid] = {int(r["trial"]): (r["choice"], r["grade_a"], r["grade_b"],
                                                    r["reviews"]) for r in rows}
