@@ -568,7 +568,13 @@ class ClipPlayer:
                     self._dec.q.get_nowait()
             except queue.Empty:
                 pass
-            self._dec.join(timeout=2.0)
+            # start() may have been interrupted (Ctrl+C, SIGTERM) after the thread began but
+            # before it was marked started: join would raise; the daemon thread sees `stop`
+            if self._dec.ident is not None:
+                try:
+                    self._dec.join(timeout=2.0)
+                except RuntimeError:
+                    pass
         if self._tex is not None:
             self._upload_s = self._tex.upload_s
             self._tex.free()

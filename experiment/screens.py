@@ -312,7 +312,10 @@ class Display:
         try:
             p.prepare()
         except BaseException:
-            p.close()
+            try:
+                p.close()
+            except Exception:          # never hide why prepare failed (or the interrupt)
+                pass
             raise
         return p
 

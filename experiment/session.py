@@ -9,6 +9,7 @@ again). docs/session.md describes the files.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -227,7 +228,7 @@ def _open_window(cfg: SessionConfig, sset: StimulusSet):
 
 
 def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run: int,
-               n_phase: int, store: SessionStore) -> dict:
+               n_phase: int, store: SessionStore, interrupts: "_Interrupts | None" = None) -> dict:
     """Show one trial; return its trials.csv row.
 
     Each viewing's flips go to frames.csv (fsync) as soon as that viewing ends, so the frame
@@ -249,12 +250,13 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     while True:
         log = display.play_clip(trial, viewing)
         t0 = log[0].t if log else 0.0
-        store.append_frames([
-            {"participant": cfg.participant, "trial": trial.trial, "run": run,
-             "viewing": viewing, "flip": i, "flip_time_s": f"{f.t - t0:.6f}",
-             "pts_s": f"{f.pts:.6f}", "video_frame": f.frame,
-             "new_frame": int(i == 0 or f.frame != log[i - 1].frame),
-             "scheduled_frame": f.scheduled, "late": f.late} for i, f in enumerate(log)])
+        with interrupts.held() if interrupts else contextlib.nullcontext():
+            store.append_frames([
+                {"participant": cfg.participant, "trial": trial.trial, "run": run,
+                 "viewing": viewing, "flip": i, "flip_time_s": f"{f.t - t0:.6f}",
+                 "pts_s": f"{f.pts:.6f}", "video_frame": f.frame,
+                 "new_frame": int(i == 0 or f.frame != log[i - 1].frame),
+                 "scheduled_frame": f.scheduled, "late": f.late} for i, f in enumerate(log)])
         if first is None:
             first, stats = log, summarize(log, display.last_player)
         if not display.ask_review(trial, reviews):
@@ -313,8 +315,63 @@ def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
     return stem
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+class _Interrupts:
+    """SIGTERM and Ctrl+C end the run as KeyboardInterrupt, but never inside a write.
+
+    Inside ``with interrupts.held():`` (a trial's rows going to disk) a signal waits until the
+    block ends. Once one interrupt has been raised, later signals are ignored, so that a
+    repeated Ctrl+C or ``kill`` cannot cut the ending short (window closed, session.json,
+    the BIDS and PsychoPy copies written). Installed only in the main thread.
+    """
+
+    SIGNALS = ("SIGTERM", "SIGINT")
+
+    def __init__(self):
+        self._old: dict = {}
+        self._depth = 0
+        self._pending = False
+        self._raised = False
+
+    def install(self) -> None:
+        import signal
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:         # not in the main thread: leave signals alone
+                self._old.clear()
+                return
+
+    def restore(self) -> None:
+        import signal
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+
+    def _handle(self, signum, frame):
+        if self._raised:
+            return
+        if self._depth:
+            self._pending = True
+            return
+        self._raised = True
+        raise KeyboardInterrupt
+
+    def ending(self) -> None:
+        """From here on (the run's ending), signals are ignored."""
+        self._raised = True
+
+    @contextlib.contextmanager
+    def held(self):
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+            if not self._depth and self._pending and not self._raised:
+                self._pending = False
+                self._raised = True
+                raise KeyboardInterrupt
 
 
 def run_session(cfg: SessionConfig, log=print) -> SessionResult:
@@ -395,14 +452,11 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
 
     status, error, this_run, stopped = "aborted", None, 0, None
     # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
-    import signal
-    try:
-        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    except ValueError:                 # not in the main thread: leave signals alone
-        old_term = None
+    interrupts = _Interrupts()
     debrief_done = store.debrief_path.is_file()
     display = None
     try:
+        interrupts.install()
         from psychopy import logging as plog
         plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
         display = Display(win, texts, responder, sset.colours, cfg.speed, refresh=refresh,
@@ -426,8 +480,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
                                                                    total=n_main), min_s=2.0)
             n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
-            row = _run_trial(display, trial, sset, cfg, run, n_phase, store)
-            store.append_trial(row)       # on disk (fsync) before anything else happens
+            row = _run_trial(display, trial, sset, cfg, run, n_phase, store, interrupts)
+            with interrupts.held():       # on disk (fsync) before anything else happens
+                store.append_trial(row)
             this_run += 1
             log(f"  trial {trial.trial}/{len(trials)} saved ({trial.phase}; frames shown "
                 f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
@@ -470,6 +525,7 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         status, error = "error", f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        interrupts.ending()           # a second Ctrl+C or kill must not cut the saving short
         store.free_reserve()          # room for the status, even on a full disk
         if win is not None:
             import gc
@@ -481,8 +537,6 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 win.close()
             except Exception:
                 pass
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
         n_done = len(store.completed_trials())
         if status == "complete" and n_done < len(trials):
             status = "aborted"
@@ -505,6 +559,7 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         except Exception as exc:  # derived files: never let them hide the real outcome
             log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
         store.unlock()
+        interrupts.restore()
 
     files = [p.name for p in sorted(store.folder.iterdir()) if p.is_file()]
     lines = [f"session {status}: participant {cfg.participant}, {n_done} of {len(trials)} trials "

@@ -215,6 +215,31 @@ def test_refuses_slow_display_and_bad_clip(win, clips, tmp_path):
         ClipPlayer(win, clips["c20"], refresh_from_rate(None, 60.0), policy="skip")
 
 
+@pytest.mark.parametrize("after_start", [False, True])
+def test_close_after_an_interrupted_start(clips, monkeypatch, after_start):
+    """Ctrl+C or SIGTERM inside the decoder's start(): close() must neither raise (which would
+    hide the interrupt and fail the session's saving) nor leave the thread decoding."""
+    import threading
+    from experiment import player as mod
+    real_start = threading.Thread.start
+    started = []
+
+    def interrupted(self):
+        if after_start:
+            real_start(self)
+            started.append(self)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mod._Decoder, "start", interrupted)
+    p = ClipPlayer(None, clips["c20"], refresh_from_rate(None, 60.0), fps=20, frames=40)
+    with pytest.raises(KeyboardInterrupt):
+        p.prepare()
+    p.close()
+    for t in started:
+        t.join(timeout=5)
+        assert not t.is_alive()
+
+
 def test_session_honours_the_manifest_fps(tmp_path, xdisplay):
     """`vrc session run` on a set of 7 fps clips (manifest fps 7): 8/9 flips per frame at 60 Hz."""
     import csv

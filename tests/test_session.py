@@ -254,6 +254,62 @@ def test_refusals(small_set, tmp_path, xdisplay):
     assert res.returncode == 2 and "s01_run.mp4" in res.stderr and not (tmp_path / "R2").exists()
 
 
+def test_interrupts_wait_for_writes_and_never_cut_the_ending():
+    """The session's signal guard: a SIGTERM inside a write waits for the write's end; after
+    the first interrupt, further signals are ignored; the old handlers come back."""
+    from experiment.session import _Interrupts
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    guard = _Interrupts()
+    guard.install()
+    try:
+        done = []
+        with pytest.raises(KeyboardInterrupt):
+            with guard.held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)               # the handler has run: no interrupt in here
+                done.append("row written")
+        assert done == ["row written"]
+        os.kill(os.getpid(), signal.SIGINT)    # a second Ctrl+C while saving: ignored
+        time.sleep(0.05)
+    finally:
+        guard.restore()
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+    guard = _Interrupts()
+    guard.install()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+        guard.ending()
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+    finally:
+        guard.restore()
+
+
+def test_repeated_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
+    """kill, kill, kill in quick succession (a shutdown script, an impatient experimenter):
+    still exit code 3, every trial row complete with its frame log, status aborted."""
+    folder = tmp_path / "T2"
+    proc = subprocess.Popen(_cmd(small_set, tmp_path, "T2", "--practice", "0"), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (
+            (folder / "trials.csv").exists() and len(_rows(folder)) >= 1):
+        assert proc.poll() is None
+        time.sleep(0.01)
+    for _ in range(5):
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.02)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err[-3000:]
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "aborted"
+    rows = _rows(folder)
+    assert info["trials_done"] == len(rows) >= 1
+    assert (folder / "trials.csv").read_bytes().endswith(b"\n")
+
+
 def test_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
     folder = tmp_path / "T1"
     proc = subprocess.Popen(_cmd(small_set, tmp_path, "T1", "--practice", "0"), cwd=ROOT,
