@@ -32,6 +32,14 @@ def _save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     return paths
 
 
+_PAPER_SCALE = (float(defaults.GRADE_MIN), float(defaults.GRADE_MAX))
+
+
+def _scale_words(grades) -> str:
+    """'0-12': the grade scale, for axis labels."""
+    return f"{grades[0]:g}-{grades[1]:g}"
+
+
 def _level_labels(conditions=None, labels=None) -> list[str]:
     """Tick labels 'i\nlabel' of the conditions (the paper's by default)."""
     conditions = list(conditions or defaults.CONDITIONS)
@@ -40,12 +48,13 @@ def _level_labels(conditions=None, labels=None) -> list[str]:
 
 
 def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figure6",
-            labels: dict | None = None) -> list[Path]:
+            labels: dict | None = None, grades=_PAPER_SCALE) -> list[Path]:
     """The paper's Figure 6: mean skill grade per animation level, error bars = SEM over
     observers; each observer's own means as grey lines behind.
 
     The conditions are those of ``summary`` (in its order: any number of them); ``labels`` gives
-    their tick labels (default: the paper's labels, else the condition's name).
+    their tick labels (default: the paper's labels, else the condition's name); ``grades`` is
+    the study's grade scale (lowest, highest), which bounds the y axis.
     """
     conds = list(summary)
     fig = Figure(figsize=(max(6.0, 1.5 * len(conds)), 4.2))
@@ -60,14 +69,14 @@ def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figu
     ax.errorbar(x, m, yerr=e, fmt="o-", color="#1f4e79", ecolor="black", ms=8, capsize=6, lw=1.5,
                 zorder=3, label="mean ± SEM")
     ax.set_xticks(x, _level_labels(conds, labels))
-    ax.set_ylabel("mean skill grade (0-12), ± SEM")
+    ax.set_ylabel(f"mean skill grade ({_scale_words(grades)}), ± SEM")
     paper = set(conds) <= set(defaults.CONDITIONS)
     ax.set_xlabel("degree of character animation" if paper else "condition")
     n = summary[conds[0]]["n"]
     ax.set_title(f"Skill ratings by {'animation level' if paper else 'condition'} (N = {n})")
-    lo = min(min(m) - 2 * max(e), means["mean_grade"].min()) if len(means) else 0
-    hi = max(max(m) + 2 * max(e), means["mean_grade"].max()) if len(means) else 12
-    ax.set_ylim(max(defaults.GRADE_MIN, np.floor(lo - 0.5)), min(defaults.GRADE_MAX, np.ceil(hi + 0.5)))
+    lo = min(min(m) - 2 * max(e), means["mean_grade"].min()) if len(means) else grades[0]
+    hi = max(max(m) + 2 * max(e), means["mean_grade"].max()) if len(means) else grades[1]
+    ax.set_ylim(max(grades[0], np.floor(lo - 0.5)), min(grades[1], np.ceil(hi + 0.5)))
     ax.grid(axis="y", color="0.9", zorder=0)
     ax.plot([], [], color="0.8", lw=0.8, label="individual observers")
     ax.legend(fontsize=8, loc="best")
@@ -75,10 +84,11 @@ def figure6(summary: dict, means: pd.DataFrame, out_dir: Path, stem: str = "figu
 
 
 def team_condition_figure(table: pd.DataFrame, out_dir: Path, stem: str = "grades_by_team",
-                          labels: dict | None = None) -> list[Path]:
+                          labels: dict | None = None, grades=_PAPER_SCALE) -> list[Path]:
     """Mean grade per team and animation level (± SEM over observers), one line per team.
 
-    The conditions are the categories of ``table["condition"]`` (the design's, in order)."""
+    The conditions are the categories of ``table["condition"]`` (the design's, in order); the
+    y axis spans the study's grade scale ``grades`` (lowest, highest)."""
     cond = table["condition"]
     conds = ([str(c) for c in cond.cat.categories] if isinstance(cond.dtype, pd.CategoricalDtype)
              else list(dict.fromkeys(cond.astype(str))))
@@ -93,17 +103,19 @@ def team_condition_figure(table: pd.DataFrame, out_dir: Path, stem: str = "grade
         ax.errorbar(x + off, g["mean"].to_numpy(), yerr=g["sem"].to_numpy(), marker="o", capsize=3,
                     color=_COLOURS[j % len(_COLOURS)], label=f"{r.team} (rank {r.rank})")
     ax.set_xticks(x, _level_labels(conds, labels))
-    ax.set_ylabel("mean grade (0-12), ± SEM")
+    ax.set_ylabel(f"mean grade ({_scale_words(grades)}), ± SEM")
     ax.set_title("Grades per team and " + ("animation level" if set(conds) <= set(defaults.CONDITIONS)
                                            else "condition"))
-    ax.set_ylim(defaults.GRADE_MIN, defaults.GRADE_MAX)
+    ax.set_ylim(*grades)
     ax.grid(axis="y", color="0.9")
     ax.legend(fontsize=8, loc="best")
     return _save(fig, out_dir, stem)
 
 
-def skill_figure(long: pd.DataFrame, corr: dict, out_dir: Path, stem: str = "grade_vs_skill") -> list[Path]:
-    """Every grade against its team's objective skill (jittered), with the mean per team."""
+def skill_figure(long: pd.DataFrame, corr: dict, out_dir: Path, stem: str = "grade_vs_skill",
+                 grades=_PAPER_SCALE) -> list[Path]:
+    """Every grade against its team's objective skill (jittered), with the mean per team; the
+    y axis spans the study's grade scale ``grades`` (lowest, highest)."""
     fig = Figure(figsize=(5.6, 4.2))
     ax = fig.add_subplot()
     rng = np.random.default_rng(0)   # fixed jitter: the figure is reproducible
@@ -115,11 +127,11 @@ def skill_figure(long: pd.DataFrame, corr: dict, out_dir: Path, stem: str = "gra
     ax.plot(g["skill"], g["grade"], "ks-", ms=6, label="mean per team")
     ax.set_xticks(g["skill"], [f"{t}\n(rank {r})" for t, r in zip(g["team"], g["rank"])])
     ax.set_xlabel("team (objective skill: better to the right)")
-    ax.set_ylabel("grade (0-12)")
+    ax.set_ylabel(f"grade ({_scale_words(grades)})")
     r = corr.get("r")
     rtxt = f"{r:.2f}" if r is not None and np.isfinite(r) else "n/a"
     ax.set_title(f"Grades vs objective skill: r = {rtxt} (n = {corr['n']} grades)")
-    ax.set_ylim(defaults.GRADE_MIN - 0.5, defaults.GRADE_MAX + 0.5)
+    ax.set_ylim(grades[0] - 0.5, grades[1] + 0.5)
     ax.legend(fontsize=8, loc="upper left")
     return _save(fig, out_dir, stem)
 

@@ -70,6 +70,9 @@ class TrialData:
     sources : dict
         participant -> "lab" (`vrc session run`, `vrc simulate`) or "online" (`vrc online
         serve`: its trials.csv has ``source = online``).
+    grades : tuple of float
+        (lowest, highest) grade of the studies' scales (the paper's 0..12 by default); the
+        figures' axes and labels use it.
     participants : list of str
         Every participant read and not excluded, also those without any main trial (an aborted
         session), so that none is lost without a word.
@@ -83,6 +86,7 @@ class TrialData:
     participants: list[str] = field(default_factory=list)
     unreadable: dict[str, str] = field(default_factory=dict)
     sources: dict[str, str] = field(default_factory=dict)
+    grades: tuple[float, float] = (float(defaults.GRADE_MIN), float(defaults.GRADE_MAX))
 
 
 def _sha256(path: Path) -> str:
@@ -351,11 +355,13 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     frames, files, notes = [], [], []
     seen: dict[str, Path] = {}
     conditions: list[str] = []          # the studies' conditions, in study order
+    scales: list[tuple[float, float]] = []
     for path in find_trial_files(data_dir):
         study, _ = study_for_file(path, ranks.source)
         names = condition_names(study)
         conditions += [c for c in names if c not in conditions]
-        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study))
+        scales.append(grade_range(study))
+        df = _check_file(path, _read_csv(path), rank_of, names, scales[-1])
         pid = df["participant"].iloc[0]
         if pid in seen:
             raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
@@ -397,8 +403,12 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     n_online = sum(v == "online" for v in sources.values())
     notes.append(f"data sources: {len(sources) - n_online} lab session(s), {n_online} online "
                  f"session(s) (`vrc online serve`, column source = online)")
+    if len(set(scales)) > 1:
+        notes.append("the studies' grade scales differ (" + ", ".join(
+            f"{a:g}-{b:g}" for a, b in sorted(set(scales))) + "): grades are analysed as recorded")
+    grades = (min(a for a, _ in scales), max(b for _, b in scales))
     return TrialData(trials, n_practice, files, excluded, notes, participants,
-                     unreadable=unreadable, sources=sources)
+                     unreadable=unreadable, sources=sources, grades=grades)
 
 
 def _sources(rows: pd.DataFrame, participants: list[str]) -> dict[str, str]:

@@ -231,6 +231,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
         "paper": defaults.PAPER,
         "power_paper_effect": _power_note(),
         "presentation": presentation,
+        "grade_scale": {"min": data.grades[0], "max": data.grades[1]},
         "notes": notes,
     }
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
@@ -261,11 +262,14 @@ def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=(),
     out.mkdir(parents=True, exist_ok=True)
     figdir = out / "figures"
     labels = results["factorial_design"]["labels"]
+    scale = (results["grade_scale"]["min"], results["grade_scale"]["max"])
     figs = {
         "figure6": figures.figure6(results["condition_summary"], tables["anova_means"], figdir,
-                                   labels=labels),
-        "grades_by_team": figures.team_condition_figure(tables["team_condition"], figdir, labels=labels),
-        "grade_vs_skill": figures.skill_figure(tables["long"], results["correlation"], figdir),
+                                   labels=labels, grades=scale),
+        "grades_by_team": figures.team_condition_figure(tables["team_condition"], figdir,
+                                                        labels=labels, grades=scale),
+        "grade_vs_skill": figures.skill_figure(tables["long"], results["correlation"], figdir,
+                                               grades=scale),
     }
     if "factorial" in results:
         figs["interaction"] = figures.interaction_figure(results["factorial_design"],

@@ -47,6 +47,7 @@ def test_results_json(report):
     assert r["correlation"]["n"] == 2 * r["n_main_trials"] == 2 * (8 * 48 - 1)
     assert r["rm_corr"]["dof"] == r["correlation"]["n"] - 8 - 1
     assert r["paper"]["anova_F"] == 3.28
+    assert r["grade_scale"] == {"min": 0.0, "max": 12.0}       # the paper's, by default
     assert r["anova_crosscheck"]["max_rel_diff_F"] < 1e-10
 
 
@@ -262,3 +263,26 @@ def test_any_number_of_conditions_from_the_study(tmp_path, conds, factorial):
         assert list(r["factorial"]) == factorial
         assert r["factorial"]["fps"]["ddof1"] == 2 and r["factorial"]["fps"]["eps_gg"] <= 1
         assert (tmp_path / "o" / "figures" / "interaction.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_figures_follow_the_studys_grade_scale(tmp_path):
+    """A study graded 1-7: results.json says so, and the figures' axes span 1-7, not 0-12."""
+    from analysis.load import read_teams_csv
+    from analysis.report import analyze
+    from analysis.simulate import simulate_sessions
+
+    (tmp_path / "teams.csv").write_text(TEAMS)
+    ranks = read_teams_csv(tmp_path / "teams.csv")
+    study = {"name": "likert", "conditions": [{"name": "still", "run": False, "kick": False},
+                                              {"name": "moving", "run": True, "kick": True}],
+             "session": {"grade_min": 1, "grade_max": 7}}
+    simulate_sessions(tmp_path / "d", 4, ranks, seed=6, study=study)
+    r = analyze(tmp_path / "d", ranks, tmp_path / "o")
+    assert r["grade_scale"] == {"min": 1.0, "max": 7.0}
+    figs = tmp_path / "o" / "figures"
+    # matplotlib writes each text of an SVG as a comment beside its glyphs
+    assert "mean skill grade (1-7), ± SEM" in (figs / "figure6.svg").read_text()
+    team = (figs / "grades_by_team.svg").read_text()
+    assert "mean grade (1-7), ± SEM" in team and "0-12" not in team
+    skill = (figs / "grade_vs_skill.svg").read_text()
+    assert "grade (1-7)" in skill and "<!-- 12 -->" not in skill and "<!-- 7 -->" in skill

@@ -107,14 +107,21 @@ def test_resume_keeps_good_clips_and_rerenders_the_rest(built, tmp_path):
 
 
 @pytest.mark.gl
-def test_a_failed_build_leaves_no_manifest(built, tmp_path):
+def test_a_player_camera_without_its_player_is_refused_before_the_set_changes(built, tmp_path):
+    """5-vs-5 games have no l11: refused with the sequence and log named, before any clip is
+    rendered or the old manifest goes (render-time failures: tests/test_safety_build.py)."""
     out = _copy(built, tmp_path)
-    assert (out / "manifest.json").exists()
-    with pytest.raises(StimuliError, match="no player 'l11'"):
+    before = (out / "manifest.json").read_bytes()
+    with pytest.raises(StimuliError, match=r"camera 'player:l11': no player 'l11' in sequence "
+                                           r"s01 \(.*\.rcg\.gz, cycles \d+\.\.\d+; players "
+                                           r"there: l1, l2, l3, l4, l5, r1"):
         build_stimulus_set(LOGS, out, camera="player:l11", **KW)
-    assert not (out / "manifest.json").exists()
-    assert verify_stimulus_set(out)[0].endswith("missing (the set is incomplete or was never built)")
+    assert (out / "manifest.json").read_bytes() == before
+    assert verify_stimulus_set(out) == []
     assert not list(out.rglob("*.part"))
+    with pytest.raises(StimuliError, match=r"'l12' is not a player; expected the side and "
+                                           r"shirt number, l1\.\.l11 or r1\.\.r11"):
+        build_stimulus_set(LOGS, out, camera="player:l12", **KW)
 
 
 @pytest.mark.gl

@@ -117,3 +117,17 @@ def test_no_module_calls_the_cameras_private_functions():
                 offenders += [f"{path.relative_to(ROOT)}:{node.lineno} {a.name}"
                               for a in node.names if a.name.startswith("_")]
     assert not offenders, offenders
+
+
+@pytest.mark.parametrize("spec, arg", [("player:l3", "l3"), ("player:R11", "r11"),
+                                       ("PLAYER: l1 ", "l1")])
+def test_player_ids(spec, arg):
+    assert cam.parse(spec) == ("player", arg)
+
+
+@pytest.mark.parametrize("spec", ["player:l0", "player:l12", "player:x3", "player:3", "player:l3b"])
+def test_a_player_camera_needs_a_real_player_id(spec):
+    """Checked when the study is read, not when the first clip is rendered."""
+    with pytest.raises(StimuliError, match=r"is not a player; expected the side and shirt "
+                                           r"number, l1\.\.l11 or r1\.\.r11"):
+        cam.parse(spec)

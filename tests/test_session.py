@@ -254,6 +254,19 @@ def test_refusals(small_set, tmp_path, xdisplay):
     assert res.returncode == 2 and "s01_run.mp4" in res.stderr and not (tmp_path / "R2").exists()
 
 
+def _start_session(stim, data, participant, rows):
+    """A simulated session in a child process, once ``rows`` trials are saved."""
+    folder = data / participant
+    proc = subprocess.Popen(_cmd(stim, data, participant, "--practice", "0"), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (
+            (folder / "trials.csv").exists() and len(_rows(folder)) >= rows):
+        assert proc.poll() is None
+        time.sleep(0.01)
+    return folder, proc
+
+
 def test_interrupts_wait_for_writes_and_never_cut_the_ending():
     """The session's signal guard: a SIGTERM inside a write waits for the write's end; after
     the first interrupt, further signals are ignored; the old handlers come back."""
@@ -290,14 +303,7 @@ def test_interrupts_wait_for_writes_and_never_cut_the_ending():
 def test_repeated_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
     """kill, kill, kill in quick succession (a shutdown script, an impatient experimenter):
     still exit code 3, every trial row complete with its frame log, status aborted."""
-    folder = tmp_path / "T2"
-    proc = subprocess.Popen(_cmd(small_set, tmp_path, "T2", "--practice", "0"), cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (
-            (folder / "trials.csv").exists() and len(_rows(folder)) >= 1):
-        assert proc.poll() is None
-        time.sleep(0.01)
+    folder, proc = _start_session(small_set, tmp_path, "T2", rows=1)
     for _ in range(5):
         proc.send_signal(signal.SIGTERM)
         time.sleep(0.02)
@@ -311,14 +317,7 @@ def test_repeated_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
 
 
 def test_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
-    folder = tmp_path / "T1"
-    proc = subprocess.Popen(_cmd(small_set, tmp_path, "T1", "--practice", "0"), cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (
-            (folder / "trials.csv").exists() and len(_rows(folder)) >= 2):
-        assert proc.poll() is None
-        time.sleep(0.01)
+    folder, proc = _start_session(small_set, tmp_path, "T1", rows=2)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 3, err[-3000:]

@@ -30,6 +30,7 @@ exponential filter instead of the Gaussian.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,6 +69,11 @@ def parse(spec: str) -> tuple[str, str]:
     if kind in ("player", "free") and not arg:
         raise StimuliError(f"camera {spec!r} needs an argument, e.g. player:l3 or "
                            "free:-60,40,12,0,0,0")
+    if kind == "player":
+        arg = arg.strip().lower()
+        if not re.fullmatch(r"[lr](?:[1-9]|1[01])", arg):
+            raise StimuliError(f"camera {spec!r}: {arg!r} is not a player; expected the side "
+                               "and shirt number, l1..l11 or r1..r11 (e.g. player:l3)")
     return kind, arg
 
 

@@ -109,6 +109,26 @@ def _load_record(out: Path, job: ClipJob, key: str) -> dict | None:
     return rec
 
 
+def _check_player_cameras(st: Study, table, games: dict, cycles: int) -> None:
+    """A condition seen through a player's eyes (``player:ID``) needs that player on the field
+    in every sequence: checked before anything is rendered, not clip by clip."""
+    from stimuli.animation.timeline import build_timeline
+    from stimuli.render.camera import parse as parse_camera
+    for cond in st.conditions:
+        spec = st.camera_of(cond)
+        kind, arg = parse_camera(spec)
+        if kind != "player":
+            continue
+        for row in table.itertuples(index=False):
+            start = int(row.start_cycle)
+            players = [str(p) for p in build_timeline(games[row.log], start, cycles).players]
+            if arg not in players:
+                raise StimuliError(
+                    f"condition {cond.name!r}, camera {spec!r}: no player {arg!r} in sequence "
+                    f"{row.sequence_id} ({row.log}, cycles {start}..{start + cycles - 1}; "
+                    f"players there: {', '.join(players)})")
+
+
 def resolve_study(study=None, *, cycles=None, resolution=None, camera=None, fps=None,
                   antialias=None, preset=None, crf=None, sound=None, mux_sound=None,
                   conditions=None, per_pair=None) -> Study:
@@ -202,13 +222,17 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
         raise StimuliError(f"{out}: exists and is not a folder")
     _check_writable(out)
 
-    selection = select_sequences([str(p) for p in logs], cycles=cycles, per_pair=st.per_pair)
+    from stimuli.rcg import read_game
+    games = {p.name: read_game(p) for p in logs}
+    selection = select_sequences(list(games.values()), cycles=cycles, per_pair=st.per_pair)
     if selection.warnings:
         raise StimuliError("the logs do not give a complete set of sequences:\n  "
                            + "\n  ".join(selection.warnings))
     table = selection.table
     if not len(table):
         raise StimuliError("no attack sequences found in the logs")
+    _check_player_cameras(st, table, games, cycles)
+    del games
 
     # The inputs are checked: only now may the old manifest go (so that it never claims clips
     # this build may not finish). A copy in .build/ keeps its `created` time for a rebuild
