@@ -3,16 +3,11 @@ from __future__ import annotations
 
 import hashlib
 
-CHUNK = 1 << 20
 
-
-def sha256_file(path, chunk: int = CHUNK) -> str:
-    """SHA-256 of a file's bytes, read in ``chunk``-byte blocks (memory stays flat)."""
-    h = hashlib.sha256()
+def sha256_file(path) -> str:
+    """SHA-256 of a file's bytes, read in blocks (memory stays flat)."""
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(chunk), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def sha256_bytes(data: bytes) -> str:

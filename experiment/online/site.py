@@ -15,7 +15,6 @@ JATOS study archive ``SITE.jzip`` is written beside the site.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import re
 import shutil
@@ -28,7 +27,7 @@ from pathlib import Path
 from experiment import defaults as lab
 from experiment.errors import SessionError
 from experiment.online import defaults
-from experiment.stimset import StimulusSet, load_stimulus_set
+from experiment.stimset import StimulusSet, load_stimulus_set, sha256_file
 from experiment.study import (anchors, grade_range, session_setting, simulated_condition_effect,
                               study_of)
 
@@ -117,14 +116,6 @@ def _libraries(node_modules: Path) -> dict[str, tuple[Path, str]]:
         raise SessionError(f"{node_modules / 'jspsych'}: jsPsych {out['jspsych'][1]}, the page needs "
                            f"{defaults.JSPSYCH_MAJOR}.x (package.json pins it; run `npm ci`)")
     return out
-
-
-def _sha(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def site_config(sset: StimulusSet, *, lang: str, study: dict | None, seed: int, practice: int,
@@ -242,7 +233,7 @@ def build_site(stimuli: Path | str, out: Path | str, *, study: Path | str | None
         else:
             shutil.copyfile(src, dst)
     for c in sset.clips:                       # what is served is what was verified
-        if _sha(out / "stimuli" / c.file) != c.sha256:
+        if sha256_file(out / "stimuli" / c.file) != c.sha256:
             raise SessionError(f"{out / 'stimuli' / c.file}: copy differs from the manifest's sha256")
     title = (st or {}).get("name") or "Virtual RoboCup"
     (out / "index.html").write_text(_index_html(str(title), lang, False), encoding="utf-8")

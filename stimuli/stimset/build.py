@@ -30,6 +30,7 @@ from pathlib import Path
 
 from stimuli.digest import sha256_file
 from stimuli.errors import StimuliError
+from stimuli.files import writable_error
 from stimuli.attacks.windows import check_cycles
 from stimuli.stimset import manifest as M
 from stimuli.stimset.clip import ClipJob
@@ -43,26 +44,10 @@ from stimuli.stimset.study import (STUDY_FILE, Study, animation_of, check_study,
 def _check_writable(out: Path) -> None:
     """Fail early on an output folder that cannot be written; leave nothing behind (the set's
     sub-folders are made only once the inputs are checked)."""
-    made = []
-    p = out.absolute()
-    while not p.exists() and p != p.parent:
-        made.append(p)
-        p = p.parent
-    try:
-        for d in reversed(made):
-            d.mkdir()
-        probe = out / ".vrc-write-test"
-        probe.write_bytes(b"ok")
-        probe.unlink()
-    except OSError as exc:
+    exc = writable_error(out)
+    if exc is not None:
         raise StimuliError(f"{out}: the output folder is not writable "
                            f"({exc.strerror or exc})") from exc
-    finally:
-        for d in made:
-            try:
-                d.rmdir()
-            except OSError:
-                pass
 
 
 def _check_log(p: Path) -> None:

@@ -39,25 +39,11 @@ def _check_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise AnalysisError(f"--out {out}: exists and is not a folder; expected a folder for "
                             f"the report")
-    made, p = [], out.absolute()
-    while not p.exists() and p != p.parent:
-        made.append(p)
-        p = p.parent
-    try:
-        for d in reversed(made):
-            d.mkdir()
-        probe = out / ".vrc-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
+    from stimuli.files import writable_error
+    exc = writable_error(out)
+    if exc is not None:
         raise AnalysisError(f"--out {out}: cannot write there ({exc.strerror or exc}); choose "
                             f"a writable folder") from None
-    finally:
-        for d in made:
-            try:
-                d.rmdir()
-            except OSError:
-                pass
 
 
 def run(args) -> int:

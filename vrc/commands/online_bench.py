@@ -1,8 +1,9 @@
 """`vrc online bench`: clip start latency and frames shown in headless Chromium."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+
+from vrc.commands import size_arg
 
 GROUP = "online"
 NAME = "bench"
@@ -21,18 +22,10 @@ examples:
 """
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        return w, h
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1280x720, got {text!r}")
-
-
 def add_arguments(p) -> None:
     p.add_argument("--stimuli", required=True, nargs="+", type=Path, metavar="DIR",
                    help="stimulus set folder(s) (made by `vrc stimuli build`)")
-    p.add_argument("--window", nargs="+", type=_size, default=None, metavar="WxH",
+    p.add_argument("--window", nargs="+", type=size_arg, default=None, metavar="WxH",
                    help="browser window size(s) (default: each set's clip size)")
     p.add_argument("--clips", type=int, default=8, help="clips per measurement (default 8)")
 

@@ -22,13 +22,13 @@ examples:
 
 
 def add_arguments(p) -> None:
-    from vrc.commands.session_run import _size
+    from vrc.commands import size_arg
     p.add_argument("--stimuli", required=True, type=Path, metavar="DIR",
                    help="stimulus set folder (made by `vrc stimuli build`)")
     p.add_argument("--clips", type=int, default=4, metavar="N", help="clips to play (default 4)")
     p.add_argument("--fullscreen", action="store_true",
                    help="full screen, as in a session (default: a window)")
-    p.add_argument("--window-size", type=_size, default=defaults.WINDOW_SIZE, metavar="WxH",
+    p.add_argument("--window-size", type=size_arg, default=defaults.WINDOW_SIZE, metavar="WxH",
                    help="window size when windowed (default %dx%d)" % defaults.WINDOW_SIZE)
     p.add_argument("--screen", type=int, default=defaults.SCREEN, help="screen number (default 0)")
     p.add_argument("--refresh-hz", type=float, default=defaults.REFRESH_HZ, metavar="HZ",

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiment import defaults
+from vrc.commands import size_arg
 
 GROUP = "session"
 NAME = "run"
@@ -22,15 +23,6 @@ examples:
   vrc session run --stimuli out/stimuli --participant P01 --resume
   vrc session run --stimuli out/stimuli --participant SIM1 --simulate --windowed --speed 8
 """
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        return w, h
-    except ValueError:
-        import argparse
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1280x720, got {text!r}")
 
 
 def add_arguments(p) -> None:
@@ -53,7 +45,7 @@ def add_arguments(p) -> None:
     g.add_argument("--fullscreen", dest="fullscreen", action="store_true", default=defaults.FULLSCREEN,
                    help="full screen (default)")
     g.add_argument("--windowed", dest="fullscreen", action="store_false", help="a window instead")
-    p.add_argument("--window-size", type=_size, default=defaults.WINDOW_SIZE, metavar="WxH",
+    p.add_argument("--window-size", type=size_arg, default=defaults.WINDOW_SIZE, metavar="WxH",
                    help="window size when windowed (default %dx%d)" % defaults.WINDOW_SIZE)
     p.add_argument("--screen", type=int, default=defaults.SCREEN, help="screen number (default 0)")
     p.add_argument("--lang", default=defaults.LANG, choices=defaults.LANGS,

@@ -35,9 +35,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from PIL import Image
-
     from stimuli.errors import StimuliError
+    from stimuli.files import save_png
     from stimuli.render.filmstrip import filmstrip
 
     if args.columns < 1:
@@ -45,12 +44,7 @@ def run(args) -> int:
     img = filmstrip(args.log, args.start, args.player, frames=args.frames,
                     condition=args.condition, columns=args.columns, antialias=args.antialias)
     out = Path(args.out)
-    try:
-        if out.parent and not out.parent.exists():
-            out.parent.mkdir(parents=True)
-        Image.fromarray(img).save(out, format="PNG")
-    except (OSError, ValueError) as exc:
-        raise StimuliError(f"{out}: cannot write the image ({exc})") from exc
+    save_png(img, out)
     print(f"{out}: {img.shape[1]}x{img.shape[0]}, {args.frames} frames of {args.player} from "
           f"cycle {args.start:g}, condition {args.condition}")
     return 0

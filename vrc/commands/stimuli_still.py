@@ -39,22 +39,15 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from PIL import Image
-
-    from stimuli.stimset import parse_resolution
-    from stimuli.errors import StimuliError
+    from stimuli.files import save_png
     from stimuli.render import still
+    from stimuli.stimset import parse_resolution
 
     res = parse_resolution(args.resolution)
     img = still(args.log, args.cycle, camera=args.camera, condition=args.condition,
                 resolution=res, defender=args.defender, antialias=args.antialias)
     out = Path(args.out)
-    try:
-        if out.parent and not out.parent.exists():
-            out.parent.mkdir(parents=True)
-        Image.fromarray(img).save(out, format="PNG")
-    except (OSError, ValueError) as exc:
-        raise StimuliError(f"{out}: cannot write the image ({exc})") from exc
+    save_png(img, out)
     print(f"{out}: {res[0]}x{res[1]}, cycle {args.cycle}, camera {args.camera}, "
           f"condition {args.condition}")
     return 0
