@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from stimuli.game import slot_name
+import viewer_states as vs
 from stimuli.live.replay import ReplayServer
 from stimuli.rcg import read_game
 
@@ -278,3 +279,151 @@ def test_the_goal_is_as_wide_as_the_server_says(xdisplay, shared_logs, tmp_path)
                 notice=lambda m: None) as v:
         v.run(frames=3, continuous=True)
         assert v.renderer.goal_width == 20.0
+
+
+# -- the overlay's layout ---------------------------------------------------------------------
+def drawn_texts(v):
+    """Every text the overlay draws now: (strip, text, ink box in window px (x0, y0, x1, y1),
+    the strip's rectangle), measured with the strip's own font as TextStrip draws it."""
+    out = []
+    for strip, top in v.strips():
+        rect = (0, top, strip.w, top + strip.h)
+        for text, x, _ in strip.text or ():
+            l, t, r, b = strip.font.getbbox(text, anchor="lm")
+            y = top + strip.h // 2
+            out.append((strip, text, (x + l, y + t, x + r, y + b), rect))
+    return out
+
+
+def _overlaps(a, b, gap=2):
+    return not (a[2] + gap <= b[0] or b[2] + gap <= a[0] or a[3] <= b[1] or b[3] <= a[1])
+
+
+@pytest.mark.parametrize("size", vs.SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_the_overlay_never_overlaps_nor_is_cut(xdisplay, shared_logs, tmp_path, size):
+    """Every state of the overlay (tests/viewer_states.py) at 1280x720 and 1024x576: each
+    text inside its strip and the window, no two texts overlapping, no two strips either;
+    and what the state is about is there to read."""
+    from stimuli.live.viewer import Viewer
+
+    w, h = size
+    with Viewer({"log": str(shared_logs / LOG11), "start": 2000}, size=size,
+                camera="broadcast", sound=False, notice=lambda m: None, adaptive=False) as v:
+        v.run(frames=3, continuous=True)
+        base = v.record.copy()
+        for help_on in (False, True):
+            v.show_help = help_on
+            for name, fields in vs.STATES.items():
+                rec = vs.record(base, fields)
+                vs.show_state(v, rec)
+                where = f"{w}x{h} {name!r}{' with help' if help_on else ''}"
+                texts = drawn_texts(v)
+                rects = [(0, top, s.w, top + s.h) for s, top in v.strips()]
+                for i, a in enumerate(rects):
+                    assert a[0] >= 0 and a[1] >= 0 and a[2] <= w and a[3] <= h, (where, a)
+                    assert not any(_overlaps(a, b, 0) for b in rects[i + 1:]), (where, rects)
+                for strip, text, box, rect in texts:
+                    assert (box[0] >= rect[0] and box[1] >= rect[1] and box[2] <= rect[2]
+                            and box[3] <= rect[3]), (where, text, box, rect)
+                for i, (_, ta, a, _) in enumerate(texts):
+                    for _, tb, b, _ in texts[i + 1:]:
+                        assert not _overlaps(a, b), (where, ta, a, tb, b)
+                _check_said(v, rec, texts, where)
+        v.screenshot(tmp_path / "last.png")
+
+
+def _check_said(v, rec, texts, where):
+    """What the state is about is on the screen: the state's text (its start, if shortened),
+    the flags, the clock, real team names whole."""
+    every = " ".join(t for _, t, _, _ in texts)
+    state = rec["state_text"].decode()
+    status = v.bottom.text[0][0]
+    assert status.startswith(state[:40]), (where, status)
+    if rec["paused"]:
+        assert "PAUSED" in every, where
+    if rec["live"] and rec["behind_s"] >= 0.5:
+        assert f"{float(rec['behind_s']):.1f} s behind the server" in every, where
+    if not rec["live"] and rec["speed"] != 1.0:
+        assert f"x{float(rec['speed']):g}" in every, where
+    if rec["step"] >= 0:
+        mins, secs = divmod(int(rec["cycle"]) // 10, 60)
+        assert f"{mins:02d}:{secs:02d}" in every, where
+    for team in rec["teams"]:
+        if team.decode() in ("HELIOS_A", "HELIOS_B"):
+            assert team.decode() in [t for _, t, _, _ in texts], (where, team)
+    if rec["message"] and len(state) < 60:
+        assert rec["message"].decode()[:20] in status, (where, status)
+
+
+def test_the_delay_is_shown_only_while_the_game_is_live(xdisplay, shared_logs):
+    """The status line's delay: in the live states only; never while waiting for players
+    after a restart, never in a log, when silent or when the game is over."""
+    from stimuli.live.viewer import Viewer
+
+    with Viewer({"log": str(shared_logs / LOG11), "start": 2000}, size=(1280, 720),
+                camera="broadcast", sound=False, notice=lambda m: None, adaptive=False) as v:
+        v.run(frames=3, continuous=True)
+        base = v.record.copy()
+        order = ["live", "restart, waiting for players", "restart", "server silent", "live",
+                 "game over", "behind the server"] + list(vs.STATES)
+        for name in order:
+            vs.show_state(v, vs.record(base, vs.STATES[name]), delay=19.76)
+            status = v.bottom.text[0][0]
+            assert ("delay 19.76 s" in status) == (name in vs.LIVE_STATES), (name, status)
+
+
+def test_a_mid_game_restart_in_the_terminal_and_the_overlay(xdisplay, shared_logs):
+    """A server stopped in the middle of a game and a new one started on its port (over UDP,
+    the monitor protocol): the terminal prints every text the overlay shows, in the same
+    words and order; the old game's delay is not shown while the new one waits for players."""
+    import re
+
+    from stimuli.live.viewer import Viewer
+
+    def headline(text):                              # without the counting seconds
+        return re.sub(r"\b\d+ s\b", "N s", text)
+
+    notices = []
+    seen = []                                        # (state text, status line) drawn
+
+    def watch(v, seconds, until=lambda: False):
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            v.run(seconds=0.05)
+            if v.record is not None and v.bottom.text:
+                seen.append((v.record["state_text"].decode(), v.bottom.text[0][0]))
+                if until():
+                    return True
+        return False
+
+    first = ReplayServer(shared_logs / LOG11, port=0, start_cycle=2000)
+    port = first.port
+    first.start(max_seconds=60)
+    second = None
+    try:
+        with Viewer({"server": ("127.0.0.1", port)}, size=(1280, 720), camera="broadcast",
+                    sound=False, notice=notices.append) as v:
+            assert watch(v, 40, lambda: "delay" in seen[-1][1] and seen[-1][0] == "live")
+            first.stop()                              # mid-game
+            assert watch(v, 10, lambda: seen[-1][0].startswith("server silent"))
+            second = ReplayServer(shared_logs / LOG11, port=port, lifecycle=True,
+                                  start_cycle=2000, end_cycle=2100, no_players_s=1.0,
+                                  pre_kickoff_s=1.0)
+            second.start(max_seconds=60)
+            assert watch(v, 20, lambda: "a new game" in seen[-1][0])
+            assert watch(v, 20, lambda: seen[-1][0] == "live")
+    finally:
+        first.stop()
+        if second is not None:
+            second.stop()
+    texts = [t for t, _ in seen]
+    assert "reconnected: a new game - waiting for players" in texts, texts
+    for text, status in seen:
+        if "waiting for players" in text:
+            assert "delay" not in status, (text, status)
+    heads = [headline(t) for t in texts if t]
+    shown = [t for i, t in enumerate(heads) if i == 0 or t != heads[i - 1]]
+    said = [headline(n[len("vrc view: "):]) for n in notices if n.startswith("vrc view: ")]
+    it = iter(said)
+    assert all(s in it for s in shown), (shown, said)      # each, in this order
+    assert "reconnected: a new game" in said, said

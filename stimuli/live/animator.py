@@ -49,6 +49,8 @@ STATE_DTYPE = np.dtype([
     # the connection state (stimuli.live.connection), goal width, live pacing
     ("state", "i4"), ("state_changes", "i4"), ("state_text", "S80"), ("silent_s", "f4"),
     ("goal_width", "f4"), ("behind_s", "f4"), ("pace", "u1"),
+    # 1 while the server sends shows with players (live, or 'reconnected' to a live game)
+    ("playing", "u1"),
 ])
 #: Live pacing (see :class:`Pipeline`).
 PACES = ("realtime", "server")
@@ -628,6 +630,7 @@ class Pipeline:
                              score=tuple(g.arrays["score"][k]) if k >= 0 else (0, 0),
                              teams=g.team_names, resets=g.resets)
             rec["state"], rec["state_changes"] = self.conn.state, self.conn.changes
+            rec["playing"] = self.conn.playing
             rec["state_text"] = self.conn.text.encode()[:80]
             rec["silent_s"] = now - last_rx if last_rx > 0 else 0.0
         else:

@@ -10,6 +10,8 @@ recomputed from its cause at every update, so a message goes as soon as its caus
 """
 from __future__ import annotations
 
+import re
+
 from stimuli.game import PLAYMODE_INDEX
 from stimuli.live import defaults as D
 
@@ -17,6 +19,7 @@ CONNECTING, WAITING, LIVE, SILENT, GAME_OVER, RECONNECTED, LOG = range(7)
 NAMES = ("connecting", "waiting for players", "live", "server silent", "game over",
          "reconnected", "log")
 TIME_OVER = PLAYMODE_INDEX["time_over"]
+_SECONDS = re.compile(r"\b\d+ s\b")
 
 
 class ConnectionState:
@@ -35,6 +38,7 @@ class ConnectionState:
         self.silent_s, self.reconnected_s = float(silent_s), float(reconnected_s)
         self.state, self.text = CONNECTING, f"connecting to {address}"
         self.changes = 0
+        self.playing = False
         self._resets = 0
         self._was_live = False
         self._silent = False
@@ -73,10 +77,12 @@ class ConnectionState:
                 state, text = WAITING, "waiting for players"
             else:
                 state, text = LIVE, "live"
-            if (self._reconnected_t is not None and state != GAME_OVER
-                    and now - self._reconnected_t < self.reconnected_s):
-                state = RECONNECTED
-                text = self._reconnected_text + ("" if text == "live" else f" - {text}")
+        # shows with players come: 'live', also while it says 'reconnected'
+        self.playing = state == LIVE
+        if (state in (LIVE, WAITING) and self._reconnected_t is not None
+                and now - self._reconnected_t < self.reconnected_s):
+            state = RECONNECTED
+            text = self._reconnected_text + ("" if text == "live" else f" - {text}")
         if state in (LIVE, GAME_OVER):
             self._was_live = True
         self.state, self.text = state, text
@@ -89,3 +95,9 @@ class ConnectionState:
     def _final(score, teams) -> str:
         left, right = (t or "?" for t in teams)
         return f"game over: {left} {int(score[0])} : {int(score[1])} {right}"
+
+
+def headline(text: str) -> str:
+    """A state's text without its counting seconds (``server silent for N s``): what is
+    printed once in the terminal, as the overlay words it."""
+    return _SECONDS.sub("N s", text)

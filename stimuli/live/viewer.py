@@ -44,6 +44,8 @@ from stimuli.render import defaults as RD
 from stimuli.render import scene
 
 CAMERAS = ("corner", "broadcast", "free", "player")
+HELP = ("space pause  <- -> seek 5 s  up/down speed  c/1-4 camera  tab player  d detail  "
+        "s stamina  m sound  drag/scroll orbit  h help  q quit")
 #: The signals that end the viewer cleanly (exit status 128 + number).
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -93,12 +95,15 @@ def _font(size: int):
 
 
 class TextStrip:
-    """A strip of text drawn with PIL into a texture (re-uploaded only when the text changes)."""
+    """A strip of text drawn with PIL into a texture (re-uploaded only when the text changes).
 
-    def __init__(self, ctx, width: int, height: int, size: int):
+    ``badge``: the strip is transparent but for a dark box behind its texts."""
+
+    def __init__(self, ctx, width: int, height: int, size: int, badge: bool = False):
         self.ctx, self.w, self.h = ctx, int(width), int(height)
         self.tex = ctx.texture((self.w, self.h), 4)
         self.font = _font(size)
+        self.badge = badge
         self.text = None
 
     def set(self, parts, background=(0, 0, 0, 150)):
@@ -108,12 +113,21 @@ class TextStrip:
             return
         from PIL import Image, ImageDraw
 
-        img = Image.new("RGBA", (self.w, self.h), background)
+        img = Image.new("RGBA", (self.w, self.h), (0, 0, 0, 0) if self.badge else background)
         d = ImageDraw.Draw(img)
+        if self.badge and parts:
+            x0 = min(x for _, x, _ in parts) - 8
+            x1 = max(x + self.font.getlength(t) for t, x, _ in parts) + 8
+            d.rounded_rectangle((x0, 0, x1, self.h - 1), radius=4, fill=background)
         for text, x, rgb in parts:
             d.text((x, self.h // 2), text, fill=tuple(rgb) + (255,), font=self.font, anchor="lm")
         self.tex.write(img.tobytes())
         self.text = key
+
+    @property
+    def shown(self) -> bool:
+        """Whether the strip holds any text (an empty badge is not drawn)."""
+        return bool(self.text) or not self.badge
 
 
 class Viewer:
@@ -152,6 +166,7 @@ class Viewer:
         self._running = self._closing = False
         self.state, self.state_text = None, ""
         self.states_seen: list[str] = []
+        self._said = None                 # the headline of the state text printed last
         self.cams = cam.LiveCamera(self.width / self.height, "l", D.CAMERA_SMOOTH_S,
                                    switch_m=D.CORNER_SWITCH_M)
         # adaptive quality: an index into D.QUALITY_STEPS, starting at the asked antialiasing
@@ -168,6 +183,7 @@ class Viewer:
         self.rendered = 0
         self.render_times: list[float] = []
         self.delays: list[float] = []
+        self.live_delays: list[float] = []   # those since the game became live (the overlay's)
         self.displayed_steps = 0
         self._last_step = None
         self._last_kick = None
@@ -293,9 +309,7 @@ class Viewer:
         self.p_present = self.ctx.program(vertex_shader=PRESENT_VS, fragment_shader=PRESENT_FS)
         self.p_present["u_image"].value = 0
         self.vao_present = self.ctx.vertex_array(self.p_present, [])
-        self.top = TextStrip(self.ctx, self.width, 40, 20)
-        self.bottom = TextStrip(self.ctx, self.width, 24, 13)
-        self.help = TextStrip(self.ctx, self.width, 24, 13)
+        self._make_strips()
         self.seg_names = body.SEGMENT_NAMES
         self.colours = {t: scene.segment_colours(self.seg_names, RD.TEAM_COLOURS[t])
                         for t in ("A", "B")}
@@ -386,9 +400,25 @@ class Viewer:
         self.width, self.height = int(width), int(height)
         self.cams.aspect = self.width / self.height
         self.renderer = self._make_renderer(self._antialias, self.render_scale)
+        self._make_strips()
+
+    def _make_strips(self):
+        """The overlay's strips at the window's width: the top band, the badge under it
+        (flags, and what did not fit in the band), the status line and the key help."""
         self.top = TextStrip(self.ctx, self.width, 40, 20)
+        self.badge = TextStrip(self.ctx, self.width, 24, 15, badge=True)
         self.bottom = TextStrip(self.ctx, self.width, 24, 13)
         self.help = TextStrip(self.ctx, self.width, 24, 13)
+
+    def strips(self) -> list[tuple["TextStrip", int]]:
+        """The strips drawn now and their top edge (px from the window's top)."""
+        out = [(self.top, 0)]
+        if self.badge.shown:
+            out.append((self.badge, self.top.h))
+        out.append((self.bottom, self.height - self.bottom.h))
+        if self.show_help:
+            out.append((self.help, self.height - self.bottom.h - self.help.h))
+        return out
 
     def _on_close(self):
         self.closed = True
@@ -508,74 +538,68 @@ class Viewer:
         return np.array(out, dtype="f4")
 
     def _overlay(self, rec):
-        names = [t.decode() or "?" for t in rec["teams"]]
-        mode = PLAYMODES[int(rec["playmode"])] if 0 <= int(rec["playmode"]) < len(PLAYMODES) else "?"
-        cyc = int(rec["cycle"])
-        mins, secs = divmod(cyc // 10, 60)
-        # the team colours, lightened to read well on the dark band
-        a, b = (tuple(int(0.55 * int(RD.TEAM_COLOURS[t][i:i + 2], 16) + 0.45 * 255)
-                      for i in (1, 3, 5)) for t in ("A", "B"))
-        white = (240, 240, 240)
+        """Lay out and fill the overlay's strips (:mod:`stimuli.live.overlay`)."""
+        from stimuli.live import overlay as O
+
         w = self.width
-        flags = []
-        if rec["paused"]:
-            flags.append("PAUSED")
-        if not rec["live"] and abs(float(rec["speed"]) - 1.0) > 1e-3:
-            flags.append(f"x{float(rec['speed']):g}")
-        if rec["live"] and float(rec["behind_s"]) >= 0.5:
-            flags.append(f"{float(rec['behind_s']):.1f} s behind the server")
-        score = f"{int(rec['score'][0])} : {int(rec['score'][1])}"
-        font = self.top.font
-        sw = font.getlength(score)
-        x_right_name = int(w / 2 + sw / 2 + 24)
-        room = w - 14 - (x_right_name + font.getlength(names[1]) + 16)
-        right = ""
-        for cycle_word in ("cycle ", ""):       # shorter when the right team's name is long
-            right = (f"{mins:02d}:{secs:02d}   {cycle_word}{cyc}   {mode.replace('_', ' ')}"
-                     + ("   " + " ".join(flags) if flags else ""))
-            if font.getlength(right) <= room:
-                break
-        self.top.set([(names[0], 14, a), (score, int(w / 2 - sw / 2), white),
-                      (names[1], x_right_name, b),
-                      (right, int(w - 14 - font.getlength(right)), white)])
-        live_now = rec["live"] and int(rec["state"]) in (C.LIVE, C.RECONNECTED)
-        delay = (f"delay {np.median(self.delays[-50:]):.2f} s"
-                 if self.delays and live_now else "")
+        # the team colours, lightened to read well on the dark band
+        colours = [tuple(int(0.55 * int(RD.TEAM_COLOURS[t][i:i + 2], 16) + 0.45 * 255)
+                         for i in (1, 3, 5)) for t in ("A", "B")]
+        parts, moved = O.top_band(rec, w, self.top.font, colours)
+        self.top.set(parts)
+        self.badge.set(O.badge(moved, w, self.badge.font))
         state = rec["state_text"].decode(errors="replace")
+        message = rec["message"].decode(errors="replace")
+        delay = self.delay()
         # the parts of the status line in their order, each with a rank: when the line is
         # too long for the window, the parts of the highest rank go first
-        parts = [(0, state), (3, f"input {float(rec['input_hz']):4.1f} Hz"),
-                 (4, f"animation {float(rec['anim_hz']):4.1f} fps"),
-                 (9, f"{float(rec['anim_ms']):.0f} ms/call"),
-                 (1, f"render {self.render_hz:4.1f} fps {self.quality_label()}"), (2, delay),
-                 (2, rec["message"].decode(errors="replace")),
-                 (5, getattr(self, "view_label", self.camera)),
-                 (6, CONDITIONS[int(rec["condition"])]),
-                 (7, "stamina" if self.show_stamina else ""),
-                 (8, "" if self.sound.available and self.sound_on else "no sound")]
-        parts = [p for p in parts if p[1]]
-        status = " | ".join(t for _, t in parts)
-        while len(parts) > 1 and self.bottom.font.getlength(status) > w - 16:
-            worst = max(r for r, _ in parts)
-            parts = [p for p in parts if p[0] != worst]
-            status = " | ".join(t for _, t in parts)
-        msg = rec["message"].decode(errors="replace") + state
+        parts = [(0, state), (4, f"input {float(rec['input_hz']):4.1f} Hz"),
+                 (5, f"animation {float(rec['anim_hz']):4.1f} fps"),
+                 (10, f"{float(rec['anim_ms']):.0f} ms/call"),
+                 (2, f"render {self.render_hz:4.1f} fps {self.quality_label()}"),
+                 (3, f"delay {delay:.2f} s" if delay is not None else ""), (1, message),
+                 (6, getattr(self, "view_label", self.camera)),
+                 (7, CONDITIONS[int(rec["condition"])]),
+                 (8, "stamina" if self.show_stamina else ""),
+                 (9, "" if self.sound.available and self.sound_on else "no sound")]
+        status = O.status_line(parts, w, self.bottom.font)
+        msg = message + state + str(delay is None)
         now = time.monotonic()
         if now - self._status_drawn >= 0.5 or msg != self._status_msg:   # legible, cheap
             self.bottom.set([(status, 8, (230, 230, 230))])
             self._status_drawn, self._status_msg = now, msg
         if self.show_help:
-            self.help.set([("space pause  <- -> seek 5 s  up/down speed  c/1-4 camera  tab player"
-                            "  d detail  s stamina  m sound  drag/scroll orbit  q quit", 8,
-                            (255, 255, 200))])
+            self.help.set([(O.shorten(self.help.font, HELP, w - 16), 8, (255, 255, 200))])
+
+    @staticmethod
+    def _playing(rec) -> bool:
+        """A live game's picture is shown: players on it, the server sending shows with
+        players (not 'waiting for players', not silent, not over)."""
+        return bool(rec["live"] and rec["playing"] and rec["step"] >= 0
+                    and int(rec["state"]) in (C.LIVE, C.RECONNECTED) and rec["present"].any())
+
+    def delay(self) -> float | None:
+        """The median show-to-display delay of the last 50 steps, only while the game is
+        live and only of steps shown since it became so (None otherwise: nothing is
+        displayed live, or the delays are of an earlier game)."""
+        rec = self.record
+        if rec is None or not self._playing(rec) or not self.live_delays:
+            return None
+        return float(np.median(self.live_delays[-50:]))
 
     def _follow_state(self, rec):
-        """Print the connection state once per change (the overlay always shows it)."""
+        """Print the connection state's text whenever it says something new (the overlay
+        always shows it; the same words, only the counting seconds are not repeated); the
+        delays of the steps shown live start afresh at every change of state."""
         state = int(rec["state"])
         text = rec["state_text"].decode(errors="replace")
-        if state != self.state and text and state != C.LOG:
+        if state != C.LOG and text and C.headline(text) != self._said:
             self.notice(f"vrc view: {text}")
+            self._said = C.headline(text)
+        if state != self.state and text and state != C.LOG:
             self.states_seen.append(C.NAMES[state])
+        if state != self.state or not self._playing(rec):
+            self.live_delays.clear()
         self.state, self.state_text = state, text
 
     def draw(self) -> bool:
@@ -618,10 +642,11 @@ class Viewer:
         self._overlay(rec)
         ctx.enable(ctx.BLEND)
         ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
-        for strip, y0 in ((self.top, fbh - self.top.h), (self.bottom, 0)) + (
-                ((self.help, self.bottom.h),) if self.show_help else ()):
+        sy = fbh / self.height
+        for strip, top in self.strips():
             strip.tex.use(0)
-            y1 = y0 + strip.h
+            y1 = fbh - top * sy
+            y0 = y1 - strip.h * sy
             self.p_present["u_rect"].value = (-1.0, 2 * y0 / fbh - 1, 2 * strip.w / fbw - 1,
                                               2 * y1 / fbh - 1)
             self.vao_present.render(mode=ctx.TRIANGLE_STRIP, vertices=4)
@@ -656,6 +681,9 @@ class Viewer:
                 self.displayed_steps += 1
                 if step == int(step) and rec["arrival"] > 0:
                     self.delays.append(now - float(rec["arrival"]))
+                    if rec["live"]:
+                        self.live_delays.append(self.delays[-1])
+                        del self.live_delays[:-50]
                 self._last_step = step
 
     def screenshot(self, path=None) -> np.ndarray:
@@ -691,6 +719,7 @@ class Viewer:
             host, port = self.spec["server"]
             self.state, self.state_text = C.CONNECTING, f"connecting to {host}:{port}"
             self.notice(f"vrc view: {self.state_text}")
+            self._said = C.headline(self.state_text)
             self.states_seen.append(C.NAMES[C.CONNECTING])
         self._running = True
         try:
