@@ -191,3 +191,38 @@ def test_a_fast_servers_wait_for_kick_off_is_skipped(shared_logs):
     assert rec["cycle"] >= 3000 and t_game - t_play < 4.0
     # the backlog is the game (400 cycles = 40 s at most), not the 30 s of waiting shows
     assert 0.0 < float(rec["behind_s"]) < 41.5
+
+
+def test_a_restart_while_behind_ends_the_backlog(shared_logs):
+    """A fast server (5x) stopped in the middle of its game, the view seconds behind it, and
+    a new server on its port: the new game's records say nothing of the old backlog, and
+    'playing' (the overlay's delay) is off until the new game's players come."""
+    buf = LatestBuffer(STATE_DTYPE)
+    first = ReplayServer(shared_logs / LOG11, port=0, speed=5.0, start_cycle=3000)
+    port = first.port
+    second = None
+    src = ServerSource("127.0.0.1", port)
+    src.client.keepalive = 0.5                      # find the new server quickly
+    pipe = Pipeline(src, buf, "none")
+    try:
+        first.start(max_seconds=30)
+        recs = _watch(pipe, buf, 20, until=lambda r: r["behind_s"] > 2.0)
+        assert recs[-1][1]["behind_s"] > 2.0 and recs[-1][1]["playing"]
+        first.stop()
+        second = ReplayServer(shared_logs / LOG11, port=port, lifecycle=True, start_cycle=3000,
+                              end_cycle=3020, no_players_s=1.0, pre_kickoff_s=0.5)
+        second.start(max_seconds=30)
+        recs = _watch(pipe, buf, 20, until=lambda r: b"a new game" in r["state_text"]
+                      and r["present"].any())
+    finally:
+        first.stop()
+        if second is not None:
+            second.stop()
+        src.close()
+        buf.close()
+    new = [r for _, r in recs if b"a new game" in r["state_text"]]
+    assert new and any(b"waiting for players" in r["state_text"] for r in new)
+    for r in new:
+        assert float(r["behind_s"]) < 0.5, (r["state_text"], float(r["behind_s"]))
+        if b"waiting for players" in r["state_text"]:
+            assert not r["playing"]

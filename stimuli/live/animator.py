@@ -478,6 +478,7 @@ class Pipeline:
             self._resets = g.resets
             self.pending.clear()
             self.clock = None
+            self.behind_s = 0.0                   # and its backlog
             self.last_record = None               # the old game's picture goes
             self.anim.reset(max(0, g.n - 1 - self.lookahead))
         known = g.n
