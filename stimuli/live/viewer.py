@@ -34,16 +34,18 @@ import numpy as np
 
 from stimuli.animation import CONDITIONS, body
 from stimuli.errors import StimuliError
-from stimuli.game import PLAYMODES, slot_name
+from stimuli.game import slot_name
 from stimuli.live import defaults as D
 from stimuli.live.animator import STATE_DTYPE, run_pipeline
 from stimuli.live.latest import LatestBuffer
 from stimuli.live import connection as C
+from stimuli.live import overlay as O
 from stimuli.render import camera as cam
 from stimuli.render import defaults as RD
 from stimuli.render import scene
 
 CAMERAS = ("corner", "broadcast", "free", "player")
+#: The key help line (h).
 HELP = ("space pause  <- -> seek 5 s  up/down speed  c/1-4 camera  tab player  d detail  "
         "s stamina  m sound  drag/scroll orbit  h help  q quit")
 #: The signals that end the viewer cleanly (exit status 128 + number).
@@ -539,8 +541,6 @@ class Viewer:
 
     def _overlay(self, rec):
         """Lay out and fill the overlay's strips (:mod:`stimuli.live.overlay`)."""
-        from stimuli.live import overlay as O
-
         w = self.width
         # the team colours, lightened to read well on the dark band
         colours = [tuple(int(0.55 * int(RD.TEAM_COLOURS[t][i:i + 2], 16) + 0.45 * 255)
@@ -642,13 +642,13 @@ class Viewer:
         self._overlay(rec)
         ctx.enable(ctx.BLEND)
         ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
-        sy = fbh / self.height
+        sx, sy = fbw / self.width, fbh / self.height      # (window px -> framebuffer px)
         for strip, top in self.strips():
             strip.tex.use(0)
             y1 = fbh - top * sy
             y0 = y1 - strip.h * sy
-            self.p_present["u_rect"].value = (-1.0, 2 * y0 / fbh - 1, 2 * strip.w / fbw - 1,
-                                              2 * y1 / fbh - 1)
+            self.p_present["u_rect"].value = (-1.0, 2 * y0 / fbh - 1,
+                                              2 * strip.w * sx / fbw - 1, 2 * y1 / fbh - 1)
             self.vao_present.render(mode=ctx.TRIANGLE_STRIP, vertices=4)
         ctx.disable(ctx.BLEND)
         # kick sound: one per kick animated since the last drawn frame
