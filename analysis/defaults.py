@@ -112,3 +112,9 @@ POWER_N: tuple[int, int] = (4, 40)
 POWER_TARGET: float = 0.80
 #: Sequences per observer in the planned design (12 ordered team pairs).
 POWER_SEQUENCES: int = 12
+
+# --- equivalence tests, Bayes factors (vrc analyze) -------------------------------------------
+#: TOST bounds where the study file sets no ``[analysis] equivalence_bound``: this share of the
+#: grade scale's range (1/12: one grade point on the paper's 0..12 scale). A bound in d_z
+#: ("0.5 dz") cannot be met with few observers (with N = 8 not even by a zero difference).
+EQUIVALENCE_BOUND_SHARE: float = 1.0 / 12.0

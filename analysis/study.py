@@ -92,3 +92,35 @@ def grade_range(study: dict) -> tuple[float, float]:
     lo, hi = sess.get("grade_min"), sess.get("grade_max")
     return (float(defaults.GRADE_MIN if lo is None else lo),
             float(defaults.GRADE_MAX if hi is None else hi))
+
+
+def equivalence_bound(study: dict, where: str = "the study") -> tuple[float, str, str]:
+    """``[analysis] equivalence_bound`` of a study: (value, unit "grade points" or "dz", where from).
+
+    A number is in grade points, a text "D dz" a standardised paired difference; unset, the
+    default: :data:`analysis.defaults.EQUIVALENCE_BOUND_SHARE` of the grade scale's range.
+
+    Examples
+    --------
+    >>> equivalence_bound({"analysis": {"equivalence_bound": 0.5}})
+    (0.5, 'grade points', 'the study')
+    >>> equivalence_bound({"conditions": []})[:2]
+    (1.0, 'grade points')
+    """
+    v = (study.get("analysis") or {}).get("equivalence_bound") if isinstance(study, dict) else None
+    src = where
+    if v is None:
+        lo, hi = grade_range(study if isinstance(study, dict) else {})
+        v = (hi - lo) * defaults.EQUIVALENCE_BOUND_SHARE
+        src = f"the default, {defaults.EQUIVALENCE_BOUND_SHARE:.3g} of the grade scale {lo:g}..{hi:g}"
+    text = v.strip().lower() if isinstance(v, str) else None
+    num = v if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+    if text is not None and text.endswith("dz"):
+        try:
+            num = float(text[:-2])
+        except ValueError:
+            num = None
+    if num is None or not num > 0 or num == float("inf"):
+        raise AnalysisError(f"{where}: [analysis] equivalence_bound = {v!r}: expected a positive "
+                            f'number (grade points) or a text like "0.5 dz"')
+    return float(num), ("dz" if text is not None else "grade points"), src

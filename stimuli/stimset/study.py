@@ -7,6 +7,7 @@ A study file is TOML (read with :mod:`tomllib`), documented key by key in docs/s
     [render]       camera, fps, view_span, resolution, antialias, preset, crf, sound, mux_sound
     [[conditions]] name, run, kick, label, and (overriding [render]) camera, fps, view_span
     [session]      practice, break_every, grade_min, grade_max, anchor_low, anchor_high
+    [analysis]     equivalence_bound (the TOST bounds of `vrc analyze`: grade points or "D dz")
 
 :func:`load_study` reads and checks a file (every problem is one line naming the file, the key
 and what was expected); :func:`paper_study` is the paper's study (four conditions none, run,
@@ -85,6 +86,7 @@ class Study:
     grade_max: int = 12
     anchor_low: str | None = None    # None: the session language's text
     anchor_high: str | None = None
+    equivalence_bound: float | str | None = None   # [analysis]: grade points, or "D dz"; None: default
     source: str | None = field(default=None, compare=False)   # the file it was read from
 
     # -- per condition -------------------------------------------------------------------
@@ -150,6 +152,9 @@ class Study:
             "session": {"practice": int(self.practice), "break_every": int(self.break_every),
                         "grade_min": int(self.grade_min), "grade_max": int(self.grade_max),
                         "anchor_low": self.anchor_low, "anchor_high": self.anchor_high},
+            # only when set: a study without [analysis] keeps the dict it always had
+            **({"analysis": {"equivalence_bound": self.equivalence_bound}}
+               if self.equivalence_bound is not None else {}),
         }
 
 
@@ -343,6 +348,7 @@ _SECTIONS = {
     "render": ("camera", "fps", "view_span", "resolution", "antialias", "preset", "crf", "sound",
                "mux_sound"),
     "session": ("practice", "break_every", "grade_min", "grade_max", "anchor_low", "anchor_high"),
+    "analysis": ("equivalence_bound",),
 }
 _CONDITION_KEYS = ("name", "run", "kick", "label", "camera", "fps", "view_span")
 _TYPES = {"name": str, "description": str, "cycles": int, "per_pair": int, "camera": str,
@@ -354,7 +360,25 @@ _TYPE_WORDS = {str: "a text in quotes", int: "a whole number", float: "a number"
                bool: "true or false"}
 
 
+def parse_equivalence_bound(value, where: str = ""):
+    """``[analysis] equivalence_bound``: a positive number (grade points) or a text "D dz" (D > 0,
+    the bound as a standardised paired difference); returns the number or the text "D dz"."""
+    text = value.strip().lower() if isinstance(value, str) else None
+    num = value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+    if text is not None and text.endswith("dz"):
+        try:
+            num = float(text[:-2])
+        except ValueError:
+            num = None
+    if num is None or not math.isfinite(num) or num <= 0:
+        raise StimuliError(f"{where} equivalence_bound = {_show(value)}: expected a positive number "
+                           f'(grade points) or a text like "0.5 dz"')
+    return f"{num:g} dz" if text is not None else float(num)
+
+
 def _typed(value, name: str, where: str):
+    if name == "equivalence_bound":
+        return parse_equivalence_bound(value, where)
     t = _TYPES[name]
     ok = (isinstance(value, bool) if t is bool else
           isinstance(value, (int, float)) and not isinstance(value, bool) if t is float else
@@ -370,7 +394,7 @@ def study_from_dict(data: dict, where: str = "") -> Study:
     for top in data:
         if top not in known:
             raise StimuliError(f"{where}unknown table or key {top!r}; expected "
-                               f"[study], [sequences], [render], [[conditions]], [session]")
+                               f"[study], [sequences], [render], [[conditions]], [session], [analysis]")
     kw: dict = {}
     for section, keys in _SECTIONS.items():
         table = data.get(section, {})
@@ -452,6 +476,7 @@ def study_of_manifest(manifest: dict) -> Study | None:
                  antialias=render.get("antialias", "msaa4"),
                  preset=render.get("preset", "superfast"), crf=render.get("crf", 18),
                  sound=render.get("sound", False), mux_sound=render.get("mux_sound", False),
+                 equivalence_bound=(d.get("analysis") or {}).get("equivalence_bound"),
                  **{k: sess[k] for k in _SECTIONS["session"] if k in sess})
 
 
@@ -521,4 +546,7 @@ def study_toml(study: Study, comments: bool = True) -> str:
         elif comments:
             L.append(f"# {k} = \"...\"  # the scale's {'low' if k.endswith('low') else 'high'} "
                      "end's label (default: the session language's text)")
+    if study.equivalence_bound is not None:
+        L += ["", "[analysis]", f"equivalence_bound = {_toml_value(study.equivalence_bound)}"
+              + c('TOST bounds: grade points, or "D dz"')]
     return "\n".join(L) + "\n"
