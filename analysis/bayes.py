@@ -89,7 +89,7 @@ def _log_bf_models(terms: dict[str, tuple[float, float, float, float]], n_obs: i
     return out
 
 
-def _bf_ratios(terms, n_obs, models, pairs, resid, h=0.05) -> dict[str, tuple[float, float]]:
+def _bf_ratios(terms, n_obs, models, pairs, resid, h=0.1) -> dict[str, tuple[float, float]]:
     """For each ``pairs`` item name -> (numerator model, denominator model): (log BF10, error)."""
     fine = _log_bf_models(terms, n_obs, models, resid, h)
     coarse = _log_bf_models(terms, n_obs, models, resid, 2 * h)

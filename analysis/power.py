@@ -232,11 +232,32 @@ def _closed_form(m, sigma, n, shape, names, contrasts) -> dict[str, tuple[float,
     return out
 
 
-def n_for_effect(curve: pd.DataFrame, effect: str, target: float) -> int | None:
-    """Smallest N of ``curve`` at which ``effect`` reaches ``target`` power (None: none does)."""
-    c = curve[curve["effect"] == effect]
-    ok = c[c["power"] >= target]
-    return int(ok["n"].iloc[0]) if len(ok) else None
+def n_needed(design, mu: dict, sd, r: float, targets=(defaults.POWER_TARGET, 0.90),
+             alpha: float = defaults.ALPHA, n_max: int = 2000) -> dict[str, dict[str, int | None]]:
+    """effect -> {"80%": N, "90%": N}: the smallest N (2..n_max; None beyond) whose power reaches
+    each target, from the closed form of :func:`factorial_power` (lambda grows linearly in N)."""
+    from analysis.stats import orthonormal_contrasts
+
+    conds = list(mu)
+    m = np.array([mu[c] for c in conds], dtype=float)
+    sigma = cell_covariance(sd, r, len(conds))
+    crossed = design is not None and design.crossed
+    shape = names = None
+    if crossed:
+        names = list(design.factors)
+        shape = [len(v) for v in design.factors.values()]
+        perm = np.argsort([int(np.ravel_multi_index([design.factors[f].index(design.cells[c][f])
+                                                     for f in names], shape)) for c in conds])
+        m, sigma = m[perm], sigma[np.ix_(perm, perm)]
+    per_obs = _closed_form(m, sigma, 1, shape, names, orthonormal_contrasts)
+    out = {}
+    for eff, (lam1, d1, _) in per_obs.items():
+        out[eff] = {}
+        for t in targets:
+            out[eff][f"{t:.0%}"] = next((n for n in range(2, n_max + 1)
+                                         if ncf_power(lam1 * n, d1, d1 * (n - 1), alpha) >= t), None) \
+                if lam1 > 1e-12 else None
+    return out
 
 
 def model_cells(conditions: list[dict], effect="paper", model: ObserverModel | None = None,

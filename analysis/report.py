@@ -192,6 +192,9 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
             factorial, fcheck = factorial_anova(means, design)
         except AnalysisError as exc:      # e.g. an effect without error variance: say so, go on
             design.reason = str(exc)
+    reviewer = reviewer_analyses(means, design if factorial is not None else None,
+                                 data.trials[data.trials["participant"].isin(complete)], conds,
+                                 data.files, ranks)
     long = grades_long(data.trials)
     corr = correlation(long)
     rmc = rm_correlation(long)
@@ -221,6 +224,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
         "posthoc_method": f"paired t-tests, Holm-corrected over the {len(ph)} pairs; d_z = mean diff / SD diff",
         "factorial_design": design.to_dict() | {"labels": condition_labels(conds, design)},
         **({"factorial": factorial, "factorial_crosscheck": fcheck} if factorial is not None else {}),
+        **reviewer,
         "correlation": corr,
         "rm_corr": rmc,
         "higher_ranked_higher_grade": agree["higher_ranked_higher_grade"],
@@ -237,6 +241,41 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
               "team_condition": tc, "long": long, "completeness": comp.table, "ranks": ranks.table}
     return _clean(results), tables
+
+
+def reviewer_analyses(means: pd.DataFrame, design: FactorialDesign | None, trials: pd.DataFrame,
+                      conds: list[str], files: list[dict], ranks: Ranks) -> dict:
+    """results.json's ``bayes``, ``equivalence`` and ``mixed``: Bayes factors of the ANOVA
+    (analysis.bayes), TOST of the contrasts (analysis.equivalence) with the study's
+    ``[analysis] equivalence_bound``, and the trial-level mixed model (analysis.mixed)."""
+    from analysis.bayes import bayes_factors
+    from analysis.equivalence import equivalence_tests
+    from analysis.mixed import mixed_model
+    from analysis.study import equivalence_bound
+
+    bounds = []
+    for f in files:
+        study, src = study_for_file(f["path"], ranks.source)
+        b = equivalence_bound(study, src)
+        if b[:2] not in [x[:2] for x in bounds]:
+            bounds.append(b)
+    bound, unit, src = bounds[0] if bounds else equivalence_bound({}, "")
+    eq = {"bound": bound, "unit": unit, "bound_from": src, "alpha": defaults.ALPHA,
+          "method": "two one-sided paired t-tests (TOST; pingouin tost, checked against statsmodels "
+                    "ttost_paired); equivalent when both reject at alpha (the 90 % CI inside the bounds)",
+          "contrasts": equivalence_tests(means, bound, unit, design)}
+    if len(bounds) > 1:
+        eq["note"] = ("the sessions' studies set different bounds (" + "; ".join(
+            f"{b:g} {u} in {s}" for b, u, s in bounds) + "); the first is used")
+    return {"bayes": bayes_factors(means, design),
+            "bayes_method": "JZS Bayes factors as BayesFactor::anovaBF(dv ~ condition + participant, "
+                            "whichRandom = 'participant') defines them (rscaleFixed 'medium' = 1/2, "
+                            "rscaleRandom 'nuisance' = 1), against the participant-only model; a "
+                            "factorial effect: the full model over the full model without it; "
+                            "deterministic numerical integration (analysis/bayes.py), error = "
+                            "relative numerical error",
+            "equivalence": eq,
+            "mixed": mixed_model(trials, conds)}
 
 
 def _power_note() -> dict:
@@ -402,6 +441,9 @@ def build_blocks(res: dict, tables: dict) -> list[tuple]:
     B.append(("p", "d_z = mean difference / SD of the differences; Hedges g_av uses the average SD of "
                    "the two levels (pingouin). CIs of the differences are not adjusted for multiplicity."))
     B.extend(factorial_blocks(res))
+    B.extend(bayes_blocks(res))
+    B.extend(equivalence_blocks(res))
+    B.extend(mixed_blocks(res))
     # Skill
     B.append(("h2", "Do observers see the teams' objective skill?"))
     B.append(("p", f"Every grade paired with its team's skill, as in the paper: r = {fmt_unit(c['r'])}, "
@@ -523,6 +565,115 @@ def factorial_blocks(res: dict) -> list[tuple]:
                   + (", one panel per level combination of the other factors" if len(factors) > 2 else "")
                   + "; error bars = SEM over participants, faint lines = individual participants. "
                     "Parallel lines: no interaction."))
+    return B
+
+
+def _effect_words(eff: str) -> str:
+    return "condition (one-way)" if eff == "condition" else eff.replace(":", " × ")
+
+
+def bayes_blocks(res: dict) -> list[tuple]:
+    """The Bayes factors: a sentence per effect and a table (none for results without them)."""
+    from analysis.bayes import bayes_sentence, evidence_words
+
+    if not res.get("bayes"):
+        return []
+    B: list[tuple] = [("h2", "Bayes factors: evidence for or against a difference")]
+    B.append(("p", "A non-significant F cannot show that conditions do not differ; a Bayes factor "
+                   "weighs the evidence both ways. Default JZS Bayes factors (Rouder et al. 2012) as "
+                   "R's BayesFactor::anovaBF defines them: participants as a random factor "
+                   "(rscaleRandom \"nuisance\" = 1), effects with rscaleFixed \"medium\" (r = 1/2); "
+                   "the one-way test against the participant-only model, each factorial effect as the "
+                   "full model against the full model without it. BF10 > 1 favours a difference, "
+                   "BF01 = 1 / BF10 > 1 its absence (Jeffreys' categories as worded by Lee & "
+                   "Wagenmakers 2013: anecdotal < 3 < moderate < 10 < strong < 30 < very strong < "
+                   "100 < extreme). Computed by deterministic numerical integration; the error "
+                   "column is its relative numerical error."))
+    B.append(("ul", [f"{_effect_words(e)}: {bayes_sentence(e, b)}." for e, b in res["bayes"].items()]))
+    B.append(("table", ["effect", "BF10", "BF01", "evidence", "error"],
+              [[_effect_words(e), f"{b['bf10']:.4g}", f"{b['bf01']:.4g}",
+                f"{evidence_words(b['bf10'])} for {'H1' if b['bf10'] >= 1 else 'H0'}",
+                f"{b['error']:.1e}"] for e, b in res["bayes"].items()]))
+    return B
+
+
+def equivalence_blocks(res: dict) -> list[tuple]:
+    """The TOST equivalence tests: the bound and one line per contrast."""
+    eq = res.get("equivalence")
+    if not eq:
+        return []
+    unit = "d_z (times each contrast's SD of differences)" if eq["unit"] == "dz" else "grade points"
+    B: list[tuple] = [("h2", "Equivalence tests (TOST)")]
+    n = res["n_participants"]
+    crit = None
+    if eq["unit"] == "dz":
+        from scipy import stats as sps
+        crit = float(sps.t.ppf(1 - eq["alpha"], n - 1)) / math.sqrt(n)   # smallest d_z that can pass
+    B.append(("p", f"Two one-sided paired t-tests per contrast (α = {eq['alpha']} each; pingouin's tost, "
+                   f"checked against statsmodels' ttost_paired): a contrast is shown equivalent to zero "
+                   f"when its 90 % CI lies inside ±{eq['bound']:g} {unit} (from {eq['bound_from']}; "
+                   f"set it with [analysis] equivalence_bound in the study file, docs/study.md). "
+                   f"Main effects compare the participants' marginal means of a factor's levels."
+                   + (f" With N = {n}, a bound in d_z below {crit:.2f} cannot be met by any data."
+                      if crit is not None and eq["bound"] <= crit else "")
+                   + (f" Note: {eq['note']}." if eq.get("note") else "")))
+    lines = []
+    for r in eq["contrasts"]:
+        what = (f"{r['a']} − {r['b']}" if r["kind"] == "pair" else
+                f"main effect {r['effect']} ({r['a']} − {r['b']})")
+        if not np.isfinite(r.get("p") if r.get("p") is not None else math.nan):
+            lines.append(f"{what}: {r.get('note', 'undefined')}.")
+            continue
+        lines.append(f"{what}: difference {fmt(r['mean_diff'])}, 90 % CI [{fmt(r['ci_low'])}, "
+                     f"{fmt(r['ci_high'])}], bounds ±{fmt(r['bound'])} grade points "
+                     f"(±{fmt(r['bound_dz'])} d_z): "
+                     + (f"equivalent, {fmt_p(r['p'])}" if r["equivalent"] else
+                        f"not shown equivalent, {fmt_p(r['p'])}")
+                     + f" (t_lower({fmt_df(r['dof'])}) = {fmt(r['t_lower'])}, t_upper = {fmt(r['t_upper'])}).")
+    B.append(("ul", lines))
+    return B
+
+
+def mixed_blocks(res: dict) -> list[tuple]:
+    """The trial-level mixed model: fixed effects, variance components, the LRT (or one line why not)."""
+    m = res.get("mixed")
+    if not m:
+        return []
+    B: list[tuple] = [("h2", "Trial-level mixed model: participants and sequences as random factors")]
+    if not m["fitted"]:
+        B.append(("p", f"No mixed model: {m['reason']}."))
+        return B
+    ref = m["reference"]
+    B.append(("p", f"The ANOVA averages over the sequences and so treats them as the only ones of "
+                   f"interest; when the effects vary between stimuli that inflates false positives "
+                   f"(Judd, Westfall & Kenny 2012). This model keeps every trial: grade_mean ~ "
+                   f"condition + (1 | participant) + (1 | sequence), crossed random intercepts, "
+                   f"condition in treatment coding against {ref}; {m['n_trials']} trials of "
+                   f"{m['n_participants']} participants (the ANOVA's) and {m['n_sequences']} sequences. "
+                   f"REML fit (statsmodels MixedLM; checked against lme4). Tests of the fixed effects "
+                   f"are Wald z tests (normal approximation, no Satterthwaite or Kenward-Roger df: "
+                   f"optimistic with few participants or sequences)."
+                   + ("" if m.get("converged", True) else " Warning: the optimiser did not report convergence.")))
+    z = "95 % CI"
+    rows = []
+    for name, f in m["fixed"].items():
+        term = f"{name} (mean of {ref})" if name == "Intercept" else f"{name} − {ref}"
+        rows.append([term, fmt(f["estimate"], 3), fmt(f["se"], 3), f"[{fmt(f['ci_low'])}, {fmt(f['ci_high'])}]",
+                     fmt(f["z"]), fmt_pval(f["p"])])
+    B.append(("table", ["term", "estimate", "SE", z, "z", "p"], rows))
+    v = m["variances"]
+    tot = sum(v.values())
+    B.append(("table", ["random effect", "variance", "SD", "share of the variance"],
+              [[k, fmt(x, 3), fmt(math.sqrt(x), 3), pct(x / tot) + " %"] for k, x in v.items()]))
+    lrt = m["lrt"]
+    sing = (f" The {' and '.join(m['singular'])} variance is estimated as zero (a singular fit): "
+            f"that random factor adds nothing here." if m["singular"] else "")
+    B.append(("p", f"Condition term, likelihood-ratio test of ML fits with and without it: "
+                   f"χ²({lrt['df']}) = {fmt(lrt['chi2'])}, {fmt_p(lrt['p'])} (ANOVA: "
+                   f"{fmt_p(res['anova']['p_unc'])}). The sequences account for "
+                   f"{pct(v['sequence'] / tot)} % of the trial-level variance; a result that holds "
+                   f"here generalises to other sequences like these, not only to the {m['n_sequences']} shown."
+                   + sing))
     return B
 
 
