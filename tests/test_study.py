@@ -481,3 +481,20 @@ def test_three_condition_session_and_analysis(three_set, tmp_path, xdisplay):
     assert (a["ddof1"], a["ddof2"]) == (2, 10)           # 3 conditions, 6 observers
     assert a["F"] > 0 and 0 <= a["p_unc"] <= 1
     assert list(results["condition_means"]) == ["none_wide", "both7", "top_both"]
+
+
+def test_analysis_equivalence_bound_key():
+    base = (Path(__file__).parents[1] / "studies" / "paper.toml").read_text()
+    assert loads_study(base).equivalence_bound is None and "analysis" not in loads_study(base).to_dict()
+    for value, want in (("0.5", 0.5), ('"0.4 dz"', "0.4 dz"), ('"0.4dz"', "0.4 dz")):
+        st = loads_study(base + f"\n[analysis]\nequivalence_bound = {value}\n")
+        assert st.equivalence_bound == want
+        assert st.to_dict()["analysis"] == {"equivalence_bound": want}
+        assert loads_study(study_toml(st)).equivalence_bound == want          # round trip
+        assert study_of_manifest({"settings": {"study": st.to_dict()}}).equivalence_bound == want
+    for bad in ("-1", "0", '"x"', "true"):
+        with pytest.raises(StimuliError, match=r"study.toml: \[analysis\] equivalence_bound = .*expected a "
+                                               r"positive number"):
+            loads_study(base + f"\n[analysis]\nequivalence_bound = {bad}\n")
+    with pytest.raises(StimuliError, match=r"\[analysis\] unknown key 'bound'"):
+        loads_study(base + "\n[analysis]\nbound = 1\n")
