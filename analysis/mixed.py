@@ -80,7 +80,7 @@ def mixed_model(trials: pd.DataFrame, conditions: list[str], alpha: float = defa
         _, fit = _fit(d, formula, reml=True)
         _, ml1 = _fit(d, formula, reml=False)
         _, ml0 = _fit(d, "grade_mean ~ 1", reml=False)
-    except (np.linalg.LinAlgError, ValueError) as exc:
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError) as exc:
         return base | {"fitted": False, "reason": f"the mixed model could not be fitted ({exc})"}
     z = float(sps.norm.isf(alpha / 2))
     names = {"Intercept": "Intercept"} | {f"C(cc, Treatment(reference='c0'))[T.{code[c]}]": c
