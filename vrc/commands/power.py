@@ -1,8 +1,9 @@
-"""``vrc power``: power of the animation-level ANOVA by simulation."""
+"""``vrc power``: power of the animation-level ANOVA by simulation; with --study, per effect (exact data)."""
 from __future__ import annotations
 
 NAME = "power"
-HELP = "power of the animation-level ANOVA by simulation, for a range of sample sizes, with a plot"
+HELP = ("power of the animation-level ANOVA by simulation, for a range of sample sizes, with a plot; "
+        "--study FILE: power per effect of the study's design (exact-data method)")
 DESCRIPTION = """\
 Simulates --sims data sets per sample size with the observer model of 'vrc simulate' (12 sequences
 x 4 levels, whole grades 0..12), runs the repeated-measures ANOVA on each (vectorised) and reports
