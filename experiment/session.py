@@ -27,8 +27,9 @@ from experiment.study import anchors, grade_range, simulated_condition_effect
 from experiment.errors import SessionError
 from experiment.stimset import (ClipChanged, StimulusSet, load_stimulus_set,
                                  manifest_content_sha256, read_clip)
-from experiment.store import (RESERVE_BYTES, TRIAL_COLUMNS, SessionStore, check_free_space,
-                              is_disk_full, session_bytes)
+from experiment.store import (RESERVE_BYTES, TEXT_COLUMNS, TRIAL_COLUMNS, SessionStore,
+                              check_free_space, escape_cell, is_disk_full,
+                              participant_id_problem, session_bytes)
 
 
 def _utc(ts: float | None = None) -> str:
@@ -89,6 +90,7 @@ def _check_config(cfg: SessionConfig) -> None:
         raise SessionError(f"--participant {cfg.participant!r}: use letters and digits only "
                            f"(1-32 characters, e.g. P01); it names the data folder and the "
                            f"BIDS files")
+    _check_id(cfg)
     if not cfg.speed > 0:
         raise SessionError(f"--speed must be > 0, got {cfg.speed}")
     if cfg.break_every is not None and cfg.break_every < 0:
@@ -96,6 +98,21 @@ def _check_config(cfg: SessionConfig) -> None:
     if cfg.speed != 1.0 and not cfg.simulate:
         raise SessionError("--speed is for simulated sessions only (a participant must see the "
                            "clips at their own frame rate)")
+
+
+def _check_id(cfg: SessionConfig) -> None:
+    """A Windows reserved name, or a folder that differs only in case, is refused for a new
+    session; a resume is refused only where the ID's own folder is missing but such a one is
+    there (on macOS and Windows it would open the other participant's folder)."""
+    if cfg.resume:
+        try:
+            if cfg.participant in os.listdir(cfg.data_dir):
+                return
+        except OSError:
+            return                        # no data folder: "no data to resume" says it
+    problem = participant_id_problem(cfg.data_dir, cfg.participant)
+    if problem:
+        raise SessionError(problem)
 
 
 def _open_store(cfg: SessionConfig,
@@ -166,6 +183,7 @@ def _open_store(cfg: SessionConfig,
         repaired = store.repair()
         if repaired:
             notes.append(repaired)
+        store.check_rows(info["trial_order"])     # a repeated or foreign row: refused
         trials = [Trial.from_dict(t) for t in info["trial_order"]]
         return store, info, trials, notes
     except BaseException:
@@ -306,8 +324,8 @@ def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
                                  savePickle=False, saveWideText=False, autoLog=False,
                                  dataFileName=str(stem))
     for row in store.read_trials():
-        for k in TRIAL_COLUMNS:
-            exp.addData(k, row[k])
+        for k in TRIAL_COLUMNS:      # a spreadsheet opens this file too: text cells escaped
+            exp.addData(k, escape_cell(row[k]) if k in TEXT_COLUMNS else row[k])
         exp.nextEntry()
     exp.saveAsWideText(str(stem) + ".csv", delim=",", fileCollisionMethod="overwrite")
     exp.saveAsPickle(str(stem), fileCollisionMethod="overwrite")
@@ -331,6 +349,7 @@ class _Interrupts:
         self._depth = 0
         self._pending = False
         self._raised = False
+        self.signal_name: str | None = None     # the first signal's name (SIGTERM, SIGINT)
 
     def install(self) -> None:
         import signal
@@ -351,6 +370,9 @@ class _Interrupts:
     def _handle(self, signum, frame):
         if self._raised:
             return
+        if self.signal_name is None:
+            import signal
+            self.signal_name = signal.Signals(signum).name
         if self._depth:
             self._pending = True
             return
@@ -374,81 +396,154 @@ class _Interrupts:
                 raise KeyboardInterrupt
 
 
+#: SessionConfig field -> its `vrc session run` option, for the "to continue" command. The
+#: simulated participant's one-off events (--simulate-abort-at, --simulate-cancel-at) are left
+#: out: repeated, the resumed run would stop in the very trial it shows again.
+_OPTIONS: tuple[tuple[str, str], ...] = (
+    ("seed", "--seed"), ("practice", "--practice"), ("break_every", "--break-every"),
+    ("window_size", "--window-size"), ("screen", "--screen"), ("lang", "--lang"),
+    ("texts_dir", "--texts"), ("session", "--session"), ("simulate_seed", "--simulate-seed"),
+    ("speed", "--speed"), ("refresh_hz", "--refresh-hz"), ("late_policy", "--late-policy"),
+)
+
+
+def continue_command(cfg: SessionConfig) -> str:
+    """The `vrc session run ... --resume` command that continues ``cfg``'s session: every
+    option the run was given (as given, before the study filled in its values)."""
+    import shlex
+    base = SessionConfig(stimuli=cfg.stimuli, participant=cfg.participant)
+    words = ["vrc", "session", "run", "--stimuli", str(cfg.stimuli),
+             "--participant", cfg.participant, "--data", str(cfg.data_dir)]
+    if not cfg.fullscreen:
+        words.append("--windowed")
+    if cfg.simulate:
+        words.append("--simulate")
+    for name, opt in _OPTIONS:
+        value = getattr(cfg, name)
+        if value is None or value == getattr(base, name):
+            continue
+        if name == "simulate_seed" and not cfg.simulate:
+            continue
+        if name == "window_size":
+            value = f"{value[0]}x{value[1]}"
+        words += [opt, f"{value:g}" if isinstance(value, float) else str(value)]
+    return shlex.join(words + ["--resume"])
+
+
+def _responder(cfg: SessionConfig, sset: StimulusSet, study: dict):
+    """Who answers: the simulated participant (--simulate) or the person at the computer."""
+    if cfg.simulate:
+        from experiment.responders import SimulatedModel, SimulatedParticipant
+        gmin, gmax = grade_range(study)
+        model = SimulatedModel(condition_effect=simulated_condition_effect(study),
+                               grade_min=gmin, grade_max=gmax)
+        return SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed, model=model,
+                                    abort_at=cfg.simulate_abort_at,
+                                    cancel_at=cfg.simulate_cancel_at)
+    from experiment.responders import HumanResponder
+    return HumanResponder()
+
+
+class StartupInterrupted(SessionError):
+    """SIGTERM or Ctrl+C during the start-up check: one line, `vrc session run` exits 3."""
+
+
+def _startup_interrupted(cfg: SessionConfig, interrupts: "_Interrupts", win,
+                         store: SessionStore | None) -> StartupInterrupted:
+    """Undo what the start-up made (window, a new folder without trials, the lock)."""
+    interrupts.restore()
+    if win is not None:
+        try:
+            win.close()
+        except Exception:
+            pass
+    what = "no trial was changed" if cfg.resume else "nothing was kept"
+    if store is not None:
+        # a new folder is this run's once it holds the lock (made by store.create)
+        if not cfg.resume and store.locked() and not store.discard_new():
+            what = f"{store.folder} was kept"
+        store.unlock()
+    return StartupInterrupted(f"interrupted by {interrupts.signal_name or 'a signal'} during the "
+                              f"start-up check, before the first trial; {what}. Run the same "
+                              f"command again to start")
+
+
 def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     """Run (or resume) one participant's session; see the module docstring."""
     _check_config(cfg)
     if cfg.texts_dir is None and cfg.lang not in defaults.LANGS:
         raise SessionError(f"--lang {cfg.lang!r}: texts exist for {', '.join(defaults.LANGS)}")
-    log(f"checking the stimulus set {cfg.stimuli} (sha256 of every clip) ...")
-    sset = load_stimulus_set(cfg.stimuli)
-    log(f"  {len(sset.clips)} clips ok")
-    cfg = apply_study(cfg, sset.study)     # practice, breaks: the command line's, else the study's
-    from experiment.screens import Abort, Display, colour_name, load_texts
-    texts = load_texts(cfg.lang, cfg.texts_dir)
-    store, info, trials, notes = _open_store(cfg, sset)     # on resume: locked
+    given = cfg                    # the options as given, for the "to continue" command
+    # SIGTERM and Ctrl+C from here on: during the start-up check (the clips' hashes, the
+    # window) they give one line and exit 3 (nothing is written), later they save and quit.
+    interrupts = _Interrupts()
+    interrupts.install()
+    win = store = None
     try:
-        n_left = len(trials) - (len(store.completed_trials()) if cfg.resume else 0)
-        longest = max(sset.clips, key=lambda c: c.frames / c.fps)
-        check_free_space(store.folder if cfg.resume else cfg.data_dir,
-                         session_bytes(n_left, longest.frames, longest.fps),
-                         f"a session of {n_left} trials")
-        win, screen, refresh = _open_window(cfg, sset)
-    except SessionError:
-        store.unlock()
-        raise
-    except Exception as exc:
-        store.unlock()
-        raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
-                           f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
-                           ) from None
-    if not cfg.resume:
+        log(f"checking the stimulus set {cfg.stimuli} (sha256 of every clip) ...")
+        sset = load_stimulus_set(cfg.stimuli)
+        log(f"  {len(sset.clips)} clips ok")
+        cfg = apply_study(cfg, sset.study)     # practice, breaks: the command line's, else the study's
+        from experiment.screens import Abort, Display, colour_name, load_texts
+        texts = load_texts(cfg.lang, cfg.texts_dir)
+        store, info, trials, notes = _open_store(cfg, sset)     # on resume: locked
         try:
-            store.create()                 # locked from here on
+            n_left = len(trials) - (len(store.completed_trials()) if cfg.resume else 0)
+            longest = max(sset.clips, key=lambda c: c.frames / c.fps)
+            check_free_space(store.folder if cfg.resume else cfg.data_dir,
+                             session_bytes(n_left, longest.frames, longest.fps),
+                             f"a session of {n_left} trials")
+            win, screen, refresh = _open_window(cfg, sset)
         except SessionError:
-            win.close()
+            store.unlock()
             raise
-    info["screen"] = screen
-    for n in notes:
-        log(f"note: {n}")
-    done = store.completed_trials()
-    remaining = [t for t in trials if t.trial not in done]
-    run = len(info["runs"]) + 1
-    run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
-                "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
-                "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
-                "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
-                "first_trial": remaining[0].trial if remaining else None,
-                "trials_done": 0, "notes": notes, "screen": screen}
-    info["runs"].append(run_info)
-    info["status"] = "in_progress"
-    info["software"] = _software()
-    try:
-        store.write_session(info)
-        if not store.reserve(RESERVE_BYTES):
-            raise OSError(28, "no room for the reserve")
-    except OSError as exc:
-        win.close()
-        kept = "nothing was kept" if not cfg.resume and store.discard_new() else "nothing was lost"
-        store.unlock()
-        raise SessionError(f"{store.folder}: cannot write the session's files "
-                           f"({exc.strerror or exc}); {kept}. Free some disk space and try "
-                           f"again") from None
-    log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
-        f"{len(done)} of {len(trials)} trials done before)")
-
-    study = info.get("study") or sset.study     # the design this session runs (docs/study.md)
-    if cfg.simulate:
-        from experiment.responders import SimulatedParticipant
-        from experiment.responders import SimulatedModel
-        gmin, gmax = grade_range(study)
-        model = SimulatedModel(condition_effect=simulated_condition_effect(study),
-                               grade_min=gmin, grade_max=gmax)
-        responder = SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed, model=model,
-                                         abort_at=cfg.simulate_abort_at,
-                                         cancel_at=cfg.simulate_cancel_at)
-    else:
-        from experiment.responders import HumanResponder
-        responder = HumanResponder()
+        except Exception as exc:
+            store.unlock()
+            raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
+                               f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
+                               ) from None
+        if not cfg.resume:
+            try:
+                with interrupts.held():        # a signal waits until the folder is whole
+                    store.create()             # locked from here on
+            except SessionError:
+                win.close()
+                raise
+        info["screen"] = screen
+        for n in notes:
+            log(f"note: {n}")
+        done = store.completed_trials()
+        remaining = [t for t in trials if t.trial not in done]
+        run = len(info["runs"]) + 1
+        run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
+                    "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
+                    "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
+                    "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
+                    "first_trial": remaining[0].trial if remaining else None,
+                    "trials_done": 0, "notes": notes, "screen": screen}
+        info["runs"].append(run_info)
+        info["status"] = "in_progress"
+        info["software"] = _software()
+        try:
+            store.write_session(info)
+            if not store.reserve(RESERVE_BYTES):
+                raise OSError(28, "no room for the reserve")
+        except OSError as exc:
+            win.close()
+            kept = "nothing was kept" if not cfg.resume and store.discard_new() else "nothing was lost"
+            store.unlock()
+            raise SessionError(f"{store.folder}: cannot write the session's files "
+                               f"({exc.strerror or exc}); {kept}. Free some disk space and try "
+                               f"again") from None
+        study = info.get("study") or sset.study     # the design this session runs (docs/study.md)
+        responder = _responder(cfg, sset, study)
+        log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
+            f"{len(done)} of {len(trials)} trials done before)")
+    except KeyboardInterrupt:
+        raise _startup_interrupted(cfg, interrupts, win, store) from None
+    except BaseException:
+        interrupts.restore()
+        raise
 
     status, error, this_run, stopped = "aborted", None, 0, None
     # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
@@ -456,7 +551,6 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     debrief_done = store.debrief_path.is_file()
     display = None
     try:
-        interrupts.install()
         from psychopy import logging as plog
         plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
         display = Display(win, texts, responder, sset.colours, cfg.speed, refresh=refresh,
@@ -538,8 +632,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             except Exception:
                 pass
         n_done = len(store.completed_trials())
-        if status == "complete" and n_done < len(trials):
-            status = "aborted"
+        n_rows = len(store.read_trials())
+        if status == "complete" and (n_done < len(trials) or n_rows != n_done):
+            status = "aborted"        # complete = every trial once, never extra rows
         run_info.update(end_utc=_utc(), status=status, trials_done=this_run, error=error)
         info["status"] = status
         info["end_utc"] = run_info["end_utc"]
@@ -566,11 +661,7 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
              f"done ({this_run} in this run)",
              f"data: {store.folder}  ({', '.join(files)})"]
     if status != "complete":
-        extra = "".join([f" --lang {cfg.lang}" if cfg.lang != defaults.LANG else "",
-                         f" --texts {cfg.texts_dir}" if cfg.texts_dir else "",
-                         " --windowed" if not cfg.fullscreen else ""])
-        lines.append(f"to continue: vrc session run --stimuli {cfg.stimuli} --participant "
-                     f"{cfg.participant} --data {cfg.data_dir}{extra} --resume")
+        lines.append(f"to continue: {continue_command(given)}")
     for line in lines:
         log(line)
     if stopped:      # one line for the CLI (exit 2); everything above is saved

@@ -50,6 +50,74 @@ FRAME_COLUMNS: tuple[str, ...] = (
 )
 
 
+#: Columns of trials.csv that hold text (names, labels, devices, files, times), not statistics:
+#: their cells are escaped against spreadsheet formula injection (:func:`escape_cell`).
+TEXT_COLUMNS: frozenset[str] = frozenset({
+    "participant", "session", "phase", "sequence_id", "condition", "team_a", "team_b", "choice",
+    "device_choice", "device_grade_a", "device_grade_b", "clip_onset_utc", "stimulus_file",
+    "stimulus_sha256", "trial_start_utc", "trial_end_utc",
+})
+#: Columns read as they are (statistics, numbers): never unescaped.
+_STAT_COLUMNS: frozenset[str] = frozenset(TRIAL_COLUMNS) - TEXT_COLUMNS
+
+#: A text cell that begins with one of these is a formula in a spreadsheet (OWASP, "CSV
+#: Injection"); the quote is here so that an escaped cell reads back unambiguously.
+FORMULA_START: tuple[str, ...] = ("=", "+", "-", "@", "\t", "\r", "'")
+
+
+def escape_cell(value) -> str:
+    """A text cell as OWASP recommends: one ``'`` before a leading ``= + - @``, tab or CR.
+
+    A cell that already begins with ``'`` gets one more, so :func:`unescape_cell` gives back
+    exactly the value. Use it only on text columns: a statistic (``-0.5``) stays a number.
+    """
+    s = "" if value is None else str(value)
+    return "'" + s if s.startswith(FORMULA_START) else s
+
+
+def unescape_cell(value: str) -> str:
+    """The value :func:`escape_cell` escaped; an older, unescaped cell is returned as it is."""
+    return value[1:] if value[:1] == "'" and value[1:2] and value[1:2] in FORMULA_START else value
+
+
+def escape_row(row: dict, text_columns=TEXT_COLUMNS) -> dict:
+    """``row`` with its text cells escaped (:func:`escape_cell`); other cells untouched."""
+    return {k: escape_cell(v) if k in text_columns else v for k, v in row.items()}
+
+
+#: Names Windows reserves for devices, in any case and also with an extension (``nul.txt``):
+#: a folder of that name cannot be made there (Microsoft, "Naming Files, Paths, and Namespaces").
+RESERVED_NAMES: frozenset[str] = frozenset(
+    {"CON", "PRN", "AUX", "NUL"} | {f"{d}{i}" for d in ("COM", "LPT") for i in range(10)})
+
+
+def participant_id_problem(data_dir: Path | str, participant: str) -> str | None:
+    """Why ``participant`` cannot name a new folder in ``data_dir``, in one line; None if it can.
+
+    Checks what the ID's syntax (lab or online) does not: a Windows reserved name (``CON``,
+    ``nul``, ``COM1``, ...), and another folder in ``data_dir`` whose name differs only in case
+    (``con`` beside ``CON``: one folder on the case-insensitive file systems of macOS and
+    Windows). Both the lab session and the online server call it.
+    """
+    base = participant.split(".", 1)[0].rstrip(" ").upper()
+    if base in RESERVED_NAMES:
+        return (f"participant {participant!r}: a name Windows reserves for a device (CON, PRN, "
+                f"AUX, NUL, COM0-COM9, LPT0-LPT9, in any case); its data folder could not be "
+                f"copied to a Windows computer. Choose another participant ID")
+    folder = Path(data_dir)
+    try:
+        names = [e.name for e in os.scandir(folder)] if folder.is_dir() else []
+    except OSError:
+        names = []
+    key = participant.casefold()
+    for name in sorted(names):
+        if name != participant and name.casefold() == key:
+            return (f"participant {participant!r}: {folder / name} already exists; IDs that "
+                    f"differ only in case are one folder on macOS and Windows. Use "
+                    f"--participant {name} for that participant, or choose another ID")
+    return None
+
+
 def _fsync_dir(folder: Path) -> None:
     fd = os.open(folder, os.O_RDONLY)
     try:
@@ -281,6 +349,10 @@ class SessionStore:
     def unlock(self) -> None:
         self._lock.release()
 
+    def locked(self) -> bool:
+        """Does this process hold the folder's lock?"""
+        return self._lock.fd is not None
+
     def discard_new(self) -> bool:
         """Remove a folder made by :meth:`create` in this run that holds no trial yet.
 
@@ -361,6 +433,7 @@ class SessionStore:
         if missing:
             raise ValueError(f"trial row lacks {missing}")
         cols = self.columns(self.trials_path, TRIAL_COLUMNS)
+        row = escape_row(row)
         append_durable(self.trials_path, _csv_line(row[c] for c in cols))
 
     def append_frames(self, rows: list[dict]) -> None:
@@ -388,9 +461,53 @@ class SessionStore:
         if header and header != TRIAL_COLUMNS[:len(header)]:
             raise SessionError(f"{self.trials_path}: line 1: unexpected header (not written by "
                                f"`vrc session run`: expected the columns {', '.join(TRIAL_COLUMNS)})")
+        # Text cells were escaped against formula injection (older files: read as they are).
+        rows = [{k: unescape_cell(v) if isinstance(v, str) and k not in _STAT_COLUMNS else v
+                 for k, v in r.items()} for r in rows]
         # An older version's file (fewer columns): the newer columns read as empty.
         return [{**{c: "" for c in TRIAL_COLUMNS}, **r} for r in rows] \
             if header and len(header) < len(TRIAL_COLUMNS) else rows
+
+    def check_rows(self, order: list[dict]) -> None:
+        """Refuse (SessionError, one line) a trials.csv that a resume cannot trust.
+
+        ``order``: session.json's ``trial_order``. Every row must be a trial of that order with
+        its sequence, condition and phase, each trial once, in the order's sequence (rows are
+        appended trial by trial, so anything else was edited or copied in by hand).
+        """
+        planned = {int(t["trial"]): t for t in order}
+        rows = self.read_trials()
+        fix = (f"keep a copy of {self.trials_path.name}, remove the rows that do not belong "
+               f"(each trial once, in trial order; remove a trial's frames.csv rows with it "
+               f"to show it again), then --resume again")
+        seen: dict[int, int] = {}
+        last = 0
+        for line, row in enumerate(rows, start=2):
+            where = f"{self.trials_path}, line {line}"
+            try:
+                t = int(row["trial"])
+            except (TypeError, ValueError):
+                raise SessionError(f"{where}: 'trial' is {row.get('trial')!r}, expected a "
+                                   f"number; {fix}") from None
+            if t in seen:
+                raise SessionError(f"{where}: trial {t} is there twice (also line {seen[t]}); "
+                                   f"{fix}")
+            if t not in planned:
+                raise SessionError(f"{where}: trial {t} is not in this session's order (trials "
+                                   f"1-{len(planned)}); {fix}")
+            p = planned[t]
+            for k in ("sequence_id", "condition", "phase"):
+                if str(row.get(k, "")) != str(p.get(k, "")):
+                    raise SessionError(f"{where}: trial {t} has {k} {row.get(k)!r}, the "
+                                       f"session's order {p.get(k)!r}; {fix}")
+            if t < last:
+                raise SessionError(f"{where}: trial {t} comes after trial {last} (rows out of "
+                                   f"order); {fix}")
+            missing = [m for m in range(last + 1, t) if m in planned]
+            if missing:
+                raise SessionError(f"{where}: trial {t} follows trial {last or 'none'}, but "
+                                   f"trial {missing[0]} has no row (a row removed?); {fix}")
+            seen[t], last = line, t       # so never more rows than trials
 
     def completed_trials(self) -> set[int]:
         done = set()
@@ -427,7 +544,7 @@ class SessionStore:
         tsv = self.folder / f"{stem}.tsv"
         lines = ["\t".join(TRIAL_COLUMNS)] + [
             "\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a") for c in TRIAL_COLUMNS)
-            for r in rows]
+            for r in map(escape_row, rows)]
         write_text_atomic(tsv, "\n".join(lines) + "\n")
         write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task))
         return tsv

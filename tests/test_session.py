@@ -327,3 +327,88 @@ def test_sigterm_saves_and_quits(small_set, tmp_path, xdisplay):
     n = len(_rows(folder))
     assert 2 <= n < 8 and info["trials_done"] == n
     assert (folder / "sub-T1_task-skill_beh.tsv").is_file()
+
+
+def test_continue_line_repeats_every_option(small_set, tmp_path, xdisplay):
+    """After an abort, the printed command continues the session with every option given
+    (issue 27: it dropped --simulate, --speed, ...); run as printed, it completes."""
+    import shlex
+    import shutil
+    texts = tmp_path / "texts"
+    shutil.copytree(ROOT / "experiment" / "texts", texts)
+    data = tmp_path / "data dir"                      # a space: the command is quoted
+    opts = ["--practice", "1", "--break-every", "0", "--lang", "de", "--texts", str(texts),
+            "--session", "=S1", "--simulate-seed", "7", "--refresh-hz", "50",
+            "--late-policy", "catch-up"]
+    res = _run(small_set, data, "K1", *opts, "--simulate-abort-at", "3")
+    assert res.returncode == 3, res.stderr[-3000:]
+    line = next(ln for ln in res.stdout.splitlines() if ln.startswith("to continue: "))
+    words = shlex.split(line[len("to continue: "):])
+    assert words[:3] == ["vrc", "session", "run"] and words[-1] == "--resume"
+    given, i = {}, 3
+    while i < len(words):
+        value = words[i + 1] if i + 1 < len(words) and not words[i + 1].startswith("--") else None
+        given[words[i]] = value
+        i += 2 if value is not None else 1
+    for opt, value in [("--stimuli", str(small_set)), ("--participant", "K1"), ("--data", str(data)),
+                       ("--window-size", "480x270"), ("--speed", SPEED), *zip(opts[::2], opts[1::2])]:
+        assert given.get(opt) == value, (opt, line)
+    assert "--simulate" in given and "--windowed" in given and "--resume" in given
+    assert "--simulate-abort-at" not in words       # one-off test event: would stop again
+    folder = data / "K1"
+    raw = (folder / "trials.csv").read_text()
+    assert "\n'=S1," not in raw and ",'=S1," in raw     # the free-text label escaped (OWASP)
+    res = subprocess.run([sys.executable, "-m", "vrc", *words[1:]],
+                         cwd=ROOT, capture_output=True, text=True, timeout=400)
+    assert res.returncode == 0, res.stderr[-3000:]
+    rows = _rows(folder)
+    assert [int(r["trial"]) for r in rows] == list(range(1, 10))
+    assert {r["session"] for r in rows} == {"'=S1"}       # csv reads the raw cell
+    info = json.loads((folder / "session.json").read_text())
+    assert info["status"] == "complete" and [r["lang"] for r in info["runs"]] == ["de", "de"]
+    assert [r["simulate_seed"] for r in info["runs"]] == [7, 7]
+
+
+def test_sigterm_during_the_start_up_check(small_set, tmp_path, xdisplay):
+    """SIGTERM while the clips are hashed (before the window): one line, exit 3, no folder
+    (issue 27: a silent exit 143)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(_cmd(small_set, tmp_path, "ST1", "--practice", "0"), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith("checking the stimulus set"), first
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 3, (proc.returncode, err[-3000:])
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("vrc: ")]
+    assert len(lines) == 1 and "Traceback" not in err, err[-3000:]
+    assert "SIGTERM" in lines[0] and "start-up check" in lines[0]
+    assert "session aborted" not in out and not (tmp_path / "ST1").exists()
+
+
+def test_resume_refuses_a_repeated_row(small_set, tmp_path, xdisplay):
+    """A trials.csv with one trial twice is refused on --resume in one line that says how to
+    repair it (issue 27: it resumed to "complete" with an extra row); repaired, it resumes."""
+    res = _run(small_set, tmp_path, "DU1", "--practice", "0", "--simulate-abort-at", "3")
+    assert res.returncode == 3, res.stderr[-3000:]
+    path = tmp_path / "DU1" / "trials.csv"
+    good = path.read_bytes()
+    lines = good.splitlines(keepends=True)
+    assert len(lines) == 3                              # header, trials 1 and 2
+    path.write_bytes(good + lines[1])                   # trial 1 copied in again
+    before = (tmp_path / "DU1" / "session.json").read_bytes()
+    res = _run(small_set, tmp_path, "DU1", "--practice", "0", "--resume")
+    assert res.returncode == 2, res.stderr[-3000:]
+    err = [ln for ln in res.stderr.splitlines() if ln.startswith("vrc: error: ")]
+    assert len(err) == 1 and "Traceback" not in res.stderr
+    assert f"{path}, line 4: trial 1 is there twice (also line 2)" in err[0]
+    assert "remove the rows" in err[0] and "--resume" in err[0]
+    assert path.read_bytes() == good + lines[1]         # nothing changed
+    assert (tmp_path / "DU1" / "session.json").read_bytes() == before
+    path.write_bytes(good)                              # repaired as the line says
+    res = _run(small_set, tmp_path, "DU1", "--practice", "0", "--resume")
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert [int(r["trial"]) for r in _rows(tmp_path / "DU1")] == list(range(1, 9))

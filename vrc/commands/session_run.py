@@ -78,7 +78,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from experiment.session import SessionConfig, run_session
+    import sys
+    from experiment.session import SessionConfig, StartupInterrupted, run_session
     cfg = SessionConfig(stimuli=args.stimuli, participant=args.participant, data_dir=args.data,
                         seed=args.seed, practice=args.practice, break_every=args.break_every,
                         fullscreen=args.fullscreen, window_size=args.window_size,
@@ -88,5 +89,9 @@ def run(args) -> int:
                         simulate_abort_at=args.simulate_abort_at,
                         simulate_cancel_at=args.simulate_cancel_at, speed=args.speed,
                         refresh_hz=args.refresh_hz, late_policy=args.late_policy)
-    result = run_session(cfg)
+    try:
+        result = run_session(cfg)
+    except StartupInterrupted as exc:     # SIGTERM/Ctrl+C before the first trial: one line
+        print(f"vrc: {exc}", file=sys.stderr)
+        return 3
     return 0 if result.status == "complete" else 3
