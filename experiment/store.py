@@ -480,7 +480,7 @@ class SessionStore:
         fix = (f"keep a copy of {self.trials_path.name}, remove the rows that do not belong "
                f"(each trial once, in trial order; remove a trial's frames.csv rows with it "
                f"to show it again), then --resume again")
-        seen: dict[int, int] = {}
+        seen: dict[int, int] = {}          # trial -> its line
         last = 0
         for line, row in enumerate(rows, start=2):
             where = f"{self.trials_path}, line {line}"
@@ -503,11 +503,13 @@ class SessionStore:
             if t < last:
                 raise SessionError(f"{where}: trial {t} comes after trial {last} (rows out of "
                                    f"order); {fix}")
-            missing = [m for m in range(last + 1, t) if m in planned]
-            if missing:
-                raise SessionError(f"{where}: trial {t} follows trial {last or 'none'}, but "
-                                   f"trial {missing[0]} has no row (a row removed?); {fix}")
             seen[t], last = line, t       # so never more rows than trials
+        # the rows are the order's first trials: a gap means a row was removed
+        gap = next((t for t in sorted(planned) if t < last and t not in seen), None)
+        if gap is not None:
+            later = min(t for t in seen if t > gap)
+            raise SessionError(f"{self.trials_path}, line {seen[later]}: trial {later} is there "
+                               f"but trial {gap} has no row (a row removed?); {fix}")
 
     def completed_trials(self) -> set[int]:
         done = set()

@@ -314,3 +314,28 @@ def test_a_rebuilt_set_with_the_same_content_is_the_same_set(synth, tmp_path):
     (stim / "manifest.json").write_text(json.dumps(man, indent=2))
     other = load_stimulus_set(stim, check_hashes=False)
     assert not _same_set(new_style, other) and not _same_set(old_style, other)
+
+
+def test_ids_that_differ_only_in_case_and_reserved_names(synth, tmp_path):
+    """`con` beside `CON` is one folder on macOS and Windows; CON, NUL, COM1 ... cannot be
+    folders on Windows: refused in one line before anything is written (issue 27)."""
+    from experiment.store import participant_id_problem
+    data = tmp_path / "data"
+    (data / "PAB").mkdir(parents=True)
+    (data / "PAB" / "keep.txt").write_text("P AB's data")
+    for pid, extra in (("pab", ()), ("Pab", ("--resume",))):
+        res = _run(synth, data, pid, *extra, timeout=120)
+        line = _one_line(res.stderr)
+        assert res.returncode == 2 and f"{data / 'PAB'} already exists" in line, line
+        assert "--participant PAB" in line and "differ only in case" in line
+    assert sorted(p.name for p in data.iterdir()) == ["PAB"]
+    assert (data / "PAB" / "keep.txt").read_text() == "P AB's data"
+    res = _run(synth, data, "nul", timeout=120)
+    line = _one_line(res.stderr)
+    assert res.returncode == 2 and "'nul': a name Windows reserves" in line
+    assert sorted(p.name for p in data.iterdir()) == ["PAB"]
+    for pid in ("CON", "prn", "Aux", "NUL", "com1", "COM9", "lpt1", "LPT9", "nul.txt", "Con.tsv"):
+        assert "Windows reserves" in participant_id_problem(data, pid), pid
+    for pid in ("CONX", "COM10", "LPT", "P01", "PAB", "nully"):
+        assert participant_id_problem(data, pid) is None, pid
+    assert "PAB already exists" in participant_id_problem(data, "pAb")

@@ -104,3 +104,68 @@ def test_docs_explain_every_column():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "trials.md").read_text()
     missing = [c for c in TRIAL_COLUMNS + FRAME_COLUMNS if f"| `{c}` |" not in doc]
     assert not missing, f"docs/trials.md lacks {missing}"
+
+
+def test_text_cells_are_escaped_against_formula_injection(tmp_path):
+    """OWASP's CSV injection rule (issue 27): a text cell beginning with = + - @ gets a leading
+    quote in trials.csv and the BIDS copy; statistics (a negative number) stay numbers; the
+    store reads the values back exactly, and an older, unescaped file still loads."""
+    from experiment.store import escape_cell, unescape_cell
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    st.append_trial(_row(1, session="=HYPERLINK(\"http://x\")", team_a="+Sopra1", team_b="-Kris",
+                         device_choice="@SUM(A1)", stimulus_file="'quoted", rt_choice_s="-0.5000",
+                         clip_onset_s="-1.25"))
+    with open(st.trials_path, newline="") as fh:
+        raw = list(csv.DictReader(fh))[0]
+    assert raw["session"] == "'=HYPERLINK(\"http://x\")" and raw["team_a"] == "'+Sopra1"
+    assert raw["team_b"] == "'-Kris" and raw["device_choice"] == "'@SUM(A1)"
+    assert raw["stimulus_file"] == "''quoted"
+    assert raw["rt_choice_s"] == "-0.5000" and raw["clip_onset_s"] == "-1.25"   # numbers
+    back = st.read_trials()[0]
+    assert back["session"] == "=HYPERLINK(\"http://x\")" and back["team_b"] == "-Kris"
+    assert back["device_choice"] == "@SUM(A1)" and back["stimulus_file"] == "'quoted"
+    assert back["rt_choice_s"] == "-0.5000"
+    tsv = st.write_bids("P01", "1").read_text().splitlines()
+    cells = dict(zip(tsv[0].split("\t"), tsv[1].split("\t")))
+    assert cells["session"].startswith("'=") and cells["team_b"] == "'-Kris"
+    assert cells["clip_onset_s"] == "-1.25"
+    for v in ("=1+2", "+x", "-x", "@x", "\tx", "'x", "''", "plain", "", "'a"):
+        assert unescape_cell(escape_cell(v)) == v, v
+    assert unescape_cell("'abc") == "'abc" and unescape_cell("x=1") == "x=1"   # older files
+    old = SessionStore(tmp_path / "OLD")
+    old.folder.mkdir()
+    header = ",".join(TRIAL_COLUMNS[:20])
+    old.trials_path.write_text(header + "\n" + ",".join(
+        ["P01", "-s", "1", "main"] + [""] * 16) + "\n")
+    assert old.read_trials()[0]["session"] == "-s"
+
+
+def test_check_rows_refuses_what_a_resume_cannot_trust(tmp_path):
+    """Each trial once, of the session's order, with its sequence and condition, in order."""
+    order = [{"trial": t, "phase": "main", "sequence_id": f"s0{t}", "condition": "none"}
+             for t in (1, 2, 3)]
+    st = SessionStore(tmp_path / "P01")
+    st.create()
+    st.append_trial(_row(1, sequence_id="s01", condition="none"))
+    st.append_trial(_row(2, sequence_id="s02", condition="none"))
+    st.check_rows(order)
+    cases = [(_row(2, sequence_id="s02", condition="none"), "line 4: trial 2 is there twice"),
+             (_row(9, sequence_id="s09", condition="none"), "line 4: trial 9 is not in this"),
+             (_row(3, sequence_id="s01", condition="none"), "line 4: trial 3 has sequence_id 's01'"),
+             (_row(3, sequence_id="s03", condition="kick"), "line 4: trial 3 has condition"),
+             (_row(3, sequence_id="s03", condition="none", phase="practice"), "has phase")]
+    good = st.trials_path.read_bytes()
+    for row, msg in cases:
+        st.trials_path.write_bytes(good)
+        st.append_trial(row)
+        with pytest.raises(SessionError, match=msg) as exc:
+            st.check_rows(order)
+        assert "remove the rows" in str(exc.value) and "--resume" in str(exc.value)
+    lines = good.splitlines(keepends=True)
+    st.trials_path.write_bytes(lines[0] + lines[2] + lines[1])
+    with pytest.raises(SessionError, match="line 3: trial 1 comes after trial 2"):
+        st.check_rows(order)
+    st.trials_path.write_bytes(lines[0] + lines[2])
+    with pytest.raises(SessionError, match="trial 1 has no row"):
+        st.check_rows(order)
