@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import defaults
+from analysis import defaults, sets
 from analysis.errors import AnalysisError
 from analysis.study import condition_names, grade_range, study_for_file
 
@@ -34,11 +34,19 @@ class Ranks:
     sequences : pandas.DataFrame or None
         The stimulus set's sequences (``sequence_id``, ``attacker``, ``defender``, ranks) when the
         ranks came from a manifest, else None.
+    manifest_sha256, content_sha256 : str or None
+        The set's identity when the ranks came from a manifest (as session.json records it:
+        the file's sha256, and that of its content without ``created``), else None.
+    manifest : dict or None
+        The manifest itself (from a stimulus set).
     """
 
     table: pd.DataFrame
     source: str
     sequences: pd.DataFrame | None = None
+    manifest_sha256: str | None = None
+    content_sha256: str | None = None
+    manifest: dict | None = None
 
     def rank_of(self) -> dict[str, int]:
         return dict(zip(self.table["team"], self.table["rank"].astype(int)))
@@ -76,6 +84,9 @@ class TrialData:
     participants : list of str
         Every participant read and not excluded, also those without any main trial (an aborted
         session), so that none is lost without a word.
+    other_sets : dict
+        participant -> how its recorded stimulus set differs from --stimuli (only with
+        ``allow_other_sets``; otherwise such sessions are refused).
     """
 
     trials: pd.DataFrame
@@ -87,6 +98,7 @@ class TrialData:
     unreadable: dict[str, str] = field(default_factory=dict)
     sources: dict[str, str] = field(default_factory=dict)
     grades: tuple[float, float] = (float(defaults.GRADE_MIN), float(defaults.GRADE_MAX))
+    other_sets: dict[str, str] = field(default_factory=dict)
 
 
 def _sha256(path: Path) -> str:
@@ -120,7 +132,40 @@ def _read_csv(path: Path) -> pd.DataFrame:
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise AnalysisError(f"{path}: not a readable CSV file ({str(exc).strip()})") from None
     df.columns = [str(c).strip() for c in df.columns]
+    # Text cells were escaped against spreadsheet formulas ("'=..."); older files read as they
+    # are. Numbers never begin with a quote, so every column can be read back this way.
+    for col in df.columns:
+        if df[col].str.startswith("'").any():
+            df[col] = df[col].map(unescape_cell)
     return df
+
+
+#: A cell that begins with one of these after a ``'`` was escaped (OWASP's CSV injection rule,
+#: as ``experiment.store.escape_cell`` writes it).
+_ESCAPED = ("=", "+", "-", "@", "\t", "\r", "'")
+
+
+def escape_text(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` for a CSV file a spreadsheet may open: text cells that begin with ``= + - @``,
+    a tab, CR or ``'`` get a leading ``'`` (OWASP); numbers, also ``-0.5`` as text, stay."""
+    def esc(v):
+        if not isinstance(v, str) or not v.startswith(_ESCAPED):
+            return v
+        try:
+            float(v)
+            return v                          # a number: a statistic, never a formula
+        except ValueError:
+            return "'" + v
+    out = df.copy()
+    for col in out.columns:
+        if out[col].dtype == object:
+            out[col] = out[col].map(esc)
+    return out
+
+
+def unescape_cell(value: str) -> str:
+    """The text a lab or online session wrote before escaping it (``'=x`` -> ``=x``)."""
+    return value[1:] if value[:1] == "'" and value[1:2] and value[1:2] in _ESCAPED else value
 
 
 # --- ranks --------------------------------------------------------------------------------------
@@ -170,10 +215,15 @@ def read_stimulus_set(stimuli_dir: str | Path) -> Ranks:
     if not mpath.is_file():
         raise AnalysisError(f"{mpath}: not found; --stimuli must name a stimulus set folder "
                             f"(made by 'vrc stimuli build')")
+    raw = mpath.read_bytes()
     try:
-        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+        manifest = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise AnalysisError(f"{mpath}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except json.JSONDecodeError as exc:
         raise AnalysisError(f"{mpath}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(manifest, dict):
+        raise AnalysisError(f"{mpath}: expected a JSON object (a stimulus set's manifest)")
     teams = manifest.get("teams")
     if not isinstance(teams, list) or not teams:
         raise AnalysisError(f"{mpath}: no 'teams' list (expected [{{'team': ..., 'rank': ...}}, ...])")
@@ -192,7 +242,17 @@ def read_stimulus_set(stimuli_dir: str | Path) -> Ranks:
         if missing:
             raise AnalysisError(f"{mpath}: sequences lack {', '.join(missing)}")
         seq_table = seq_table.astype({"sequence_id": str, "attacker": str, "defender": str})
-    return Ranks(ranks, str(mpath), seq_table)
+    return Ranks(ranks, str(mpath), seq_table, manifest_sha256=hashlib.sha256(raw).hexdigest(),
+                 content_sha256=manifest_content_sha256(manifest), manifest=manifest)
+
+
+def manifest_content_sha256(manifest: dict) -> str:
+    """sha256 of a manifest's content without its ``created`` time, as session.json records it
+    (``stimuli.content_sha256``; the same rule as ``experiment.stimset``, which analysis does
+    not import): a rebuild that gives the same set has the same value."""
+    body = {k: v for k, v in manifest.items() if k != "created"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False,
+                                     default=str).encode("utf-8")).hexdigest()
 
 
 def read_ranks(teams: str | Path | None = None, stimuli: str | Path | None = None) -> Ranks:
@@ -331,7 +391,8 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
     return df
 
 
-def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
+def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
+                allow_other_sets: bool = False) -> TrialData:
     """Read and check every participant's trials.csv under ``data_dir``.
 
     Parameters
@@ -341,40 +402,113 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     ranks : Ranks
         From :func:`read_ranks`; teams not listed there are an error.
     exclude : iterable of str
-        Participant IDs to leave out (each must exist in the data).
+        Participant IDs to leave out (each must exist in the data). A participant folder of
+        that name is never opened (a damaged excluded file cannot stop the analysis); a file
+        whose participant column names an excluded ID is left out too.
+    allow_other_sets : bool
+        With ranks from a stimulus set, sessions recorded on another set are refused unless
+        this is given; then they are analysed and named (``TrialData.other_sets``).
 
     Returns
     -------
     TrialData
     """
     rank_of = ranks.rank_of()
-    skill_of = ranks.skill_of()
+    exclude = [str(e) for e in exclude]
+    paths = find_trial_files(data_dir)
+    folders = {p.parent.name for p in paths} | set(unreadable_participants(data_dir))
+    paths = [p for p in paths if p.parent.name not in exclude]      # never opened
+    checks = _check_sets(paths, ranks, allow_other_sets, exclude)
     frames, files, notes = [], [], []
     seen: dict[str, Path] = {}
     conditions: list[str] = []          # the studies' conditions, in study order
     scales: list[tuple[float, float]] = []
-    for path in find_trial_files(data_dir):
+    for path in paths:
         study, _ = study_for_file(path, ranks.source)
         names = condition_names(study)
-        conditions += [c for c in names if c not in conditions]
-        scales.append(grade_range(study))
-        df = _check_file(path, _read_csv(path), rank_of, names, scales[-1])
+        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study))
         pid = df["participant"].iloc[0]
         if pid in seen:
             raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
         seen[pid] = path
+        if pid in exclude:
+            continue
+        conditions += [c for c in names if c not in conditions]
+        scales.append(grade_range(study))
         if path.parent.name != pid and path.parent != Path(data_dir):
             notes.append(f"folder {path.parent.name!r} holds participant {pid!r} (from the file)")
+        if checks.get(path) is not None and checks[path].verdict == sets.UNKNOWN \
+                and ranks.manifest is not None:
+            checks[path] = sets.compare_clips(df, ranks.manifest)
         files.append({"participant": pid, "path": str(path), "sha256": _sha256(path), "rows": len(df)})
         frames.append(df)
-    all_rows = pd.concat(frames, ignore_index=True)
-    exclude = [str(e) for e in exclude]
-    unknown = [e for e in exclude if e not in seen]
+    unknown = [e for e in exclude if e not in seen and e not in folders]
     if unknown:
         raise AnalysisError(f"--exclude {' '.join(unknown)}: no such participant in {data_dir} "
-                            f"(participants: {', '.join(sorted(seen))})")
+                            f"(participants: {', '.join(sorted(set(seen) | folders))})")
     excluded = {e: "excluded on request (--exclude)" for e in exclude}
-    all_rows = all_rows[~all_rows["participant"].isin(exclude)]
+    kept = {pid: path for pid, path in seen.items() if pid not in excluded}
+    other, set_notes = _set_verdicts(checks, kept, ranks, allow_other_sets)
+    notes.extend(set_notes)
+    if not frames:
+        raise AnalysisError(f"{data_dir}: no main trials left (all participants excluded)")
+    all_rows = pd.concat(frames, ignore_index=True)
+    return _finish(data_dir, ranks, all_rows, files, excluded, notes, seen, conditions, scales,
+                   other)
+
+
+def _check_sets(paths: list[Path], ranks: Ranks, allow: bool, exclude: list[str]) -> dict:
+    """path -> :class:`analysis.sets.SetCheck` from each session.json (ranks from a stimulus
+    set only). Sessions recorded on another set are refused here, before any trials.csv is
+    parsed, unless ``allow``."""
+    if ranks.manifest_sha256 is None:
+        return {}
+    checks, ids = {}, {}
+    for path in paths:
+        rec, ids[path] = sets.recorded_set(path)
+        checks[path] = (sets.SetCheck(sets.UNKNOWN, "no set recorded in session.json")
+                        if rec is None else
+                        sets.compare_recorded(rec, Path(ranks.source), ranks.manifest_sha256,
+                                              ranks.content_sha256))
+    if not allow:
+        _refuse_other({ids[p]: c for p, c in checks.items()
+                       if c.verdict == sets.OTHER and ids[p] not in exclude}, ranks)
+    return checks
+
+
+def _refuse_other(other: dict, ranks: Ranks) -> None:
+    if other:
+        raise AnalysisError(
+            f"participant(s) {', '.join(sorted(other))} saw another stimulus set than --stimuli "
+            f"{Path(ranks.source).parent} (manifest sha256 {ranks.manifest_sha256[:12]}; "
+            f"{sorted(other.items())[0][0]}: {sorted(other.items())[0][1].how}); analyse each "
+            f"set on its own, or give --allow-other-sets to analyse them together (the report "
+            f"names them)")
+
+
+def _set_verdicts(checks: dict, seen: dict, ranks: Ranks, allow: bool) -> tuple[dict, list]:
+    """participant -> how its set differs (analysed with ``allow``), and the report's notes."""
+    pid_of = {path: pid for pid, path in seen.items()}
+    by = {v: {pid_of[p]: c.how for p, c in checks.items() if c.verdict == v and p in pid_of}
+          for v in (sets.OTHER, sets.UNKNOWN)}
+    if not allow:
+        _refuse_other({p: sets.SetCheck(sets.OTHER, h) for p, h in by[sets.OTHER].items()}, ranks)
+    notes = []
+    if by[sets.OTHER]:
+        notes.append(f"recorded on another stimulus set than {ranks.source}, analysed with it "
+                     f"(--allow-other-sets): " + "; ".join(f"{p} ({h})" for p, h in
+                                                           sorted(by[sets.OTHER].items())))
+    if by[sets.UNKNOWN]:
+        notes.append(f"stimulus set not recorded (older files), not checked against "
+                     f"{ranks.source}: {', '.join(sorted(by[sets.UNKNOWN]))}")
+    return dict(sorted(by[sets.OTHER].items())), notes
+
+
+def _finish(data_dir, ranks: Ranks, all_rows: pd.DataFrame, files, excluded, notes, seen,
+            conditions, scales, other) -> TrialData:
+    """The main trials with ranks and skills, and the notes about the participants."""
+    rank_of = ranks.rank_of()
+    skill_of = ranks.skill_of()
     n_practice = int((all_rows["phase"] == "practice").sum())
     trials = all_rows[all_rows["phase"] == "main"].copy()
     if trials.empty:
@@ -394,7 +528,7 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
     trials["condition"] = pd.Categorical(trials["condition"], categories=conditions)
     trials = trials.sort_values(["participant", "trial"]).reset_index(drop=True)
     participants = sorted(p for p in seen if p not in excluded)
-    unreadable = unreadable_participants(data_dir)
+    unreadable = {k: v for k, v in unreadable_participants(data_dir).items() if k not in excluded}
     notes.extend(f"participant folder {k} left out: {v}" for k, v in unreadable.items())
     sources = _sources(all_rows, participants)
     n_online = sum(v == "online" for v in sources.values())
@@ -405,7 +539,7 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=()) -> TrialData:
             f"{a:g}-{b:g}" for a, b in sorted(set(scales))) + "): grades are analysed as recorded")
     grades = (min(a for a, _ in scales), max(b for _, b in scales))
     return TrialData(trials, n_practice, files, excluded, notes, participants,
-                     unreadable=unreadable, sources=sources, grades=grades)
+                     unreadable=unreadable, sources=sources, grades=grades, other_sets=other)
 
 
 def _sources(rows: pd.DataFrame, participants: list[str]) -> dict[str, str]:

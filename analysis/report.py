@@ -12,7 +12,10 @@ import datetime as _dt
 import html
 import json
 import math
+import os
 import platform
+import shutil
+import tempfile
 from importlib import metadata
 from pathlib import Path
 
@@ -22,7 +25,7 @@ import pandas as pd
 from analysis import defaults, figures
 from analysis.checks import check_completeness
 from analysis.errors import AnalysisError
-from analysis.load import Ranks, load_trials
+from analysis.load import Ranks, escape_text, load_trials
 from analysis.study import study_for_file
 from analysis.presentation import presentation_blocks, presentation_quality
 from analysis.skill import correlation, grades_long, rank_agreement, rm_correlation, team_condition_means
@@ -152,13 +155,14 @@ def condition_labels(conditions, design: FactorialDesign) -> dict[str, str]:
 
 
 def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
-            exclude_late: int | None = None) -> tuple[dict, dict]:
+            exclude_late: int | None = None, allow_other_sets: bool = False) -> tuple[dict, dict]:
     """Run every analysis; return (results for results.json, tables for the report/CSVs).
 
     ``exclude_late``: leave out main trials with more than this many late flips (None: keep all;
-    analysis.presentation reports them either way).
+    analysis.presentation reports them either way). ``allow_other_sets``: analyse sessions
+    recorded on another stimulus set than ``ranks``' (named), instead of refusing them.
     """
-    data = load_trials(data_dir, ranks, exclude)
+    data = load_trials(data_dir, ranks, exclude, allow_other_sets)
     presentation, data.trials = presentation_quality(data.trials, exclude_late)
     seqs = ranks.sequences["sequence_id"].tolist() if ranks.sequences is not None else None
     comp = check_completeness(data.trials, seqs, data.participants)
@@ -208,6 +212,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
         "participants_anova": complete,
         "participants_left_out": left_out,
         "participants_excluded": data.excluded,
+        "participants_other_set": data.other_sets,
         "n_main_trials": int(len(data.trials)),
         "n_practice_trials_dropped": data.n_practice,
         "design": {"conditions": conds, "n_cells_expected": len(comp.expected),
@@ -252,14 +257,53 @@ def _power_note() -> dict:
 
 
 def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=(),
-            exclude_late: int | None = None) -> dict:
+            exclude_late: int | None = None, allow_other_sets: bool = False) -> dict:
     """Compute everything and write OUT/results.json, report.md, report.html, CSVs, figures/.
 
-    Returns the results dict (as written to results.json).
+    The files are written into a staging folder inside OUT and moved into place only when all
+    of them are written (results.json last), so a full disk or another write error leaves no
+    half-written report: AnalysisError (one line), OUT as it was. Returns the results dict
+    (as written to results.json).
     """
     out = Path(out)
-    results, tables = compute(data_dir, ranks, exclude, exclude_late)
-    out.mkdir(parents=True, exist_ok=True)
+    results, tables = compute(data_dir, ranks, exclude, exclude_late, allow_other_sets)
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    stage = None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".report-staging-", dir=out))
+        write_report(results, tables, stage)
+        _publish(stage, out)
+    except OSError as exc:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
+        for d in made:                         # folders this run made, if still empty
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        kept = "nothing was written" if made else "the report there is unchanged"
+        raise AnalysisError(f"--out {out}: cannot write the report ({exc.strerror or exc}"
+                            f"{', ' + str(exc.filename) if exc.filename else ''}); {kept}. "
+                            f"Free some space (or choose another --out) and run again") from None
+    return results
+
+
+def _publish(stage: Path, out: Path) -> None:
+    """Move every file of ``stage`` into ``out`` (renames on one file system, which need no
+    space), results.json last: a results.json beside the report means the report is whole."""
+    files = sorted((p for p in stage.rglob("*") if p.is_file()),
+                   key=lambda p: (p.name == "results.json", str(p)))
+    (out / "results.json").unlink(missing_ok=True)
+    for p in files:
+        target = out / p.relative_to(stage)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(p, target)
+    shutil.rmtree(stage, ignore_errors=True)
+
+
+def write_report(results: dict, tables: dict, out: Path) -> None:
+    """Write results.json, report.md, report.html, the CSV tables and figures/ into ``out``."""
     figdir = out / "figures"
     labels = results["factorial_design"]["labels"]
     scale = (results["grade_scale"]["min"], results["grade_scale"]["max"])
@@ -277,11 +321,11 @@ def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=(),
                                                          tables["anova_means"], figdir)
     results["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
     m = tables["means"][["participant", "condition", "mean_grade", "n_trials", "included_in_anova"]]
-    m.to_csv(out / "condition_means.csv", index=False)
+    escape_text(m).to_csv(out / "condition_means.csv", index=False)   # text cells: OWASP
     keep = [c for c in tables["trials"].columns if c not in ("source_file",)]
-    tables["trials"][keep].to_csv(out / "trials_clean.csv", index=False)
+    escape_text(tables["trials"][keep]).to_csv(out / "trials_clean.csv", index=False)
     pd.DataFrame(results["posthoc"]).to_csv(out / "posthoc.csv", index=False)
-    tables["team_condition"].to_csv(out / "team_condition_means.csv", index=False)
+    escape_text(tables["team_condition"]).to_csv(out / "team_condition_means.csv", index=False)
     results["tables"] = ["condition_means.csv", "trials_clean.csv", "posthoc.csv",
                          "team_condition_means.csv"]
     (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n",
@@ -289,7 +333,6 @@ def analyze(data_dir: str | Path, ranks: Ranks, out: str | Path, exclude=(),
     blocks = build_blocks(results, tables)
     (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
     (out / "report.html").write_text(render_html(blocks, out), encoding="utf-8")
-    return results
 
 
 # --- report content --------------------------------------------------------------------------

@@ -112,6 +112,16 @@ def _clip_info(ranks: Ranks) -> dict:
     return out
 
 
+def _stimuli_record(ranks: Ranks) -> dict:
+    """session.json's ``stimuli`` as `vrc session run` writes it (docs/session.md), so that
+    the analysis knows which set the simulated observers saw."""
+    m = ranks.manifest or {}
+    return {"folder": str(Path(ranks.source).parent), "manifest_sha256": ranks.manifest_sha256,
+            "content_sha256": ranks.content_sha256, "created": m.get("created"),
+            "settings": m.get("settings", {}), "teams": m.get("teams", []),
+            "clips": len(m.get("clips") or [])}
+
+
 def design(ranks: Ranks) -> pd.DataFrame:
     """The sequences to show: ``sequence_id, team_a (defender), team_b (attacker)``.
 
@@ -268,6 +278,8 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
                 "teams": {t: int(r) for t, r in rank_of.items()}}
         if recorded is not None:
             meta["study"] = recorded
+        if ranks.manifest_sha256 is not None:       # the set, as a lab session records it
+            meta["stimuli"] = _stimuli_record(ranks)
         (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         written.append(path)
     return written

@@ -16,7 +16,11 @@ repeated-measures correlation) and the share of trials in which the higher-ranke
 higher grade, beside the paper's published values.
 The teams' ranks come from --teams teams.csv (columns team, rank; 1 = best) or from a stimulus
 set (--stimuli DIR, its manifest.json). Participants with missing trials are named and left out
-of the ANOVA. See docs/results.md for every key of results.json."""
+of the ANOVA. With --stimuli, each session's recorded stimulus set (session.json) must be that
+set: sessions recorded on another set are refused, or with --allow-other-sets analysed and named.
+--exclude ID leaves a participant out before its files are read. The report is written into a
+staging folder and moved into OUT when complete (a full disk: one line, OUT unchanged).
+See docs/results.md for every key of results.json."""
 
 
 def add_arguments(parser) -> None:
@@ -28,6 +32,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, metavar="OUT", help="folder for the report")
     parser.add_argument("--exclude", nargs="+", default=[], metavar="ID",
                         help="participant IDs to leave out of every analysis (named in the report)")
+    parser.add_argument("--allow-other-sets", action="store_true",
+                        help="with --stimuli: analyse sessions recorded on another stimulus set "
+                             "(another manifest) too, named in the report; default: refuse them")
     parser.add_argument("--exclude-late-trials", type=int, default=None, metavar="N",
                         help="leave out main trials with more than N late flips (frames_late; "
                              "listed in the report); default: keep every trial and report")
@@ -54,13 +61,15 @@ def run(args) -> int:
     _check_out(Path(args.out))
     ranks = read_ranks(teams=args.teams, stimuli=args.stimuli)
     res = analyze(args.data_dir, ranks, args.out, exclude=args.exclude,
-                  exclude_late=args.exclude_late_trials)
+                  exclude_late=args.exclude_late_trials, allow_other_sets=args.allow_other_sets)
     a = res["anova"]
     print(f"N = {res['n_participants']} (of {res['n_participants_total']}); animation level: {apa_anova(a)}")
     print(factorial_summary(res))
     for note in res.get("notes", []):
         if note.startswith("data sources:"):       # lab and online sessions read alike
             print(note)
+    for p, why in res["participants_other_set"].items():
+        print(f"recorded on another stimulus set (--allow-other-sets): {p}: {why}")
     for p, why in res["participants_left_out"].items():
         print(f"left out of the ANOVA: {p}: {why}")
     print(presentation_summary(res["presentation"]))
