@@ -249,3 +249,26 @@ def test_participant_with_practice_only_is_listed(data, teams):
     comp = check_completeness(td.trials, participants=td.participants)
     assert comp.complete == ["sim01", "sim02"]
     assert comp.incomplete["sim03"].startswith("0 of 48 main trials")
+
+
+def test_escaped_text_cells_read_back(data, teams, tmp_path):
+    """Text cells escaped against formula injection ('=..., issue 27) read back as written;
+    an older, unescaped file loads as before; the analysis' CSV tables escape them again."""
+    from analysis.load import escape_text
+    p = data / "sim01" / "trials.csv"
+    t = pd.read_csv(p, dtype=str, keep_default_na=False)
+    t["session"] = "'=1+2"                              # as experiment.store writes "=1+2"
+    t["device_choice"] = "'@mouse"
+    t.to_csv(p, index=False)
+    q = data / "sim02" / "trials.csv"
+    t2 = pd.read_csv(q, dtype=str, keep_default_na=False)
+    t2["session"] = "-old"                               # an older file: unescaped
+    t2.to_csv(q, index=False)
+    td = load_trials(data, read_teams_csv(teams))
+    by = td.trials.groupby("participant")
+    assert set(by.get_group("sim01")["session"]) == {"=1+2"}
+    assert set(by.get_group("sim01")["device_choice"]) == {"@mouse"}
+    assert set(by.get_group("sim02")["session"]) == {"-old"}
+    out = escape_text(pd.DataFrame({"s": ["=1+2", "-old", "-0.5", "plain"], "x": [-1.5, 2, 3, 4]}))
+    assert out["s"].tolist() == ["'=1+2", "'-old", "-0.5", "plain"]
+    assert out["x"].tolist() == [-1.5, 2, 3, 4]

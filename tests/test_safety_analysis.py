@@ -120,3 +120,154 @@ def test_out_on_a_file_or_a_read_only_folder(data, teams, tmp_path):
             subprocess.run(["umount", "-l", str(ro)], capture_output=True)
         else:
             ro.chmod(0o755)
+
+
+# --- issue 27: the set each session saw, --exclude before parsing, a full disk --------------
+
+def _set(d: Path, created: str = "2026-01-01T00:00:00+00:00") -> Path:
+    """A stimulus set's manifest (the analysis reads nothing else): the teams of TEAMS, every
+    ordered pair a sequence, a clip per sequence and condition."""
+    from itertools import permutations
+    d.mkdir(parents=True)
+    names = [ln.split(",")[0] for ln in TEAMS.splitlines()[1:]]
+    teams = [{"team": t, "rank": i + 1} for i, t in enumerate(names)]
+    seqs, clips = [], []
+    for k, (att, dfd) in enumerate(permutations(names, 2), start=1):
+        seqs.append({"sequence_id": f"s{k:02d}", "attacker": att, "defender": dfd})
+        for c in ("none", "run", "kick", "both"):
+            clips.append({"file": f"videos/s{k:02d}_{c}.mp4", "sequence_id": f"s{k:02d}",
+                          "condition": c, "frames": 400, "sha256": f"{k:02d}{c}".ljust(64, "0")})
+    (d / "manifest.json").write_text(json.dumps(
+        {"format": "vrc-stimulus-set", "format_version": 1, "created": created, "teams": teams,
+         "sequences": seqs, "clips": clips}, indent=2))
+    return d
+
+
+def _analyze_set(data, stim, out, *extra):
+    return subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli",
+                           str(stim), "--out", str(out), *extra], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_sessions_on_another_stimulus_set_are_refused_or_named(tmp_path):
+    """A mixed-set analysis (issue 27: analysed without a word): refused in one line naming
+    the participants; with --allow-other-sets analysed and named in the report."""
+    from analysis.load import read_stimulus_set
+    set_a = _set(tmp_path / "A")
+    set_b = _set(tmp_path / "B")
+    man = json.loads((set_b / "manifest.json").read_text())
+    man["clips"][0]["sha256"] = "f" * 64                   # one clip rendered differently
+    (set_b / "manifest.json").write_text(json.dumps(man, indent=2))
+    data = tmp_path / "data"
+    simulate_sessions(data, 3, read_stimulus_set(set_a), seed=5, prefix="a")
+    simulate_sessions(data, 2, read_stimulus_set(set_b), seed=6, prefix="b")
+    simulate_sessions(data, 2, read_stimulus_set(set_a), seed=7, prefix="old")
+    for pid, blank in (("old01", False), ("old02", True)):  # older files: no set recorded
+        sj = data / pid / "session.json"
+        info = json.loads(sj.read_text())
+        del info["stimuli"]
+        sj.write_text(json.dumps(info))
+        if blank:                                           # nor clip hashes
+            t = pd.read_csv(data / pid / "trials.csv", dtype=str, keep_default_na=False)
+            t["stimulus_sha256"] = ""
+            t.to_csv(data / pid / "trials.csv", index=False)
+    info = json.loads((data / "a01" / "session.json").read_text())
+    assert info["stimuli"]["manifest_sha256"] == read_stimulus_set(set_a).manifest_sha256
+    res = _analyze_set(data, set_a, tmp_path / "report")
+    line = _one_line(res)
+    assert "participant(s) b01, b02 saw another stimulus set" in line and "--allow-other-sets" in line
+    assert "a01" not in line and "old0" not in line
+    assert not (tmp_path / "report").exists()
+    res = _analyze_set(data, set_a, tmp_path / "report", "--allow-other-sets")
+    assert res.returncode == 0, res.stderr[-3000:]
+    results = json.loads((tmp_path / "report" / "results.json").read_text())
+    assert sorted(results["participants_other_set"]) == ["b01", "b02"]
+    assert "b01" in results["participants_anova"]
+    other = [n for n in results["notes"] if "on another stimulus set" in n]
+    assert len(other) == 1 and "b01 (" in other[0] and "b02 (" in other[0]
+    unknown = [n for n in results["notes"] if "stimulus set not recorded" in n]
+    assert len(unknown) == 1 and unknown[0].endswith(": old02")   # old01: by its clips' sha256
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "b01" in md and "another stimulus set" in md
+    assert "another stimulus set (--allow-other-sets): b01" in res.stdout
+    # a rebuild that gives the same set (only `created` differs) is the same set
+    man = json.loads((set_a / "manifest.json").read_text())
+    man["created"] = "2031-01-01T00:00:00+00:00"
+    (set_a / "manifest.json").write_text(json.dumps(man, indent=2))
+    td = load_trials(data, read_stimulus_set(set_a), exclude=["b01", "b02"])
+    assert td.other_sets == {} and "a01" in td.participants
+
+
+def test_exclude_skips_a_damaged_file_unread(data, teams, tmp_path):
+    """--exclude ID is applied before any file is parsed (issue 27: the excluded participant's
+    cut row stopped the analysis)."""
+    p = data / "sim03" / "trials.csv"
+    raw = p.read_bytes()
+    p.write_bytes(raw[: len(raw) // 2])                     # a row cut short
+    (data / "sim03" / "session.json").write_text("{damaged")
+    line = _one_line(_analyze(data, teams, tmp_path / "r0"))
+    assert str(p) in line and "line" in line
+    res = subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--teams",
+                          str(teams), "--out", str(tmp_path / "report"), "--exclude", "sim03"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    results = json.loads((tmp_path / "report" / "results.json").read_text())
+    assert list(results["participants_excluded"]) == ["sim03"]
+    assert results["participants_read"] == ["sim01", "sim02"]
+    assert str(p) not in json.dumps(results["inputs"])
+    with pytest.raises(AnalysisError, match="--exclude sim09: no such participant"):
+        load_trials(data, read_teams_csv(teams), exclude=["sim03", "sim09"])
+
+
+def _tmpfs(path: Path, size: str) -> None:
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("a small tmpfs needs root")
+    path.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                         capture_output=True, text=True)
+    if res.returncode:
+        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
+
+
+def _fill(disk: Path, leave: int) -> None:
+    """Fill the file system of ``disk`` up to ``leave`` bytes free."""
+    st = os.statvfs(disk)
+    with open(disk / "filler", "wb") as fh:
+        fh.write(bytes(max(st.f_bavail * st.f_frsize - leave, 0)))
+
+
+def test_analyze_on_a_full_disk(data, teams, tmp_path):
+    """A full --out (issue 27: a traceback from savefig): one line, exit 2, no half-written
+    report; an older report in --out stays as it was; with room again, the report is whole."""
+    full = tmp_path / "full"
+    _tmpfs(full, "512k")                      # the figures fit, the report does not
+    try:
+        res = _analyze(data, teams, full / "report")
+        line = _one_line(res)
+        assert f"--out {full / 'report'}: cannot write the report (No space left on device" in line
+        assert "nothing was written" in line
+        assert list(full.iterdir()) == []
+    finally:
+        subprocess.run(["umount", "-l", str(full)], capture_output=True)
+    old = tmp_path / "old"
+    assert _analyze(data, teams, old).returncode == 0
+    disk = tmp_path / "disk"
+    _tmpfs(disk, "4m")
+    try:
+        shutil.copytree(old, disk / "report")
+        before = {p.relative_to(disk): p.read_bytes() for p in disk.rglob("*") if p.is_file()}
+        for leave in (40_000, 300_000):       # full in savefig, full in report.html
+            _fill(disk, leave)
+            line = _one_line(_analyze(data, teams, disk / "report"))
+            assert "No space left on device" in line and "the report there is unchanged" in line
+            (disk / "filler").unlink()
+            after = {p.relative_to(disk): p.read_bytes() for p in disk.rglob("*") if p.is_file()}
+            assert after == before            # no staging folder left, no file changed
+        res = _analyze(data, teams, disk / "report")
+        assert res.returncode == 0, res.stderr[-3000:]
+        results = json.loads((disk / "report" / "results.json").read_text())
+        assert results["participants_read"] == ["sim01", "sim02", "sim03"]
+        assert (disk / "report" / "report.html").read_text().rstrip().endswith("</html>")
+        assert [p.name for p in (disk / "report").iterdir() if p.name.startswith(".")] == []
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)
