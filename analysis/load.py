@@ -158,7 +158,7 @@ def escape_text(df: pd.DataFrame) -> pd.DataFrame:
             return "'" + v
     out = df.copy()
     for col in out.columns:
-        if out[col].dtype == object:
+        if out[col].dtype == object or pd.api.types.is_string_dtype(out[col]):
             out[col] = out[col].map(esc)
     return out
 
