@@ -254,7 +254,6 @@ def test_participant_with_practice_only_is_listed(data, teams):
 def test_escaped_text_cells_read_back(data, teams, tmp_path):
     """Text cells escaped against formula injection ('=..., issue 27) read back as written;
     an older, unescaped file loads as before; the analysis' CSV tables escape them again."""
-    from analysis.load import escape_text
     p = data / "sim01" / "trials.csv"
     t = pd.read_csv(p, dtype=str, keep_default_na=False)
     t["session"] = "'=1+2"                              # as experiment.store writes "=1+2"
@@ -269,6 +268,7 @@ def test_escaped_text_cells_read_back(data, teams, tmp_path):
     assert set(by.get_group("sim01")["session"]) == {"=1+2"}
     assert set(by.get_group("sim01")["device_choice"]) == {"@mouse"}
     assert set(by.get_group("sim02")["session"]) == {"-old"}
+    from analysis.load import escape_text
     out = escape_text(pd.DataFrame({"s": ["=1+2", "-old", "-0.5", "plain"], "x": [-1.5, 2, 3, 4]}))
     assert out["s"].tolist() == ["'=1+2", "'-old", "-0.5", "plain"]
     assert out["x"].tolist() == [-1.5, 2, 3, 4]

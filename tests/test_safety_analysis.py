@@ -165,19 +165,19 @@ def test_sessions_on_another_stimulus_set_are_refused_or_named(tmp_path):
     for pid, blank in (("old01", False), ("old02", True)):  # older files: no set recorded
         sj = data / pid / "session.json"
         info = json.loads(sj.read_text())
-        del info["stimuli"]
+        info.pop("stimuli", None)
         sj.write_text(json.dumps(info))
         if blank:                                           # nor clip hashes
             t = pd.read_csv(data / pid / "trials.csv", dtype=str, keep_default_na=False)
             t["stimulus_sha256"] = ""
             t.to_csv(data / pid / "trials.csv", index=False)
-    info = json.loads((data / "a01" / "session.json").read_text())
-    assert info["stimuli"]["manifest_sha256"] == read_stimulus_set(set_a).manifest_sha256
     res = _analyze_set(data, set_a, tmp_path / "report")
     line = _one_line(res)
     assert "participant(s) b01, b02 saw another stimulus set" in line and "--allow-other-sets" in line
     assert "a01" not in line and "old0" not in line
     assert not (tmp_path / "report").exists()
+    info = json.loads((data / "a01" / "session.json").read_text())    # as the lab records it
+    assert info["stimuli"]["manifest_sha256"] == read_stimulus_set(set_a).manifest_sha256
     res = _analyze_set(data, set_a, tmp_path / "report", "--allow-other-sets")
     assert res.returncode == 0, res.stderr[-3000:]
     results = json.loads((tmp_path / "report" / "results.json").read_text())

@@ -319,7 +319,6 @@ def test_a_rebuilt_set_with_the_same_content_is_the_same_set(synth, tmp_path):
 def test_ids_that_differ_only_in_case_and_reserved_names(synth, tmp_path):
     """`con` beside `CON` is one folder on macOS and Windows; CON, NUL, COM1 ... cannot be
     folders on Windows: refused in one line before anything is written (issue 27)."""
-    from experiment.store import participant_id_problem
     data = tmp_path / "data"
     (data / "PAB").mkdir(parents=True)
     (data / "PAB" / "keep.txt").write_text("P AB's data")
@@ -334,6 +333,7 @@ def test_ids_that_differ_only_in_case_and_reserved_names(synth, tmp_path):
     line = _one_line(res.stderr)
     assert res.returncode == 2 and "'nul': a name Windows reserves" in line
     assert sorted(p.name for p in data.iterdir()) == ["PAB"]
+    from experiment.store import participant_id_problem      # the one rule, for online too
     for pid in ("CON", "prn", "Aux", "NUL", "com1", "COM9", "lpt1", "LPT9", "nul.txt", "Con.tsv"):
         assert "Windows reserves" in participant_id_problem(data, pid), pid
     for pid in ("CONX", "COM10", "LPT", "P01", "PAB", "nully"):

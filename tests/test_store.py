@@ -110,7 +110,6 @@ def test_text_cells_are_escaped_against_formula_injection(tmp_path):
     """OWASP's CSV injection rule (issue 27): a text cell beginning with = + - @ gets a leading
     quote in trials.csv and the BIDS copy; statistics (a negative number) stay numbers; the
     store reads the values back exactly, and an older, unescaped file still loads."""
-    from experiment.store import escape_cell, unescape_cell
     st = SessionStore(tmp_path / "P01")
     st.create()
     st.append_trial(_row(1, session="=HYPERLINK(\"http://x\")", team_a="+Sopra1", team_b="-Kris",
@@ -130,6 +129,7 @@ def test_text_cells_are_escaped_against_formula_injection(tmp_path):
     cells = dict(zip(tsv[0].split("\t"), tsv[1].split("\t")))
     assert cells["session"].startswith("'=") and cells["team_b"] == "'-Kris"
     assert cells["clip_onset_s"] == "-1.25"
+    from experiment.store import escape_cell, unescape_cell
     for v in ("=1+2", "+x", "-x", "@x", "\tx", "'x", "''", "plain", "", "'a"):
         assert unescape_cell(escape_cell(v)) == v, v
     assert unescape_cell("'abc") == "'abc" and unescape_cell("x=1") == "x=1"   # older files

@@ -4,8 +4,9 @@ from __future__ import annotations
 NAME = "simulate"
 HELP = "write sessions of simulated observers (trials.csv per participant) to exercise the analysis"
 DESCRIPTION = """\
-Writes DATA_DIR/<participant>/trials.csv (and session.json) for N simulated observers, in exactly
-the format of 'vrc session run': 10 practice trials (phase=practice) then the main trials
+Writes DATA_DIR/<participant>/trials.csv (and session.json; with --stimuli its 'stimuli' entry
+names the set, as a lab session's does, so that 'vrc analyze' can check it) for N simulated
+observers, in exactly the format of 'vrc session run': 10 practice trials (phase=practice) then the main trials
 (every sequence in every condition: 12 x 4 = 48 in the paper; with --stimuli a set built from a
 study file gives that study's conditions and grade scale, docs/study.md) in a random order. Observer model (analysis/simulate.py):
 grade = 6 + observer offset + skill slope x centred team skill + E x condition pattern
