@@ -22,7 +22,7 @@ from stimuli.animation.timeline import build_timeline, lerp_frames, present_fram
 from stimuli.game import Game
 from stimuli.motion import Motion
 
-__all__ = ["animate", "CONDITIONS", "Motion"]
+__all__ = ["animate", "check_detail", "CONDITIONS", "Motion"]
 
 
 def to_physical(tl):
@@ -46,7 +46,7 @@ def _joints_in_chunks(flat: dict, n: int, chunk: int = 8192, flip_y: bool = Fals
 
 
 def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "both", *,
-            phase0=None, phase_cycle=None, align_kicks=True) -> Motion:
+            phase0=None, phase_cycle=None, align_kicks=True, detail: float = 1.0) -> Motion:
     """Animate ``cycles`` simulation cycles from ``start_cycle`` at 20 Hz (F = 2 * cycles).
 
     Frame k shows cycle ``start_cycle + k / 2``. Players are those active (state != 0) in the
@@ -63,8 +63,20 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     so that the supporting foot steps off last (see :func:`stimuli.animation.gait.gait_params`).
     The live viewer, which learns of a kick only 0.3 s ahead and chains short windows, turns
     it off so that its windows agree with each other.
+
+    ``detail`` in [0, 1] (default 1: the full animation; graded detail, docs/animation.md)
+    scales the running and kicking animation towards the neutral pose: each motion
+    parameter's deviation from the standing pose (arm swing, trunk lean and twist, the feet's
+    path relative to the root, their lift and pitch, the kick's swing; the joint rotations
+    follow from them by inverse kinematics) is multiplied by it, while the steps' and kicks'
+    timing, the stance feet held in place, the kicks' contacts with the ball, the root, the
+    heading and the ball stay as at full detail. ``detail = 0`` is the neutral pose of
+    ``none`` (which glides). The returned motion carries ``detail`` (not saved).
     """
+    detail = check_detail(detail)
     run_on, kick_on = condition_flags(condition)
+    if detail == 0.0:
+        run_on = kick_on = False         # the neutral pose of 'none'
     tl = build_timeline(game, start_cycle, cycles)
     # The log's frame is left-handed as seen on the monitor (y points down): the engine works
     # in the physical, right-handed frame (y flipped, angles negated), so that the figures
@@ -102,6 +114,8 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
                      ev.end + len(D.KICK_RAMP_OUT), ev.player, 1 - ev.foot)
         params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
                                             phase_frame=k0, align=align)
+        if detail != 1.0:
+            params = gait.scale_params(params, detail)
         # faster than running (server moves, kick shifts): the feet glide along, also for
         # 2 frames before and after, instead of being held or clamped
         glide = step > D.GLIDE_M_PER_FRAME
@@ -118,7 +132,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     anchors = None
     kick_w = np.zeros((fe, p))
     if kick_on:
-        kick_w, anchors = kk.apply_kicks(pose, ev, heading, root, radius)
+        kick_w, anchors = kk.apply_kicks(pose, ev, heading, root, radius, detail=detail)
         # turning towards a kick while the body turns anyway: keep the torso's turn rate human
         # (the feet keep their targets, so the contacts stay exact)
         limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0), D.MAX_KICK_TURN_DEG_PER_FRAME)
@@ -168,4 +182,15 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     )
     motion.extended_phase = phase if run_on else None   # for chained windows (live viewer)
     motion.extended_start = float(tl.cycles[0])
+    motion.detail = detail
     return motion
+
+
+def check_detail(detail) -> float:
+    """``detail`` as a float in [0, 1]; a :class:`~stimuli.errors.StimuliError` otherwise."""
+    from stimuli.errors import StimuliError
+    ok = isinstance(detail, (int, float, np.floating, np.integer)) and not isinstance(detail, bool)
+    if not ok or not 0.0 <= float(detail) <= 1.0:
+        raise StimuliError(f"animation detail {detail!r}: expected a number from 0.0 (the "
+                           "neutral pose) to 1.0 (the full animation)")
+    return float(detail)

@@ -18,6 +18,8 @@ Definitions:
   touchdowns of one player in any 1 s window;
 - *absent* players (state 0 in the log: disconnected, not drawn) count in no figure while
   absent (``Motion.present``);
+- *detail* (graded detail, ``Motion.detail`` where the engine set it, else 1): the figures
+  hold at every level; level 0 is the neutral pose of ``none`` and is checked as ``none``;
 - *joint jump*: the largest change of a joint's position relative to the pelvis between two
   consecutive frames, teleports (server moves) excluded.
 """
@@ -114,8 +116,8 @@ def _log_kick_frames(m: Motion, game):
 
 def measure(m: Motion, game=None) -> dict:
     """All figures of the motion (and of its match with the log when ``game`` is given)."""
-    out: dict = {"condition": m.condition, "frames": m.n_frames, "players": m.n_players,
-                 "kicks": int(m.kicks.shape[0])}
+    out: dict = {"condition": m.condition, "detail": float(getattr(m, "detail", 1.0)),
+                 "frames": m.n_frames, "players": m.n_players, "kicks": int(m.kicks.shape[0])}
     names = list(m.joint_names)
     # absent players (disconnected: not drawn) are left out of every figure
     here = np.asarray(m.present, bool)
@@ -249,6 +251,8 @@ def check(fig: dict) -> list[str]:
         if fig[key] > limit + tol:
             bad.append(f"{key} = {fig[key]:.4g} > {limit}")
     cond = fig.get("condition")
+    if fig.get("detail", 1.0) == 0.0 and cond in ("run", "kick", "both"):
+        cond = "none"                   # graded detail 0: the neutral pose of 'none'
     if cond in ("none", "kick"):
         bad = [b for b in bad if not b.startswith("slide_cm_")]   # the neutral pose glides
     if cond == "none" and fig["pose_change_m_max"] > 1e-4:

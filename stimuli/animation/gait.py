@@ -355,17 +355,50 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
     # tables' blend (their pivots differ) and the heel lift of a slow run did to the ankle
     for foot in (0, 1):
         c = contact[..., foot]
-        pitch = feet["pitch"][foot][c]
-        off = np.where(pitch < 0, f32(body.HEEL[0]), f32(body.TOE[0]))
-        oz = f32(body.HEEL[2])                                     # heel and toe: same height
-        cp, sp = np.cos(pitch), np.sin(pitch)
-        feet["pivot_dx"][foot][c] = off - (off * cp + oz * sp)
-        feet["ankle_z"][foot][c] = f32(body.ANKLE_HEIGHT) + oz - (-off * sp + oz * cp)
+        feet["pivot_dx"][foot][c], feet["ankle_z"][foot][c] = _stance_ankle(feet["pitch"][foot][c])
     p.update(feet)
     p["lateral"] = np.stack([mix(WALK_TABLE.lateral[i], RUN_TABLE.lateral[i], STAND_LATERAL[i])
                              for i in (0, 1)])
     p["contact"] = np.ascontiguousarray(np.moveaxis(contact, -1, 0))
     return p, phase, stride
+
+
+def _stance_ankle(pitch):
+    """(pivot_dx, ankle_z) of a stance foot at ``pitch`` (float32): it rolls about the heel
+    (pitch < 0) or the toe (pitch > 0), which stay on the ground."""
+    f32 = np.float32
+    off = np.where(pitch < 0, f32(body.HEEL[0]), f32(body.TOE[0]))
+    oz = f32(body.HEEL[2])                                     # heel and toe: same height
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    return off - (off * cp + oz * sp), f32(body.ANKLE_HEIGHT) + oz - (-off * sp + oz * cp)
+
+
+def scale_params(p, detail):
+    """Gait parameters (as :func:`gait_params` returns them) scaled towards the neutral pose.
+
+    Every parameter's deviation from the standing pose (:data:`STAND`: arm swing, elbows,
+    trunk lean and twist, pelvis bob, the feet's path relative to the root, their lift and
+    pitch) is multiplied by ``detail`` in [0, 1]; the stance flags (``contact``: the timing of
+    the steps) are kept, and a stance foot's ankle is recomputed from its scaled pitch, so that
+    it still rolls about its heel or toe. :func:`world_pose` with ``hold=True`` then plants the
+    stance feet exactly as at full detail. A new dict; ``p`` is not changed.
+    """
+    f32 = np.float32
+    d = f32(detail)
+    out = dict(p)
+    for k in BODY_AT + ("flat_x", "pitch"):
+        stand = np.asarray(STAND[k], f32)
+        if stand.ndim:
+            stand = stand[:, None, None]
+        out[k] = (stand + d * (np.asarray(p[k], f32) - stand)).astype(f32)
+    out["lateral"] = (STAND_LATERAL[:, None, None]
+                      + float(detail) * (p["lateral"] - STAND_LATERAL[:, None, None]))
+    contact = np.asarray(p["contact"], bool)
+    pdx = d * np.asarray(p["pivot_dx"], f32)
+    az = f32(body.ANKLE_HEIGHT) + d * (np.asarray(p["ankle_z"], f32) - f32(body.ANKLE_HEIGHT))
+    pdx[contact], az[contact] = _stance_ankle(out["pitch"][contact])
+    out["pivot_dx"], out["ankle_z"] = pdx, az
+    return out
 
 
 def neutral_params(shape):

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stimuli.animation import body, defaults as D
+from stimuli.animation.gait import STAND
 from stimuli.animation.heading import wrap
 from stimuli.animation.timeline import Timeline
 
@@ -265,17 +266,20 @@ def _amplitude(gap):
     return np.clip(0.4 + 0.3 * gap, 0.4, 1.0)
 
 
-def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float):
+def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float, detail: float = 1.0):
     """Toe targets (E, W, 3) and pitch (E, W) of the kicking foot at window offsets ``rel``.
 
     The back-swing and the follow-through are shortened where the player kicks again soon
-    (dribbling: kicks every 2 cycles), so the foot never has to jump between two kicks."""
+    (dribbling: kicks every 2 cycles), so the foot never has to jump between two kicks; and
+    by ``detail`` < 1 (graded detail): the contact pose itself is kept."""
     a = np.zeros(rel.shape)
     z = np.zeros(rel.shape)
     pitch = np.zeros(rel.shape)
     gap_before, gap_after = _gaps(ev)
     s_in = _amplitude(gap_before)[:, None]
     s_out = _amplitude(gap_after)[:, None]
+    if detail != 1.0:
+        s_in, s_out = s_in * detail, s_out * detail
     contact = (0.0, radius, _CONTACT_PITCH)
     last = (ev.end - ev.frame)[:, None]
     for cond, pose_ in (((rel <= -2), _BACK), ((rel == -1), _DOWN)):
@@ -298,11 +302,16 @@ def _kick_targets(ev: KickEvents, rel: np.ndarray, radius: float):
 
 
 def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarray,
-                radius: float) -> np.ndarray:
+                radius: float, detail: float = 1.0) -> np.ndarray:
     """Blend the kicks into ``pose`` (dict of (Fe, P[, 3]) arrays, modified in place).
 
     The kicking foot's targets move with the player's root (they are exact at contact); the
     supporting foot stays planted at the contact and the follow-through frame.
+
+    ``detail`` < 1 (graded detail) scales the kick's rotations towards the neutral pose: the
+    swing's reach before and after the contact, the foot's pitch there, the trunk's lean and
+    the arms; the contact itself (toe on the ball), the supporting foot, the body's turn and
+    the pelvis' reach towards the ball stay as they are.
 
     Returns the kick weight (Fe, P) in [0, 1] (1 while a kick's own frames are shown) and
     the anchors (Fe, P, 2) bool: the kicking foot at each contact frame.
@@ -329,7 +338,7 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     own = owner[fcl, pl]
     w = np.where((own == -1) | (own == eidx), w, 0.0)
     valid &= w > 0
-    toe, kpitch = _kick_targets(ev, rel, radius)
+    toe, kpitch = _kick_targets(ev, rel, radius, detail)
     u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
     n = np.stack([-u[:, 1], u[:, 0]], -1)
     sgn = np.where(ev.foot == 0, 1.0, -1.0)
@@ -348,6 +357,17 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     support = np.concatenate([support, np.full((ev.size, 1), body.ANKLE_HEIGHT)], -1)
     pelvis_z = np.where(rel == 0, 0.87, np.where(rel < 0, 0.89, 0.90))
     lean = np.radians(np.where(rel < 0, 9.0, np.where(rel == 0, 4.0, -2.0)))
+    # the arms' targets (shoulder flexion of the kicking side's arm and of the other, their
+    # abduction, the elbows)
+    arm_kick, arm_other, abd, abd_other, elbow = np.radians([-20.0, 25.0, 20.0, 25.0, 60.0])
+    if detail != 1.0:
+        def toward(v, key):          # STAND's value + detail * (v - STAND's value)
+            st = float(np.ravel(STAND[key])[0])
+            return st + detail * (v - st)
+        lean = toward(lean, "lean")
+        arm_kick, arm_other = toward(arm_kick, "shoulder_flex"), toward(arm_other, "shoulder_flex")
+        abd, abd_other = toward(abd, "abd"), toward(abd_other, "abd")
+        elbow = toward(elbow, "elbow")
     # order: two layers so that overlapping windows of one player blend one after the other
     rank = np.zeros(ev.size, np.int64)
     order = np.lexsort((ev.frame, ev.player))
@@ -403,8 +423,8 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
             # (with 0.6 of the kick's weight: running arms would swing too far in one frame)
             ww_full = ww
             ww = 0.6 * ww_full
-            mix(f"{side}_shoulder_flex", np.where(kicking, np.radians(-20.0), np.radians(25.0)))
-            mix(f"{side}_shoulder_abd", np.where(kicking, np.radians(20.0), np.radians(25.0)))
-            mix(f"{side}_elbow", np.full(kf.shape, np.radians(60.0)))
+            mix(f"{side}_shoulder_flex", np.where(kicking, arm_kick, arm_other))
+            mix(f"{side}_shoulder_abd", np.where(kicking, abd, abd_other))
+            mix(f"{side}_elbow", np.full(kf.shape, elbow))
             ww = ww_full
     return weight, anchors

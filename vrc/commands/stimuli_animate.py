@@ -25,6 +25,8 @@ def add_arguments(p):
     p.add_argument("--cycles", type=int, default=200, metavar="N", help="cycles to animate (default 200)")
     p.add_argument("--condition", default="both", choices=list(_conditions()),
                    help="animation condition (default both)")
+    p.add_argument("--detail", type=float, default=1.0, metavar="D",
+                   help="graded detail 0.0 (neutral pose) .. 1.0 (full animation, default)")
     p.add_argument("--out", default="motion.npz", metavar="FILE.npz", help="output (default motion.npz)")
     p.add_argument("--bvh", metavar="DIR", help="also write one BVH file per player into DIR")
     p.add_argument("--check", action="store_true", help="print the fidelity figures; exit 1 if a limit fails")
@@ -39,12 +41,13 @@ def run(args) -> int:
 
     game = read_game(args.log, lenient=args.lenient)
     t0 = time.perf_counter()
-    motion = animate(game, args.start, args.cycles, args.condition)
+    motion = animate(game, args.start, args.cycles, args.condition, detail=args.detail)
     dt = time.perf_counter() - t0
     path = motion.save(args.out)
     print(f"{path}: {motion.n_frames} frames x {motion.n_players} players x "
           f"{len(motion.joint_names)} joints, {motion.kicks.shape[0]} kicks, condition "
-          f"{motion.condition}, animated in {dt * 1000:.0f} ms")
+          f"{motion.condition}" + (f", detail {motion.detail:g}" if motion.detail != 1.0 else "")
+          + f", animated in {dt * 1000:.0f} ms")
     if args.bvh:
         paths = motion.write_bvh(args.bvh)
         print(f"{args.bvh}: {len(paths)} BVH files ({', '.join(p.name for p in paths[:4])}"
