@@ -377,10 +377,11 @@ def scale_params(p, detail):
     """Gait parameters (as :func:`gait_params` returns them) scaled towards the neutral pose.
 
     Every parameter's deviation from the standing pose (:data:`STAND`: arm swing, elbows,
-    trunk lean and twist, pelvis bob, the feet's path relative to the root, their lift and
-    pitch) is multiplied by ``detail`` in [0, 1]; the stance flags (``contact``: the timing of
-    the steps) are kept, and a stance foot's ankle is recomputed from its scaled pitch, so that
-    it still rolls about its heel or toe. :func:`world_pose` with ``hold=True`` then plants the
+    trunk lean and twist, pelvis bob, the feet's path relative to the root and their pitch)
+    is multiplied by ``detail`` in [0, 1]; the stance flags (``contact``: the timing of the
+    steps) and the swing foot's height are kept (a foot moving low over the ground would
+    slide: measured, it doubled the 99th percentile of sliding at 0.1), and a stance foot's
+    ankle is recomputed from its scaled pitch, so that it still rolls about its heel or toe. :func:`world_pose` with ``hold=True`` then plants the
     stance feet exactly as at full detail. A new dict; ``p`` is not changed.
     """
     f32 = np.float32
@@ -395,7 +396,8 @@ def scale_params(p, detail):
                       + float(detail) * (p["lateral"] - STAND_LATERAL[:, None, None]))
     contact = np.asarray(p["contact"], bool)
     pdx = d * np.asarray(p["pivot_dx"], f32)
-    az = f32(body.ANKLE_HEIGHT) + d * (np.asarray(p["ankle_z"], f32) - f32(body.ANKLE_HEIGHT))
+    # the swing foot's lift is kept: a foot moving low over the ground would be sliding
+    az = np.asarray(p["ankle_z"], f32).copy()
     pdx[contact], az[contact] = _stance_ankle(out["pitch"][contact])
     out["pivot_dx"], out["ankle_z"] = pdx, az
     return out

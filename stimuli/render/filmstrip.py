@@ -79,9 +79,11 @@ def foot_states(motion, player: int) -> list[str]:
 
 
 def filmstrip(log, start_cycle: float, player: str, frames: int = 24, condition: str = "both",
-              columns: int = COLUMNS, tile=TILE, antialias: str = D.ANTIALIAS):
+              columns: int = COLUMNS, tile=TILE, antialias: str = D.ANTIALIAS,
+              detail: float = 1.0):
     """The sheet as an (H, W, 3) uint8 array: ``frames`` consecutive frames from the one
-    showing ``start_cycle`` (fractional cycles allowed: .5 is the midway frame)."""
+    showing ``start_cycle`` (fractional cycles allowed: .5 is the midway frame), at graded
+    animation ``detail`` (default 1: full)."""
     from stimuli.animation import animate
     from stimuli.game import Game
     from stimuli.rcg import read_game
@@ -100,7 +102,7 @@ def filmstrip(log, start_cycle: float, player: str, frames: int = 24, condition:
     if not int(cyc.min()) <= first <= int(cyc.max()):
         raise StimuliError(f"{game.path}: --start {start_cycle} is outside the log's cycles "
                            f"{int(cyc.min())}..{int(cyc.max())}")
-    motion = animate(game, a0, max(n, 1), condition=condition)
+    motion = animate(game, a0, max(n, 1), condition=condition, detail=detail)
     ids = [str(p) for p in motion.players]
     if player not in ids:
         raise StimuliError(f"{game.path}: no player {player!r} on the field in cycles "
@@ -117,7 +119,8 @@ def filmstrip(log, start_cycle: float, player: str, frames: int = 24, condition:
     return _tile(shots, [f"frame {k - k0}  cycle {motion.cycle[k]:.1f}" for k in ks],
                  [states[k] for k in ks],
                  f"{game.path.split('/')[-1]}  player {player}  condition {condition}  "
-                 f"from cycle {start_cycle:g}", columns)
+                 + (f"detail {detail:g}  " if detail != 1.0 else "")
+                 + f"from cycle {start_cycle:g}", columns)
 
 
 def _tile(images, top_lines, bottom_lines, title, columns):

@@ -250,7 +250,8 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
                 defender_side=defender_side, width=width, height=height,
                 camera=st.camera_of(cond), antialias=antialias, preset=preset, crf=int(crf),
                 sound=sound, mux_sound=mux_sound, threads=threads, fps=st.fps_of(cond),
-                view_span=st.view_span_of(cond), animation=animation_of(cond)))
+                view_span=st.view_span_of(cond), animation=animation_of(cond),
+                detail=float(cond.detail)))
 
     state = out / M.STATE_DIR
     records: dict[str, dict] = {}

@@ -41,6 +41,7 @@ class ClipJob:
     fps: int = D.FPS                  # clip frames per second (the motion sampled at k / fps)
     view_span: float | None = None    # corner/broadcast zoom: metres across (None: default)
     animation: str | None = None      # the engine's condition (none/run/kick/both); None: condition
+    detail: float = 1.0               # graded animation detail (0 neutral pose .. 1 full)
 
     @property
     def name(self) -> str:
@@ -55,6 +56,8 @@ class ClipJob:
         d = asdict(self)
         d.pop("log_path")
         d.pop("threads")
+        if d["detail"] == 1.0:
+            d.pop("detail")           # full detail: the same keys (and clips) as before
         d["log_sha256"] = log_sha256
         d["software"] = software
         d["colours"] = D.TEAM_COLOURS
@@ -95,7 +98,8 @@ def clip_motion(job: ClipJob):
     """Read the log (cached) and animate the job's window in its condition."""
     from stimuli.animation import animate
     game = _game(job.log_path)
-    return (animate(game, job.start_cycle, job.cycles, condition=job.animation or job.condition),
+    return (animate(game, job.start_cycle, job.cycles, condition=job.animation or job.condition,
+                    detail=job.detail),
             goal_width_of(game))
 
 
@@ -153,7 +157,8 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
            "frames": info["frames"], "fps": job.fps, "width": job.width, "height": job.height,
            "duration_s": round(info["frames"] / job.fps, 6), "sha256": sha256_file(final),
            "frames_sha256": info["frames_sha256"], "frames_format": renderer.output,
-           "kicks": int(len(motion.kicks)), "camera": job.camera, "gl": gl_info()}
+           "kicks": int(len(motion.kicks)), "camera": job.camera, "gl": gl_info(),
+           "detail": float(job.detail)}
     if job.view_span is not None:
         rec["view_span"] = float(job.view_span)
     if job.sound:

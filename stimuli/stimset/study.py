@@ -5,7 +5,7 @@ A study file is TOML (read with :mod:`tomllib`), documented key by key in docs/s
     [study]        name, description
     [sequences]    cycles, per_pair
     [render]       camera, fps, view_span, resolution, antialias, preset, crf, sound, mux_sound
-    [[conditions]] name, run, kick, label, and (overriding [render]) camera, fps, view_span
+    [[conditions]] name, run, kick, label, detail, and (overriding [render]) camera, fps, view_span
     [session]      practice, break_every, grade_min, grade_max, anchor_low, anchor_high
 
 :func:`load_study` reads and checks a file (every problem is one line naming the file, the key
@@ -59,6 +59,7 @@ class Condition:
     camera: str | None = None       # None: the study's [render] camera
     fps: int | None = None          # None: the study's [render] fps
     view_span: float | None = None  # None: the study's [render] view_span
+    detail: float = 1.0             # graded animation detail: 0 neutral pose .. 1 full
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,8 @@ class Study:
             # exactly the features (the analysis crosses every key but the name)
             conds.append({"name": c.name, "run": bool(c.run), "kick": bool(c.kick),
                           "camera": cam, "fps": self.fps_of(c), "view_span": span})
+            if any(x.detail != 1.0 for x in self.conditions):
+                conds[-1]["detail"] = float(c.detail)   # (a feature only where it varies)
         return {
             "name": self.name, "description": self.description,
             "sequences": {"cycles": int(self.cycles), "per_pair": int(self.per_pair)},
@@ -161,7 +164,8 @@ def clip_frames(cycles: int, fps: int) -> int:
 def default_label(c: Condition) -> str:
     """'running + kicking' etc. from the features (table and figure labels)."""
     parts = [w for w, on in (("running", c.run), ("kicking", c.kick)) if on]
-    return " + ".join(parts) if parts else "no animation"
+    text = " + ".join(parts) if parts else "no animation"
+    return text + (f" (detail {c.detail:g})" if c.detail != 1.0 and parts else "")
 
 
 def paper_study() -> Study:
@@ -267,10 +271,15 @@ def check_study(study: Study, where: str = "", min_conditions: int = 1) -> Study
             if kind not in SPAN_CAMERAS:
                 raise StimuliError(f"{at} view_span = {_show(c.view_span)}: the {kind} camera has "
                                    f"no view span; expected a {' or '.join(SPAN_CAMERAS)} camera")
-        feat = (c.run, c.kick, study.camera_of(c), study.fps_of(c), study.view_span_of(c))
+        if (not isinstance(c.detail, (int, float)) or isinstance(c.detail, bool)
+                or not 0.0 <= c.detail <= 1.0):
+            raise StimuliError(f"{at} detail = {_show(c.detail)}: expected a number from 0.0 "
+                               "(the neutral pose) to 1.0 (the full animation)")
+        feat = (c.run, c.kick, study.camera_of(c), study.fps_of(c), study.view_span_of(c),
+                float(c.detail))
         if feat in features:
             raise StimuliError(f"{at}: the same clips as condition {features[feat]!r} (run, "
-                               "kick, camera, fps and view_span all equal); expected "
+                               "kick, camera, fps, view_span and detail all equal); expected "
                                "conditions that differ")
         features[feat] = c.name
     for name in ("practice", "break_every"):
@@ -344,12 +353,12 @@ _SECTIONS = {
                "mux_sound"),
     "session": ("practice", "break_every", "grade_min", "grade_max", "anchor_low", "anchor_high"),
 }
-_CONDITION_KEYS = ("name", "run", "kick", "label", "camera", "fps", "view_span")
+_CONDITION_KEYS = ("name", "run", "kick", "label", "camera", "fps", "view_span", "detail")
 _TYPES = {"name": str, "description": str, "cycles": int, "per_pair": int, "camera": str,
           "fps": int, "view_span": float, "resolution": str, "antialias": str, "preset": str,
           "crf": int, "sound": bool, "mux_sound": bool, "practice": int, "break_every": int,
           "grade_min": int, "grade_max": int, "anchor_low": str, "anchor_high": str,
-          "run": bool, "kick": bool, "label": str}
+          "run": bool, "kick": bool, "label": str, "detail": float}
 _TYPE_WORDS = {str: "a text in quotes", int: "a whole number", float: "a number",
                bool: "true or false"}
 
@@ -440,7 +449,8 @@ def study_of_manifest(manifest: dict) -> Study | None:
     labels = d.get("labels") or {}
     conds = tuple(Condition(name=c["name"], run=bool(c["run"]), kick=bool(c["kick"]),
                             label=labels.get(c["name"]), camera=c.get("camera"),
-                            fps=c.get("fps"), view_span=c.get("view_span"))
+                            fps=c.get("fps"), view_span=c.get("view_span"),
+                            detail=float(c.get("detail", 1.0)))
                   for c in d.get("conditions", []))
     s = d.get("sequences", {})
     sess = d.get("session", {})
@@ -509,6 +519,8 @@ def study_toml(study: Study, comments: bool = True) -> str:
             v = getattr(cond, k)
             if v is not None:
                 L.append(f"{k} = {_toml_value(v)}")
+        if cond.detail != 1.0:
+            L.append(f"detail = {cond.detail!r}" + c("graded animation detail (0 .. 1)"))
     L += ["", "[session]",
           f"practice = {study.practice}" + c("practice trials before the main trials"),
           f"break_every = {study.break_every}" + c("a break after every N main trials (0: none)"),
