@@ -209,7 +209,7 @@ def test_clip_job_key_at_full_detail_is_unchanged():
 def test_build_renders_each_conditions_detail(tmp_path):
     from stimuli.stimset import build_stimulus_set, verify_stimulus_set
     from stimuli.stimset.study import loads_study
-    logs = sorted((ROOT / "data" / "logs").glob("*.rcg.gz"))[:2]
+    logs = sorted((ROOT / "data" / "logs").glob("*.rcg.gz"))
     out = tmp_path / "set"
     m = build_stimulus_set(logs, out, study=loads_study(STUDY), jobs=2, progress=False)
     assert verify_stimulus_set(out) == []
