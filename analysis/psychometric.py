@@ -1,0 +1,172 @@
+"""Psychometric functions: fits with psignifit 4, and a simulated Weibull observer (issue 23).
+
+**Threshold** (psignifit's definition, used everywhere here): the stimulus value at which the
+function is halfway between the guess rate and 1 - lapse, i.e. where the unscaled sigmoid is
+0.5 (``thresh_PC = 0.5``): about 75 % correct in a 2IFC task (guess 0.5). In a 2IFC task the
+stimulus is the distance |reference - level| on the procedure's axis (50 % correct at 0).
+
+**Fits** (:func:`fit_psychometric`): psignifit 4 (Schütt et al. 2016; PyPI ``psignifit``), a
+Bayesian fit on a grid with its default priors, the beta-binomial overdispersion ``eta`` and
+95 % credible intervals from the marginal posteriors. The default sigmoid is the Weibull
+(``"weibull"``: psignifit fits it as a Gumbel on the logarithm of the stimulus, which is done
+here; stimulus values <= 0 carry no information under it, their function value being the
+guess rate, and are left out of the fit, counted in ``n_trials`` and ``n_excluded``). Any
+other psignifit sigmoid ("norm", "logistic", ...) is fitted on the linear values.
+``slope`` is the Weibull's shape (β, as in the observer "weibull:...,slope=3"; for the other
+sigmoids the unscaled function's slope at the threshold, per stimulus unit); ``width`` is
+psignifit's (the stimulus range over which the unscaled sigmoid rises from 5 % to 95 %; in
+log units for the Weibull).
+
+**Simulated observer** (:class:`WeibullObserver`, :func:`parse_observer`): the spec
+``"weibull:threshold=0.35,slope=3,lapse=0.02"`` (also ``guess=``; default 0.5 for 2IFC) gives
+P(correct | x) = guess + (1 - guess - lapse) * (1 - 2 ** (-(x / threshold) ** slope)): exactly
+halfway between guess and 1 - lapse at x = threshold. numpy only.
+
+Schütt, H. H., Harmeling, S., Macke, J. H., & Wichmann, F. A. (2016). Painfree and accurate
+Bayesian estimation of psychometric functions for (potentially) overdispersed data.
+*Vision Research*, 122, 105-123.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from analysis.errors import AnalysisError
+
+#: Keys of ``results.json["psychometric"][participant][condition]``.
+KEYS = ("threshold", "ci_low", "ci_high", "slope", "width", "lapse", "guess", "n_trials",
+        "n_excluded", "sigmoid", "experiment")
+EXPERIMENTS = {"2ifc": ("2AFC", 0.5), "yesno": ("yes/no", None)}
+
+
+# -- the simulated observer ----------------------------------------------------------------
+@dataclass(frozen=True)
+class WeibullObserver:
+    """A Weibull psychometric function (see the module docstring)."""
+
+    threshold: float
+    slope: float
+    lapse: float = 0.0
+    guess: float = 0.5
+
+    def p_correct(self, x) -> np.ndarray:
+        """P(correct) at stimulus values ``x`` (distances |reference - level| for 2IFC)."""
+        x = np.abs(np.asarray(x, float))
+        core = 1.0 - np.exp2(-(x / self.threshold) ** self.slope)
+        return self.guess + (1.0 - self.guess - self.lapse) * core
+
+    def respond(self, x, rng: np.random.Generator) -> np.ndarray:
+        """Correct (True) or not, one draw per value of ``x``."""
+        return rng.random(np.shape(x)) < self.p_correct(x)
+
+
+def parse_observer(spec: str) -> WeibullObserver:
+    """``"weibull:threshold=0.35,slope=3,lapse=0.02[,guess=0.5]"`` -> :class:`WeibullObserver`."""
+    where = f"observer {spec!r}"
+    kind, _, rest = str(spec).partition(":")
+    if kind.strip().lower() != "weibull":
+        raise AnalysisError(f"{where}: expected 'weibull:threshold=T,slope=B,lapse=L'")
+    vals = {}
+    for part in filter(None, (p.strip() for p in rest.split(","))):
+        k, eq, v = part.partition("=")
+        if not eq or k.strip() not in ("threshold", "slope", "lapse", "guess"):
+            raise AnalysisError(f"{where}: {part!r}: expected threshold=, slope=, lapse= or guess=")
+        try:
+            vals[k.strip()] = float(v)
+        except ValueError:
+            raise AnalysisError(f"{where}: {part!r}: expected a number after '='") from None
+    if "threshold" not in vals or "slope" not in vals:
+        raise AnalysisError(f"{where}: expected at least threshold= and slope=")
+    obs = WeibullObserver(vals["threshold"], vals["slope"], vals.get("lapse", 0.0),
+                          vals.get("guess", 0.5))
+    if not (obs.threshold > 0 and obs.slope > 0 and 0 <= obs.lapse < 1 and 0 <= obs.guess < 1
+            and obs.guess + obs.lapse < 1):
+        raise AnalysisError(f"{where}: expected threshold > 0, slope > 0, 0 <= lapse, guess and "
+                            "guess + lapse < 1")
+    return obs
+
+
+def simulate_2ifc(observer: WeibullObserver, levels, repeats: int, reference: float = 1.0,
+                  seed: int = 0, participant: str = "sim", condition: str = "c") -> pd.DataFrame:
+    """A tidy 2IFC trial table (participant, condition, level, distance, correct) of
+    ``repeats`` trials per level, answered by ``observer`` (seeded, in a shuffled order)."""
+    rng = np.random.default_rng(seed)
+    lv = np.repeat(np.asarray(levels, float), int(repeats))
+    lv = lv[rng.permutation(lv.size)]
+    dist = np.abs(reference - lv)
+    return pd.DataFrame({"participant": participant, "condition": condition, "level": lv,
+                         "distance": dist, "correct": observer.respond(dist, rng)})
+
+
+# -- fits -------------------------------------------------------------------------------------
+def _counts(x, correct) -> np.ndarray:
+    """[x, n correct, n trials] per distinct x (psignifit's data format)."""
+    x = np.asarray(x, float)
+    k = np.asarray(correct).astype(float)
+    if x.shape != k.shape or not np.isfinite(x).all() or not np.isin(k, (0.0, 1.0)).all():
+        raise AnalysisError("psychometric fit: expected equally long stimulus values (finite) "
+                            "and correct answers (true/false or 1/0)")
+    u, inv = np.unique(x, return_inverse=True)
+    return np.c_[u, np.bincount(inv, k), np.bincount(inv)]
+
+
+def fit_psychometric(x, correct, experiment: str = "2ifc", sigmoid: str = "weibull",
+                     ci: float = 0.95) -> dict:
+    """Fit one participant-condition cell; returns :data:`KEYS` (plain floats and ints).
+
+    ``x``: each trial's stimulus value (for 2IFC the distance |reference - level|);
+    ``correct``: each trial's answer (correct / "yes"); ``experiment``: "2ifc" (guess rate
+    0.5, fixed) or "yesno" (guess rate fitted)."""
+    import psignifit
+
+    if experiment not in EXPERIMENTS:
+        raise AnalysisError(f"psychometric fit: experiment {experiment!r}; expected "
+                            f"{' or '.join(EXPERIMENTS)}")
+    data = _counts(x, correct)
+    n_trials = int(data[:, 2].sum())
+    logx = sigmoid.lower() == "weibull"
+    excluded = data[:, 0] <= 0 if logx else np.zeros(len(data), bool)
+    data_fit = data[~excluded].copy()
+    if logx:
+        data_fit[:, 0] = np.log(data_fit[:, 0])
+    if len(data_fit) < 2:
+        raise AnalysisError(f"psychometric fit: {len(data_fit)} stimulus value(s) to fit "
+                            "(above 0 for the Weibull); expected at least 2")
+    kind, guess = EXPERIMENTS[experiment]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")         # psignifit's advice on the design, not errors
+        res = psignifit.psignifit(data_fit, sigmoid=sigmoid, experiment_type=kind,
+                                  confP=(ci, 0.9, 0.68), verbose=False)
+    est = res.parameter_estimate
+    lo, hi = res.confidence_intervals["threshold"][str(ci)]
+    back = math.exp if logx else float
+    _, scale = res.standard_parameter_estimate()
+    return {"threshold": float(back(est["threshold"])), "ci_low": float(back(lo)),
+            "ci_high": float(back(hi)), "slope": float(1.0 / scale) if logx else
+            float(res.slope_at_proportion_correct(np.array(0.5), unscaled=True)),
+            "width": float(est["width"]), "lapse": float(est["lambda"]),
+            "guess": float(est["gamma"]), "n_trials": n_trials,
+            "n_excluded": int(data[excluded, 2].sum()), "sigmoid": sigmoid,
+            "experiment": experiment}
+
+
+def psychometric_results(trials: pd.DataFrame, x: str = "distance", correct: str = "correct",
+                         participant: str = "participant", condition: str = "condition",
+                         **fit_kw) -> dict:
+    """``results.json["psychometric"]``: {participant: {condition: :func:`fit_psychometric`}}
+    from a tidy trial table."""
+    missing = [c for c in (participant, condition, x, correct) if c not in trials.columns]
+    if missing:
+        raise AnalysisError(f"psychometric fit: no column {missing[0]!r}; expected "
+                            f"{participant}, {condition}, {x}, {correct}")
+    out: dict = {}
+    for (p, c), g in trials.groupby([participant, condition], sort=True):
+        try:
+            out.setdefault(str(p), {})[str(c)] = fit_psychometric(g[x], g[correct], **fit_kw)
+        except AnalysisError as exc:
+            raise AnalysisError(f"participant {p}, condition {c}: {exc}") from None
+    return out
