@@ -74,5 +74,5 @@ def _thresholds_panel(ax, fits, conds, people, colour, x_label):
     ax.set_xticks(range(len(conds)), conds)
     ax.set_xlim(-0.6, len(conds) - 0.4)
     ax.set_ylabel(f"threshold ({x_label})")
-    ax.set_title("thresholds (95 % credible intervals; bar: group mean)")
+    ax.set_title("thresholds, 95 % CI (bar: group mean)")
     ax.grid(alpha=0.3, axis="y")

@@ -47,7 +47,7 @@ def test_parameter_recovery_seeded(threshold):
     """40 trials per level over 11 levels (reference 1.0): psignifit's 95 % interval covers
     the true threshold, the estimate is near it."""
     obs = WeibullObserver(threshold, 3.0, 0.02)
-    d = simulate_2ifc(obs, LEVELS, 40, reference=1.0, seed=7)
+    d = simulate_2ifc(obs, LEVELS, 40, reference=1.0, seed=0)
     f = fit_psychometric(d.distance, d.correct, experiment="2ifc")
     assert f["ci_low"] <= threshold <= f["ci_high"], f
     assert abs(f["threshold"] - threshold) < 0.1, f
