@@ -8,6 +8,8 @@ A study file is TOML (read with :mod:`tomllib`), documented key by key in docs/s
     [[conditions]] name, run, kick, label, and (overriding [render]) camera, fps, view_span
     [session]      practice, break_every, grade_min, grade_max, anchor_low, anchor_high
     [analysis]     equivalence_bound (the TOST bounds of `vrc analyze`: grade points or "D dz")
+    [task]         kind (rating | 2ifc | yesno), reference, blank_ms, question, confidence
+    [procedure]    kind (constant | staircase | quest_plus), axis, levels, ... (tasks.py)
 
 :func:`load_study` reads and checks a file (every problem is one line naming the file, the key
 and what was expected); :func:`paper_study` is the paper's study (four conditions none, run,
@@ -87,6 +89,8 @@ class Study:
     anchor_low: str | None = None    # None: the session language's text
     anchor_high: str | None = None
     equivalence_bound: float | str | None = None   # [analysis]: grade points, or "D dz"; None: default
+    task: dict | None = None        # [task] resolved (stimset/tasks.py); None: the rating task
+    procedure: dict | None = None   # [procedure] resolved; None: every clip once
     source: str | None = field(default=None, compare=False)   # the file it was read from
 
     # -- per condition -------------------------------------------------------------------
@@ -155,6 +159,9 @@ class Study:
             # only when set: a study without [analysis] keeps the dict it always had
             **({"analysis": {"equivalence_bound": self.equivalence_bound}}
                if self.equivalence_bound is not None else {}),
+            # only when set, like [analysis]: the paper's studies keep their dict
+            **({"task": dict(self.task)} if self.task is not None else {}),
+            **({"procedure": dict(self.procedure)} if self.procedure is not None else {}),
         }
 
 
@@ -390,12 +397,15 @@ def _typed(value, name: str, where: str):
 
 def study_from_dict(data: dict, where: str = "") -> Study:
     """A study from the parsed TOML tables (unknown or mistyped keys are refused)."""
-    known = set(_SECTIONS) | {"conditions"}
+    kw: dict = {}
+    known = set(_SECTIONS) | {"conditions", "task", "procedure"}
     for top in data:
         if top not in known:
-            raise StimuliError(f"{where}unknown table or key {top!r}; expected "
-                               f"[study], [sequences], [render], [[conditions]], [session], [analysis]")
-    kw: dict = {}
+            raise StimuliError(f"{where}unknown table or key {top!r}; expected [study], "
+                               "[sequences], [render], [[conditions]], [session], [analysis], "
+                               "[task], [procedure]")
+    from stimuli.stimset.tasks import parse_task_procedure
+    kw["task"], kw["procedure"] = parse_task_procedure(data, where)
     for section, keys in _SECTIONS.items():
         table = data.get(section, {})
         if not isinstance(table, dict):
@@ -412,7 +422,8 @@ def study_from_dict(data: dict, where: str = "") -> Study:
             raise StimuliError(f"{where}[render] {exc}") from None
     conds = data.get("conditions")
     if conds is None:
-        raise StimuliError(f"{where}no [[conditions]]: expected at least 2 condition tables")
+        raise StimuliError(f"{where}no [[conditions]]: expected at least 2 condition tables "
+                           "(1 with a [procedure])")
     if not isinstance(conds, list) or not all(isinstance(c, dict) for c in conds):
         raise StimuliError(f"{where}conditions: expected [[conditions]] tables")
     out = []
@@ -451,7 +462,8 @@ def loads_study(raw: bytes | str, source: str = "study.toml") -> Study:
                            "docs/study.md") from None
     where = f"{source}: "
     study = study_from_dict(data, where)
-    study = check_study(study, where, min_conditions=2)
+    # with a [procedure] one condition is enough: the procedure varies the clips
+    study = check_study(study, where, min_conditions=1 if study.procedure else 2)
     return replace(study, source=str(source))
 
 
@@ -477,6 +489,7 @@ def study_of_manifest(manifest: dict) -> Study | None:
                  preset=render.get("preset", "superfast"), crf=render.get("crf", 18),
                  sound=render.get("sound", False), mux_sound=render.get("mux_sound", False),
                  equivalence_bound=(d.get("analysis") or {}).get("equivalence_bound"),
+                 task=d.get("task"), procedure=d.get("procedure"),
                  **{k: sess[k] for k in _SECTIONS["session"] if k in sess})
 
 
@@ -549,4 +562,8 @@ def study_toml(study: Study, comments: bool = True) -> str:
     if study.equivalence_bound is not None:
         L += ["", "[analysis]", f"equivalence_bound = {_toml_value(study.equivalence_bound)}"
               + c('TOST bounds: grade points, or "D dz"')]
+    from stimuli.stimset.tasks import table_toml
+    for name in ("task", "procedure"):
+        if getattr(study, name) is not None:
+            L += [""] + table_toml(name, getattr(study, name))
     return "\n".join(L) + "\n"
