@@ -334,3 +334,27 @@ def test_recorded_histories_are_what_python_chooses(name, participant):
                                                             "stair_id", "test_interval"))
         proc.add_response(r)
     assert proc.next_trial() is None
+
+
+@pytest.mark.parametrize("name", ["quest_plus", "quest_plus_yesno"])
+def test_quest_plus_next_level_is_questplus_own_choice(name):
+    from questplus.qp import QuestPlus as LibraryQuestPlus
+
+    from experiment.procedures.quest_plus import FastQuestPlusWeibull, next_intensity
+    study = STUDIES[name]()
+    proc = make_procedure(study, SEQS, 1234, "P05")
+    assert all(type(h._qp) is FastQuestPlusWeibull for h in proc.handler.values())
+    obs = WeibullObserver(Weibull(0.3, 2.0, 0.02, 0.5 if name == "quest_plus" else 0.05), 4)
+    checked = 0
+    while (pick := proc.next_trial()) is not None:
+        proc.add_response(obs.respond(pick.distance))
+        for h in proc.handler.values():
+            library = LibraryQuestPlus.next_stim.fget(h._qp)["intensity"]
+            assert next_intensity(h._qp) == library
+            checked += 1
+        # and the running estimate is questplus' param_estimate, converted
+        qp = proc.handler[pick.stair_id]._qp
+        est = qp.param_estimate
+        assert proc.estimate(pick.stair_id) == pytest.approx(
+            est["threshold"] * np.log(2) ** (1 / est["slope"]), rel=1e-12)
+    assert checked >= 60

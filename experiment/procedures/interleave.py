@@ -23,7 +23,7 @@ def quiet_psychopy():
     'label' key on every construction; neither is news to a participant's session log."""
     from psychopy import logging as plog
     level = plog.console.level
-    plog.console.setLevel(plog.ERROR + 1)
+    plog.console.setLevel(plog.CRITICAL + 1)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)

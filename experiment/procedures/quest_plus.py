@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from questplus.qp import QuestPlusWeibull
 
 from experiment.procedures.interleave import Adaptive
 
@@ -22,6 +23,59 @@ from experiment.procedures.interleave import Adaptive
 def halfway_threshold(t: float, slope: float) -> float:
     """The distance where questplus' Weibull (scale t, slope) is halfway up."""
     return float(t) * math.log(2.0) ** (1.0 / float(slope))
+
+
+def posterior_means(qp, names) -> list[float]:
+    """questplus' ``param_estimate`` (method "mean") of some parameters, on the posterior's
+    numpy array: the same sums without xarray's per-call overhead (a few ms per trial)."""
+    dims = list(qp.posterior.dims)
+    post = np.asarray(qp.posterior.values, float)
+    out = []
+    for name in names:
+        i = dims.index(name)
+        marginal = post.sum(axis=tuple(k for k in range(post.ndim) if k != i))
+        out.append(float(np.dot(marginal, np.asarray(qp.param_domain[name], float))))
+    return out
+
+
+def next_intensity(qp) -> float:
+    """questplus' ``next_stim`` ("min_entropy") on numpy arrays laid out as questplus' xarray
+    lays them out (posterior dims, then response, intensity), so the sums run in the same
+    order; the likelihoods are transposed once. tests/test_procedures.py checks the choice
+    against questplus' own on every trial of full runs."""
+    cache = qp.__dict__.get("_vrc_likelihoods")
+    dims = tuple(qp.posterior.dims)
+    if cache is None or cache[0] != dims:
+        lik = qp.likelihoods.transpose(*dims, "response", "intensity")
+        cache = (dims, np.asarray(lik.values, float), np.asarray(lik["intensity"].values))
+        qp.__dict__["_vrc_likelihoods"] = cache
+    _, lik, intensities = cache
+    post = np.asarray(qp.posterior.values, float)
+    new = post[..., None, None] * lik
+    params = tuple(range(post.ndim))
+    pk = new.sum(axis=params)
+    new = new / pk
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -np.nansum(new * np.log(new), axis=params)
+    eh = (pk * h).sum(axis=0)
+    i = int(np.argmin(eh))
+    qp.entropy = float(eh[i])
+    return float(intensities[i])
+
+
+class FastQuestPlusWeibull(QuestPlusWeibull):
+    """questplus' Weibull QUEST+ with :func:`next_intensity` (xarray's per-operation overhead
+    made the library's own take 5-15 ms per trial; the numpy one well under 1 ms)."""
+
+    @property
+    def next_intensity(self) -> float:
+        return next_intensity(self)
+
+
+def _fast(qp):
+    if type(qp) is QuestPlusWeibull and qp.stim_selection == "min_entropy":
+        qp.__class__ = FastQuestPlusWeibull
+    return qp
 
 
 class QuestPlus(Adaptive):
@@ -53,6 +107,11 @@ class QuestPlus(Adaptive):
             out.append((c, c, kw))
         return out
 
+    def __init__(self, *args):
+        super().__init__(*args)
+        for h in self.multi.staircases:
+            _fast(h._qp)
+
     def _min_trials(self) -> int:
         return int(self.proc["trials"])
 
@@ -71,8 +130,8 @@ class QuestPlus(Adaptive):
         h = self.handler.get(stair_id)
         if h is None or not h.data:
             return None
-        est = h.paramEstimate
-        return halfway_threshold(est["threshold"], est["slope"])
+        t, slope = posterior_means(h._qp, ("threshold", "slope"))
+        return halfway_threshold(t, slope)
 
     def posterior(self, stair_id: str) -> dict[str, list[float]]:
         """The marginal posteriors (threshold, slope, lowerAsymptote, lapseRate) as lists."""
