@@ -46,6 +46,10 @@ def check_study(study, where: str) -> dict:
     names = [c["name"] for c in conds]
     if len(set(names)) != len(names):
         raise AnalysisError(f"{where}: the study names a condition twice ({', '.join(names)})")
+    kind = task_of(study)["kind"]
+    if kind not in TASKS:
+        raise AnalysisError(f"{where}: the study's [task] kind = {kind!r}: expected one of "
+                            f"{', '.join(TASKS)}")
     lo, hi = grade_range(study)
     if not lo < hi:
         raise AnalysisError(f"{where}: the study's grade_min {lo:g} is not below grade_max {hi:g}")
@@ -79,6 +83,22 @@ def study_for_file(trials_path: str | Path, manifest_path: str | Path | None = N
         if st is not None:
             return st, src
     return paper_study(), "the paper's design (no study recorded)"
+
+
+#: The tasks of a study (docs/study.md [task]): the paper's rating, 2ifc and yesno detection.
+TASKS = ("rating", "2ifc", "yesno")
+
+
+def task_of(study: dict) -> dict:
+    """The study's ``[task]`` as the build resolved it; ``{"kind": "rating"}`` without one."""
+    t = study.get("task") if isinstance(study, dict) else None
+    return dict(t) if isinstance(t, dict) and "kind" in t else {"kind": "rating"}
+
+
+def procedure_of(study: dict) -> dict | None:
+    """The study's ``[procedure]`` (kind, axis, levels, ...) as the build resolved it, or None."""
+    p = study.get("procedure") if isinstance(study, dict) else None
+    return dict(p) if isinstance(p, dict) else None
 
 
 def condition_names(study: dict) -> list[str]:

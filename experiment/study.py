@@ -57,7 +57,18 @@ def study_of(manifest: dict, where: str = "manifest.json") -> dict:
     if not (isinstance(gmin, int) and isinstance(gmax, int)) or gmin >= gmax:
         raise SessionError(f"{where}: settings.study.session grade_min = {gmin!r}, grade_max = "
                            f"{gmax!r}: expected whole numbers with grade_min < grade_max")
+    check_task(study, where)
     return study
+
+
+def check_task(study: dict, where: str) -> None:
+    """The study's [task] and [procedure] (2ifc, yesno; docs/study.md), if any, resolve."""
+    from experiment.procedures.spec import procedure_of, task_of   # procedures import design
+    try:
+        task_of(study)
+        procedure_of(study)
+    except SessionError as exc:
+        raise SessionError(f"{where}: settings.{exc}") from None
 
 
 def condition_names(study: dict) -> list[str]:

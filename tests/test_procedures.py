@@ -358,3 +358,20 @@ def test_quest_plus_next_level_is_questplus_own_choice(name):
         assert proc.estimate(pick.stair_id) == pytest.approx(
             est["threshold"] * np.log(2) ** (1 / est["slope"]), rel=1e-12)
     assert checked >= 60
+
+
+def test_the_session_and_the_analysis_read_the_tables_from_a_manifest_study():
+    from analysis.study import check_study as analysis_check
+    from analysis.study import procedure_of as analysis_procedure
+    from analysis.study import task_of as analysis_task
+    from experiment.study import study_of
+    d = load_study(ROOT / "studies" / "detail_yesno.toml").to_dict()
+    assert study_of({"settings": {"study": d}}) is d
+    assert analysis_task(analysis_check(d, "x"))["kind"] == "yesno"
+    assert analysis_procedure(d)["levels"] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    paper = load_study(ROOT / "studies" / "paper.toml").to_dict()
+    assert analysis_task(paper) == {"kind": "rating"} and analysis_procedure(paper) is None
+    bad = dict(d, procedure=dict(d["procedure"], kind="best_pest"))
+    with pytest.raises(SessionError, match=r"^manifest.json: settings.study detail-yesno: "
+                                           r"\[procedure\] kind = 'best_pest': expected one of"):
+        study_of({"settings": {"study": bad}})
