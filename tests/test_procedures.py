@@ -375,3 +375,12 @@ def test_the_session_and_the_analysis_read_the_tables_from_a_manifest_study():
     with pytest.raises(SessionError, match=r"^manifest.json: settings.study detail-yesno: "
                                            r"\[procedure\] kind = 'best_pest': expected one of"):
         study_of({"settings": {"study": bad}})
+
+
+def test_docs_explain_every_key_and_column():
+    from stimuli.stimset import tasks
+    doc = (ROOT / "docs" / "study.md").read_text(encoding="utf-8")
+    keys = set(tasks._TASK_KEYS) | {k for ks in tasks._PROC_KEYS.values() for k in ks}
+    assert not [k for k in keys if f"`{k}`" not in doc]
+    trials = (ROOT / "docs" / "trials.md").read_text(encoding="utf-8")
+    assert not [c for c in COLUMNS if f"| `{c}` |" not in trials]
