@@ -292,7 +292,7 @@ def test_observer_spec_and_function():
 # ---------------------------------------------------------------------------------------
 # Recorded histories for the online twin's port
 # ---------------------------------------------------------------------------------------
-FIXTURE_RUNS = [("constant_yesno", "P01"), ("staircase_interleaved", "sim01"),
+FIXTURE_RUNS = [("constant_yesno", "P01"), ("staircase", "P01"), ("staircase_interleaved", "sim01"),
                 ("quest_plus", "P01"), ("quest_plus_yesno", "x")]
 
 
