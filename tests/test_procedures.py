@@ -61,6 +61,10 @@ STUDIES = {
         '[task]\nkind = "2ifc"\n[procedure]\nkind = "staircase"\nlevels = %s\ntrials = 24\n'
         'stairs = 2\nn_down = 2\nstep_unit = "value"\nstep_sizes = [0.3, 0.1]\nreversals = 3\n'
         % LEVELS)),
+    "staircase_fps": lambda: _study(
+        '[task]\nkind = "2ifc"\n[procedure]\nkind = "staircase"\naxis = "fps"\n'
+        "levels = [4, 5, 7, 10, 14, 20]\ntrials = 24\nstep_sizes = 1\nstart = 5\n"
+        "bounds = [5, 20]\n"),
     "quest_plus": lambda: load_study(ROOT / "studies" / "detail_threshold_2ifc.toml").to_dict(),
     "quest_plus_yesno": lambda: _two_conditions(_study(
         '[task]\nkind = "yesno"\n[procedure]\nkind = "quest_plus"\nlevels = [0.0, 0.2, 0.4, '
@@ -235,6 +239,17 @@ def test_rebuild_refuses_rows_of_another_participant(tmp_path):
     with pytest.raises(SessionError, match=r"^trials.csv trial \d+: .* expected the rows of this "
                                            r"study, experiment seed and participant$"):
         rebuild(study, SEQS, 1234, "P02", rows)
+
+
+def test_fps_levels_are_whole_frame_rates():
+    study = STUDIES["staircase_fps"]()
+    assert task_of(study)["reference"] == 20 and study["task"]["reference"] == 20
+    proc, rows, picks, _ = _run(study, "P01", 2)
+    assert rows[0]["intensity"] == "5" and rows[0]["distance"] == "15"
+    assert {p.level for p in picks} <= {5, 7, 10, 14, 20}          # 4 is outside the bounds
+    with pytest.raises(StimuliError, match=r"start = 4: expected start levels within bounds"):
+        _study('[task]\nkind = "2ifc"\n[procedure]\nkind = "staircase"\naxis = "fps"\n'
+               "levels = [4, 5, 20]\nstart = 4\nbounds = [5, 20]\n")
 
 
 def test_adaptive_runs_end_and_estimate_near_the_true_threshold():

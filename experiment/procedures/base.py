@@ -68,8 +68,10 @@ class Procedure:
         self.study, self.task, self.proc = study, task, proc
         self.sequences = list(sequences)
         self.conditions = [c["name"] for c in study["conditions"]]
-        self.reference = float(task["reference"])
-        self.levels = [float(x) for x in proc["levels"]]
+        # detail levels are numbers 0 ... 1; fps levels whole frame rates (written as such)
+        num = float if proc.get("axis", "detail") == "detail" else int
+        self.reference = num(task["reference"])
+        self.levels = [num(x) for x in proc["levels"]]
         self.rng = rng
         self.pending: Pick | None = None
         self.done = 0
@@ -112,8 +114,8 @@ class Procedure:
         raise NotImplementedError
 
     # -- shared helpers ------------------------------------------------------------------
-    def distance(self, level: float) -> float:
-        return abs(self.reference - float(level))
+    def distance(self, level):
+        return abs(self.reference - level)
 
     def draw_interval(self) -> int | None:
         """2ifc: which clip is the test clip (1 or 2, one rng.random() per trial); yesno: None."""

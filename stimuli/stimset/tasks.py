@@ -248,8 +248,11 @@ def _staircase(p: dict, levels: list, trials: int, at: str) -> dict:
         starts = start if isinstance(start, list) else [start]
         if len(starts) != out["stairs"] and isinstance(start, list):
             _fail(at, "start", start, f"one start level per staircase ({out['stairs']})")
-        out["start"] = [_level_in(s, levels, at, "start") for s in starts] * (
-            1 if isinstance(start, list) else out["stairs"])
+        lo, hi = out["bounds"]
+        for s in starts:
+            if _level_in(s, levels, at, "start") < lo - 1e-9 or s > hi + 1e-9:
+                _fail(at, "start", start, f"start levels within bounds {lo:g} ... {hi:g}")
+        out["start"] = list(starts) * (1 if isinstance(start, list) else out["stairs"])
     else:
         out["start"] = None
     return out
