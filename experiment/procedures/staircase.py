@@ -48,7 +48,8 @@ class Staircase(Adaptive):
             for k in range(n):
                 sid = c if n == 1 else f"{c}/{k + 1}"
                 by_i = self.by_index
-                kw = {"label": sid, "startVal": float(starts[k]) if by_i else float(self.ladder_d[starts[k]]),
+                start = float(starts[k]) if by_i else float(self.ladder_d[starts[k]])
+                kw = {"label": sid, "startVal": start,
                       "nTrials": self._min_trials(), "nReversals": int(p["reversals"]),
                       "stepSizes": list(p["step_sizes"]), "nUp": int(p["n_up"]),
                       "nDown": int(p["n_down"]), "stepType": "lin",
