@@ -158,17 +158,27 @@ class Renderer:
         self.vao_resolve = ctx.vertex_array(self.p_resolve, [])
         # (the resolve pass only runs inside the antialiased rectangles)
 
-        # render targets: the main image (read back) and the multisampled one for the
-        # antialiased rectangles
+        # render targets: the shared layer (ground and sky; colour and depth, sampled by the
+        # per-condition passes), the main image (read back) and the multisampled one for the
+        # rectangles that hold the players, goals, ball and shadows
         size = (width, height)
+        self.shared_tex = ctx.texture(size, 4)
+        self.shared_depth = ctx.depth_texture(size)
+        self.shared_depth.compare_func = ""          # plain depth values, no comparison
+        self.fbo_shared = ctx.framebuffer(color_attachments=[self.shared_tex],
+                                          depth_attachment=self.shared_depth)
+        self.p_copy = ctx.program(vertex_shader=scene.RESOLVE_VS, fragment_shader=scene.COPY_FS)
+        self.p_copy["u_colour"].value = 0
+        self.p_copy["u_depth"].value = 1
+        self.vao_copy = ctx.vertex_array(self.p_copy, [])
         self.main_tex = ctx.texture(size, 4)
         self.fbo_main = ctx.framebuffer(color_attachments=[self.main_tex],
                                         depth_attachment=ctx.depth_renderbuffer(size))
-        if self.samples:
-            self.ms_tex = ctx.texture(size, 4, samples=self.samples)
-            self.fbo_ms = ctx.framebuffer(
-                color_attachments=[self.ms_tex],
-                depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
+        # (with antialias 'none' the rectangles are drawn the same way, one sample a pixel)
+        self.ms_tex = ctx.texture(size, 4, samples=self.samples)
+        self.fbo_ms = ctx.framebuffer(
+            color_attachments=[self.ms_tex],
+            depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
         if output == "yuv420p":
             self.vao_yuv = []
             for fs in (scene.YUV_Y_FS, scene.YUV_UV_FS):
@@ -178,8 +188,10 @@ class Renderer:
                     prog["u_size"].value = (width, height)
                 self.vao_yuv.append(ctx.vertex_array(prog, []))
             self.yuv_rects = [(0, 0, width // 4, height), (0, height, width // 4, height // 2)]
-            self.fbo_read = ctx.framebuffer(
-                color_attachments=[ctx.renderbuffer((width // 4, height * 3 // 2), 4)])
+            yuv_size = (width // 4, height * 3 // 2)
+            self.fbo_read = ctx.framebuffer(color_attachments=[ctx.renderbuffer(yuv_size, 4)])
+            self.fbo_yuv_shared = ctx.framebuffer(
+                color_attachments=[ctx.renderbuffer(yuv_size, 4)])
             self.frame_bytes = width * height * 3 // 2
         else:
             self.fbo_read = self.fbo_main
@@ -188,6 +200,7 @@ class Renderer:
         self.max_rects = 6         # more passes cost more than the area they save
         self.boxes_per_player = 15
         self.last_rects: list = []
+        self.timer = None          # a StageTimer: per-stage times (vrc bench render)
 
     def describe(self) -> dict:
         """Settings that change the frames (for the manifest)."""
@@ -198,24 +211,48 @@ class Renderer:
                 "ball_min_radius": D.BALL_MIN_RADIUS}
 
     # -----------------------------------------------------------------------------------
-    def _draw_scene(self, fbo, vp: bytes, inv_vp: bytes, eye, n: int, ball4) -> None:
-        """Every draw call of the scene into ``fbo`` (bound, cleared to alpha 0)."""
-        import moderngl
+    def _stage(self, name: str) -> None:
+        if self.timer is not None:
+            self.timer.lap(name, self.ctx)
 
+    def _frame_state(self, viewproj: np.ndarray, eye) -> tuple:
+        m = FLIP_Y @ np.asarray(viewproj, dtype=np.float64)
+        return m, _f4(m), _f4(np.linalg.inv(m)), tuple(float(v) for v in eye)
+
+    def _draw_shared(self, st) -> None:
+        """The layer every condition of a frame shares: the ground (alpha 0, for the shadows)
+        and the sky where the ground is not, colour and depth, into ``fbo_shared``."""
+        _, vp, inv_vp, eye = st
         ctx = self.ctx
+        self.fbo_shared.use()
+        self.fbo_shared.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.enable(ctx.DEPTH_TEST)
         ctx.front_face = "cw"              # the flipped projection mirrors the winding
         ctx.depth_func = "<="
-        # the ground (its alpha 0, for the shadows; written whole: a masked channel would
-        # make the software rasteriser read the image back)
+        # (the ground written whole: a masked channel makes the software rasteriser read
+        # the image back)
         self.p_ground["u_viewproj"].write(vp)
         self.p_ground["u_eye"].value = eye
         self.vao_ground.render()
+        # the sky at the far plane, only where the ground is not; anything drawn later is
+        # nearer and covers it, as if the sky were drawn last
+        self.p_sky["u_inv_viewproj"].write(inv_vp)
+        self.vao_sky.render(vertices=3)
+        ctx.disable(ctx.DEPTH_TEST)
+        self._stage("shared layer (ground, sky)")
+
+    def _draw_objects(self, fbo, vp: bytes, n: int, ball4) -> None:
+        """The draws of one condition over the shared layer (copied into ``fbo``): shadows,
+        boxes (players and goals), the ball, the nets."""
+        import moderngl
+
+        ctx = self.ctx
         # soft shadows (scene.SHADOW_FS), no depth test (they lie on the ground): their
         # coverage into the alpha channel (MAX: where shadows overlap the darkest counts),
         # then the same quads darken the colour by it once (colour * (1 - alpha), and the
         # alpha back to 0, so that an overlapping quad finds nothing left to darken). Only
-        # the shadows' pixels are blended, never the whole ground.
+        # the shadows' pixels are blended, never the whole ground. The sky (alpha 1) is never
+        # under a shadow: the quads lie on the ground.
         ctx.disable(ctx.DEPTH_TEST)
         ctx.enable(ctx.BLEND)
         ctx.blend_equation = moderngl.MAX
@@ -230,6 +267,8 @@ class Renderer:
         ctx.disable(ctx.BLEND)
         ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
         ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<="
+        ctx.front_face = "cw"
         ctx.enable(ctx.CULL_FACE)
         self.p_box["u_viewproj"].write(vp)
         self.vao_box.render(instances=n)
@@ -237,8 +276,6 @@ class Renderer:
         self.p_ball["u_ball"].value = ball4
         self.vao_ball.render(vertices=self.n_sphere)
         ctx.disable(ctx.CULL_FACE)
-        self.p_sky["u_inv_viewproj"].write(inv_vp)
-        self.vao_sky.render(vertices=3)
         ctx.enable(ctx.BLEND)
         ctx.depth_mask = False
         self.p_net["u_viewproj"].write(vp)
@@ -246,58 +283,90 @@ class Renderer:
         ctx.depth_mask = True
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
 
-    def draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
-        """Render one frame into ``fbo_main`` / ``main_tex`` (GPU side; nothing is read back).
-
-        The live viewer shows ``main_tex`` in its window; clips read frames back with
-        :meth:`render` or :meth:`frames`.
-        """
+    def _draw_condition(self, st, boxes: np.ndarray, ball) -> list:
+        """One condition's players over the shared layer: every object lies inside a few
+        screen rectangles (aligned to the I420 packing: 8 pixels across, 4 down); each is
+        filled with the shared layer's colour and depth, the objects are drawn there
+        (multisampled), and the samples are resolved into ``main_tex``. Outside them the
+        frame is the shared layer. Returns the rectangles."""
+        m, vp, _, _ = st
         allboxes = np.concatenate([self.static_boxes, np.asarray(boxes, dtype="f4")])
         n = len(allboxes)
         if n > self.max_boxes:
             raise StimuliError(f"{n} boxes in a frame: more than the renderer's {self.max_boxes}")
-        self.inst.write(np.ascontiguousarray(np.concatenate([allboxes, scene.ball_box(ball)])).tobytes())
+        shadow_casters = np.concatenate([allboxes, scene.ball_box(ball)])
+        self.inst.write(np.ascontiguousarray(shadow_casters).tobytes())
         ball4 = tuple(float(v) for v in ball)
-        m = FLIP_Y @ viewproj
-        vp, inv_vp = _f4(m), _f4(np.linalg.inv(m))
-        eye3 = tuple(float(v) for v in eye)
-        self.fbo_main.use()
-        self.fbo_main.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._draw_scene(self.fbo_main, vp, inv_vp, eye3, n, ball4)
-        if not self.samples:
-            self.last_rects = []
-            return
         n_static = len(self.static_boxes)
         groups = np.concatenate([np.arange(n_static) * 2 // n_static,
                                  2 + np.arange(n - n_static) // self.boxes_per_player])
         rects = edge_rects(m, allboxes, ball, self.sun, self.width, self.height, self.max_rects,
-                           groups=groups)
+                           groups=groups, align=(8, 4))
         self.last_rects = rects
+        self._stage("rectangles (CPU)")
         if not rects:
-            return
+            return rects
+        ctx = self.ctx
         self.fbo_ms.use()
+        self.shared_tex.use(0)
+        self.shared_depth.use(1)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "1"                     # always: the copy writes every depth
         for rect in rects:
-            # clear only the rectangle: a whole clear makes llvmpipe touch (and later store)
-            # the whole multisampled image, which costs more than the rectangles themselves
             self.fbo_ms.scissor = rect
-            self.fbo_ms.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=rect)
-            self._draw_scene(self.fbo_ms, vp, inv_vp, eye3, n, ball4)
+            self.vao_copy.render(vertices=3)
         self.fbo_ms.scissor = None
+        self._stage("shared layer into the rectangles")
+        # every object lies inside the rectangles: one pass draws them all (no scissor;
+        # the image outside the rectangles is never read)
+        self._draw_objects(self.fbo_ms, vp, n, ball4)
+        self._stage("players, goals, ball, shadows (multisampled rectangles)")
         self.fbo_main.use()
         self.ms_tex.use(0)
         for rect in rects:
             self.fbo_main.scissor = rect
             self.vao_resolve.render(vertices=3)
         self.fbo_main.scissor = None
+        self._stage("MSAA resolve")
+        return rects
 
-    def _convert(self) -> None:
-        if self.output == "yuv420p":
-            self.fbo_read.use()
-            self.main_tex.use(0)
-            for vao, rect in zip(self.vao_yuv, self.yuv_rects):
-                self.fbo_read.scissor = rect
-                vao.render(vertices=3)
-            self.fbo_read.scissor = None
+    def draw(self, viewproj: np.ndarray, eye: np.ndarray, boxes: np.ndarray, ball) -> None:
+        """Render one whole frame into ``fbo_main`` / ``main_tex`` (GPU side; nothing is read
+        back). The live viewer shows ``main_tex`` in its window."""
+        st = self._frame_state(viewproj, eye)
+        self._draw_shared(st)
+        self.ctx.copy_framebuffer(self.fbo_main, self.fbo_shared)
+        self._draw_condition(st, boxes, ball)
+
+    def _convert_shared(self) -> None:
+        """The shared layer as I420 into ``fbo_yuv_shared`` (once a frame)."""
+        self.fbo_yuv_shared.use()
+        self.shared_tex.use(0)
+        for vao, rect in zip(self.vao_yuv, self.yuv_rects):
+            self.fbo_yuv_shared.scissor = rect
+            vao.render(vertices=3)
+        self.fbo_yuv_shared.scissor = None
+        self._stage("I420 conversion (shared layer)")
+
+    def _convert_condition(self, rects) -> None:
+        """A condition's I420 frame into ``fbo_read``: the shared layer's, with the
+        rectangles converted again from ``main_tex``. A rectangle is aligned to 8 x 4 pixels:
+        its Y texels (4 pixels each) and chroma texels (4 chroma samples = 8 pixels across,
+        two chroma rows = 4 pixel rows) hold nothing from outside it."""
+        self.ctx.copy_framebuffer(self.fbo_read, self.fbo_yuv_shared)
+        self.fbo_read.use()
+        self.main_tex.use(0)
+        w, h = self.width, self.height
+        vao_y, vao_uv = self.vao_yuv
+        for x, y, rw, rh in rects:
+            self.fbo_read.scissor = (x // 4, y, rw // 4, rh)
+            vao_y.render(vertices=3)
+            for row0 in (h, h + h // 4):             # the U plane, then the V plane
+                for col0 in (0, w // 8):             # even chroma rows, odd chroma rows
+                    self.fbo_read.scissor = (col0 + x // 8, row0 + y // 4, rw // 8, rh // 4)
+                    vao_uv.render(vertices=3)
+        self.fbo_read.scissor = None
+        self._stage("I420 conversion (rectangles)")
 
     def render(self, viewproj, eye, boxes, ball) -> bytes:
         """One frame, synchronously: RGBA bytes, top row first (whatever ``output`` is)."""
@@ -317,22 +386,76 @@ class Renderer:
         colours : {'A': hex, 'B': hex}; default :data:`defaults.TEAM_COLOURS`.
         frames : which frame indices (default all).
         """
-        boxes, ball = clip_geometry(motion, defender_side, colours)
-        self.boxes_per_player = max(1, len(motion.segment_names))
+        for frs in self.frames_multi([motion], camera, defender_side, colours, frames):
+            yield frs[0]
+
+    def frames_multi(self, motions, camera: str | cam.CameraPath = D.CAMERA,
+                     defender_side: str = "l", colours: dict | None = None,
+                     frames=None) -> Iterator[list[bytes]]:
+        """Every frame of several conditions of one sequence seen by ONE camera path: a list
+        (one frame per motion) per frame. The shared layer is drawn once a frame; each
+        condition's frame is exactly what :meth:`frames` makes of its motion alone.
+
+        ``camera`` given as a specification is computed from the first motion; pass a
+        :class:`~stimuli.render.camera.CameraPath` when the motions' paths are compared by
+        the caller (they must be the same path).
+        """
+        motions = list(motions)
+        geos = [clip_geometry(m, defender_side, colours) for m in motions]
+        self.boxes_per_player = max(1, len(motions[0].segment_names))
         path = camera if isinstance(camera, cam.CameraPath) else cam.camera_path(
-            camera, motion, defender_side, self.aspect)
-        ks = range(len(ball)) if frames is None else frames
+            camera, motions[0], defender_side, self.aspect)
+        ks = range(len(geos[0][1])) if frames is None else frames
+        while len(self.pbos) < 2 * len(motions):
+            self.pbos.append(self.ctx.buffer(reserve=self.frame_bytes))
+        yuv = self.output == "yuv420p"
         pending = None
         for i, k in enumerate(ks):
-            self.draw(cam.view_projection(path, k, self.aspect), path.eye[k], boxes[k], ball[k])
-            self._convert()
-            pbo = self.pbos[i % 2]
-            self.fbo_read.read_into(pbo, components=4, alignment=1)
+            st = self._frame_state(cam.view_projection(path, k, self.aspect), path.eye[k])
+            self._draw_shared(st)
+            if yuv:
+                self._convert_shared()
+            current = []
+            for c, (boxes, ball) in enumerate(geos):
+                if not yuv:
+                    self.ctx.copy_framebuffer(self.fbo_main, self.fbo_shared)
+                rects = self._draw_condition(st, boxes[k], ball[k])
+                if yuv:
+                    self._convert_condition(rects)
+                pbo = self.pbos[2 * c + i % 2]
+                self.fbo_read.read_into(pbo, components=4, alignment=1)
+                current.append(pbo)
+                self._stage("read-back (into a pixel buffer)")
             if pending is not None:
-                yield pending.read()
-            pending = pbo
+                yield [p.read() for p in pending]
+                self._stage("pixel buffer -> bytes")
+            pending = current
         if pending is not None:
-            yield pending.read()
+            yield [p.read() for p in pending]
+
+
+class StageTimer:
+    """Wall and CPU time (this process, every thread: Mesa's rasteriser threads included)
+    per stage of the per-frame path (``vrc bench render``). The GPU is made to finish at
+    every stage (``ctx.finish``), so the stages add up to more than a normal frame, where
+    they overlap."""
+
+    def __init__(self):
+        import time
+        self._clock, self._cpu = time.perf_counter, time.process_time
+        self.totals: dict[str, tuple[float, float]] = {}     # name -> (wall s, CPU s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t, self.c = self._clock(), self._cpu()
+
+    def lap(self, name: str, ctx=None) -> None:
+        if ctx is not None:
+            ctx.finish()
+        now, cpu = self._clock(), self._cpu()
+        wall, c = self.totals.get(name, (0.0, 0.0))
+        self.totals[name] = (wall + now - self.t, c + cpu - self.c)
+        self.t, self.c = now, cpu
 
 
 def _mask(fbo, mask) -> None:
@@ -346,55 +469,87 @@ _CUBE_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
                           for z in (-0.5, 0.5)])
 
 
+def shadow_quads(casters: np.ndarray, sun) -> np.ndarray:
+    """(N, 4, 3) ground corners of the shadow quads that ``scene.SHADOW_VS`` draws for the
+    box instances ``casters`` (N, >= 12): the whole extent of every shadow's penumbra."""
+    b = np.asarray(casters, dtype=np.float64)
+    axes = np.stack([b[:, 3:6], b[:, 6:9], b[:, 9:12]], axis=1)          # (N, 3, 3)
+    lens = np.linalg.norm(axes, axis=2)                                   # (N, 3)
+    lx, ly, lz = lens[:, 0], lens[:, 1], lens[:, 2]
+    pick = np.where((lx > ly) & (lx > lz), 0, np.where((ly > lx) & (ly > lz), 1, 2))
+    ax = axes[np.arange(len(b)), pick]
+    others = np.sort(lens, axis=1)[:, :2]          # the two axes not picked when it is longest
+    r = 0.5 * np.where(pick == 2, np.maximum(lx, ly), others.max(axis=1))
+    pa, pb = b[:, 0:3] - 0.5 * ax, b[:, 0:3] + 0.5 * ax
+    sun = np.asarray(sun, dtype=np.float64)
+
+    def flat(p):
+        return p[:, :2] - sun[None, :2] * (np.maximum(p[:, 2:3], 0.0) / sun[2])
+
+    a2, b2 = flat(pa), flat(pb)
+    pen = D.SHADOW_PENUMBRA[0] + D.SHADOW_PENUMBRA[1] * np.maximum(
+        np.maximum(pa[:, 2], pb[:, 2]), 0.0)
+    m = (r + pen + 0.05)[:, None]
+    lo, hi = np.minimum(a2, b2) - m, np.maximum(a2, b2) + m
+    out = np.zeros((len(b), 4, 3))
+    out[:, 0, :2], out[:, 3, :2] = lo, hi
+    out[:, 1, 0], out[:, 1, 1] = lo[:, 0], hi[:, 1]
+    out[:, 2, 0], out[:, 2, 1] = hi[:, 0], lo[:, 1]
+    return out
+
+
 def edge_rects(viewproj: np.ndarray, boxes: np.ndarray, ball, sun, width: int, height: int,
-               max_rects: int = 6, margin: int = 3, groups=None) -> list[tuple[int, int, int, int]]:
+               max_rects: int = 6, margin: int = 3, groups=None,
+               align=(1, 1)) -> list[tuple[int, int, int, int]]:
     """Screen rectangles (x, y, w, h; framebuffer pixels) holding every box, the ball and
-    their shadows, merged into at most ``max_rects``.
+    their shadows (the whole quads their penumbrae are drawn on), merged into at most
+    ``max_rects``; ``align`` (ax, ay): their edges on multiples of ax across and ay down
+    (``width`` and ``height`` must be multiples).
 
     ``groups`` (one int per box) gathers boxes into one rectangle before merging (a player,
     a goal); default: every box on its own.
     """
     b = np.asarray(boxes, dtype=np.float64)
-    c = b[:, None, 0:3] + _CUBE_CORNERS[None, :, 0:1] * b[:, None, 3:6] \
-        + _CUBE_CORNERS[None, :, 1:2] * b[:, None, 6:9] + _CUBE_CORNERS[None, :, 2:3] * b[:, None, 9:12]
-    pts = c.reshape(-1, 3)
-    r = float(ball[3])
-    bc = np.asarray(ball[:3], dtype=np.float64)
-    ball_pts = bc + r * _CUBE_CORNERS * 2.0
-    pts = np.concatenate([pts, ball_pts])
-    # shadows: the same points flattened along the sun onto the ground
-    sh = pts.copy()
-    sh[:, 0:2] -= sun[None, 0:2] * (np.maximum(sh[:, 2:3], 0.0) / sun[2])
-    sh[:, 2] = 0.0
     n_box = len(b)
-    owner = np.concatenate([np.repeat(np.arange(n_box), 8), np.full(8, n_box)])
-    allp = np.concatenate([pts, sh])
-    owner = np.concatenate([owner, owner])
-    h = np.concatenate([allp, np.ones((len(allp), 1))], axis=1) @ viewproj.T
-    w = h[:, 3]
+    casters = np.concatenate([b[:, :12], scene.ball_box(ball)[:, :12].astype(np.float64)])
+    # every caster's 8 corners (the ball's box holds the ball), the same flattened along the
+    # sun onto the ground, and the corners of its shadow quad: (N + 1, 20, 3)
+    c = casters[:, None, 0:3] + _CUBE_CORNERS[None, :, 0:1] * casters[:, None, 3:6] \
+        + _CUBE_CORNERS[None, :, 1:2] * casters[:, None, 6:9] \
+        + _CUBE_CORNERS[None, :, 2:3] * casters[:, None, 9:12]
+    sh = c.copy()
+    sh[..., 0:2] -= sun[None, None, 0:2] * (np.maximum(sh[..., 2:3], 0.0) / sun[2])
+    sh[..., 2] = 0.0
+    allp = np.concatenate([c, sh, shadow_quads(casters, sun)], axis=1)
+    vp = np.asarray(viewproj, dtype=np.float64)
+    h = allp @ vp[:, :3].T + vp[:, 3]
+    w = h[..., 3]
+    ok = w > 1e-3
+    sw = np.where(ok, w, 1.0)
+    px = (h[..., 0] / sw + 1) * 0.5 * width
+    py = (h[..., 1] / sw + 1) * 0.5 * height
     gbox = np.arange(n_box) if groups is None else np.asarray(groups, dtype=np.int64)
     gball = int(gbox.max()) + 1 if n_box else 0
-    groups = np.concatenate([gbox, [gball]])[owner]
-    ngroups = gball + 1
-    behind = np.zeros(ngroups, bool)
-    np.logical_or.at(behind, groups, w <= 1e-3)
-    ndc = h[:, 0:2] / np.where(w > 1e-3, w, 1.0)[:, None]
-    px = (ndc[:, 0] + 1) * 0.5 * width
-    py = (ndc[:, 1] + 1) * 0.5 * height
-    x0 = np.full(ngroups, np.inf)
-    y0 = np.full(ngroups, np.inf)
-    x1 = np.full(ngroups, -np.inf)
-    y1 = np.full(ngroups, -np.inf)
-    np.minimum.at(x0, groups, px)
-    np.minimum.at(y0, groups, py)
-    np.maximum.at(x1, groups, px)
-    np.maximum.at(y1, groups, py)
+    g = np.concatenate([gbox, [gball]])
+    order = np.argsort(g, kind="stable")
+    gs = g[order]
+    starts = np.flatnonzero(np.r_[True, gs[1:] != gs[:-1]])
+
+    def per_group(ufunc, v):
+        return ufunc.reduceat(v[order], starts)
+
+    x0 = per_group(np.minimum, px.min(axis=1))
+    y0 = per_group(np.minimum, py.min(axis=1))
+    x1 = per_group(np.maximum, px.max(axis=1))
+    y1 = per_group(np.maximum, py.max(axis=1))
     # a group with a point behind the eye may cover anything: take the whole screen
+    behind = per_group(np.logical_or, ~ok.all(axis=1))
     x0[behind], y0[behind], x1[behind], y1[behind] = 0, 0, width, height
-    x0 = np.clip(np.floor(x0) - margin, 0, width)
-    y0 = np.clip(np.floor(y0) - margin, 0, height)
-    x1 = np.clip(np.ceil(x1) + margin, 0, width)
-    y1 = np.clip(np.ceil(y1) + margin, 0, height)
+    ax_, ay_ = int(align[0]), int(align[1])
+    x0 = np.clip(np.floor((np.floor(x0) - margin) / ax_) * ax_, 0, width)
+    y0 = np.clip(np.floor((np.floor(y0) - margin) / ay_) * ay_, 0, height)
+    x1 = np.clip(np.ceil((np.ceil(x1) + margin) / ax_) * ax_, 0, width)
+    y1 = np.clip(np.ceil((np.ceil(y1) + margin) / ay_) * ay_, 0, height)
     keep = (x1 > x0) & (y1 > y0)
     rects = [list(v) for v in zip(x0[keep], y0[keep], x1[keep], y1[keep])]
     rects = _merge_rects(rects, max_rects)

@@ -590,3 +590,19 @@ void main() {
     f_colour = (128.0 + 224.0 * vec4(dot(c0, k), dot(c1, k), dot(c2, k), dot(c3, k))) / 255.0;
 }
 """
+
+
+# The shared layer (ground and sky, the same for every condition of a sequence) copied into
+# the per-condition pass, colour and depth: the fragment's colour and depth are written to
+# every sample it covers, so the players are then drawn over it with a correct depth test.
+COPY_FS = """
+#version 330
+uniform sampler2D u_colour;
+uniform sampler2D u_depth;
+out vec4 f_colour;
+void main() {
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    f_colour = texelFetch(u_colour, c, 0);
+    gl_FragDepth = texelFetch(u_depth, c, 0).r;
+}
+"""

@@ -1,6 +1,7 @@
 """One clip: the job that describes it and the worker that animates, renders and encodes it.
 
-A :class:`ClipJob` is picklable: local worker processes and Dask workers receive it. Renderers
+The clips of one sequence are made by one worker together (:func:`render_clips`): the layer
+their frames share is rendered once. A :class:`ClipJob` is picklable: local worker processes and Dask workers receive it. Renderers
 and parsed logs are cached per process (one renderer at a time, so GL memory stays bounded).
 """
 from __future__ import annotations
@@ -112,47 +113,104 @@ def gl_info() -> dict:
     return describe()
 
 
-def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -> dict:
-    """Render and encode one clip into ``out_dir`` (atomically: ``.part`` then rename).
-
-    Returns the clip's record: file, hashes, frames, fps, size, duration, and the thumbnail
-    (PNG bytes of the middle frame).
-    """
+def _thumbnail(frame: bytes, output: str, width: int, height: int):
     from PIL import Image
 
     from stimuli.render.renderer import rgb, yuv420_to_rgb
-    from stimuli.video import VideoWriter, kick_track, mux_audio, write_wav
+    to_rgb = yuv420_to_rgb if output == "yuv420p" else rgb
+    img = Image.fromarray(np.ascontiguousarray(to_rgb(frame, width, height)))
+    h = max(1, round(D.THUMB_WIDTH * height / width))
+    return img.resize((D.THUMB_WIDTH, h), Image.LANCZOS)
 
-    out_dir = Path(out_dir)
-    final = out_dir / job.file
-    part = final.with_name(final.name + ".part")
+
+def shared_groups(jobs, paths) -> list[list[int]]:
+    """Indices of the jobs that can share one render pass: the same sequence, size,
+    antialiasing and fps, and the very same camera path (a camera that follows a player
+    differs with the player's animation). In the jobs' order."""
+    groups: list[list[int]] = []
+    for i, (job, path) in enumerate(zip(jobs, paths)):
+        for g in groups:
+            j = jobs[g[0]]
+            p = paths[g[0]]
+            if (job.log_path, job.start_cycle, job.cycles, job.defender_side, job.width,
+                    job.height, job.antialias, job.fps) == (
+                    j.log_path, j.start_cycle, j.cycles, j.defender_side, j.width, j.height,
+                    j.antialias, j.fps) and all(
+                    np.array_equal(getattr(path, a), getattr(p, a))
+                    for a in ("eye", "target", "fov", "up")):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def render_motion_clips(jobs, motions, goal_width: float, out_dir: Path) -> list[dict]:
+    """Render and encode the clips of one sequence into ``out_dir`` (each atomically:
+    ``.part`` then rename). Clips seen by the same camera path are rendered together: the
+    layer they share (ground, sky) once a frame, then each clip's players over it, one
+    encoder per clip. A clip's frames are the same whichever clips it is rendered with.
+
+    Returns one record per job (in order): file, hashes, frames, fps, size, duration, and the
+    thumbnail (PNG bytes of the middle frame).
+    """
     from stimuli.stimset.resample import resample_motion, resample_path
 
-    renderer = _renderer(job.width, job.height, job.antialias, goal_width)
-    path = resample_path(clip_camera(job, motion), job.fps)
-    shown = resample_motion(motion, job.fps)
-    n_frames = len(shown.time)
+    out_dir = Path(out_dir)
+    jobs = list(jobs)
+    paths = [resample_path(clip_camera(job, m), job.fps) for job, m in zip(jobs, motions)]
+    shown = [resample_motion(m, job.fps) for job, m in zip(jobs, motions)]
+    recs: list = [None] * len(jobs)
+    for group in shared_groups(jobs, paths):
+        done = _render_group([jobs[i] for i in group], [shown[i] for i in group],
+                             paths[group[0]], goal_width, out_dir)
+        for i, info in zip(group, done):
+            recs[i] = _clip_record(jobs[i], motions[i], info, out_dir)
+    return recs
+
+
+def _render_group(jobs, shown, path, goal_width: float, out_dir: Path) -> list[dict]:
+    """Frames of clips that share one camera path -> one encoder each; returns per clip the
+    writer's info, the renderer's output format and the thumbnail."""
+    from stimuli.video import VideoWriter
+
+    job0 = jobs[0]
+    renderer = _renderer(job0.width, job0.height, job0.antialias, goal_width)
+    n_frames = len(shown[0].time)
     mid = n_frames // 2
-    thumb = None
-    writer = VideoWriter(part, job.width, job.height, job.fps, pix_fmt=renderer.output,
-                         preset=job.preset, crf=job.crf, threads=job.threads)
+    thumbs: list = [None] * len(jobs)
+    writers = []
     try:
-        for k, frame in enumerate(renderer.frames(shown, path, job.defender_side)):
-            if k == mid:
-                to_rgb = yuv420_to_rgb if renderer.output == "yuv420p" else rgb
-                img = Image.fromarray(np.ascontiguousarray(to_rgb(frame, job.width, job.height)))
-                h = max(1, round(D.THUMB_WIDTH * job.height / job.width))
-                thumb = img.resize((D.THUMB_WIDTH, h), Image.LANCZOS)
-            writer.write(frame)
-        info = writer.close()
+        for job in jobs:
+            part = out_dir / job.file
+            writers.append(VideoWriter(part.with_name(part.name + ".part"), job.width,
+                                       job.height, job.fps, pix_fmt=renderer.output,
+                                       preset=job.preset, crf=job.crf, threads=job.threads))
+        for k, frames in enumerate(renderer.frames_multi(shown, path, job0.defender_side)):
+            for c, frame in enumerate(frames):
+                if k == mid:
+                    thumbs[c] = _thumbnail(frame, renderer.output, job0.width, job0.height)
+                writers[c].write(frame)
+        infos = [w.close() for w in writers]
     except BaseException:
-        writer.abort()
+        for w in writers:
+            w.abort()
         raise
-    os.replace(part, final)
+    for job, w in zip(jobs, writers):
+        os.replace(w.path, out_dir / job.file)
+    return [{**info, "frames_format": renderer.output, "thumb": t}
+            for info, t in zip(infos, thumbs)]
+
+
+def _clip_record(job: ClipJob, motion, info: dict, out_dir: Path) -> dict:
+    """The record of a finished clip (and its sound files, written here)."""
+    from stimuli.video import kick_track, mux_audio, write_wav
+
+    final = out_dir / job.file
     rec = {"file": job.file, "sequence_id": job.sequence_id, "condition": job.condition,
            "frames": info["frames"], "fps": job.fps, "width": job.width, "height": job.height,
            "duration_s": round(info["frames"] / job.fps, 6), "sha256": sha256_file(final),
-           "frames_sha256": info["frames_sha256"], "frames_format": renderer.output,
+           "frames_sha256": info["frames_sha256"], "frames_format": info["frames_format"],
            "kicks": int(len(motion.kicks)), "camera": job.camera, "gl": gl_info()}
     if job.view_span is not None:
         rec["view_span"] = float(job.view_span)
@@ -170,11 +228,27 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
             os.replace(tmp, muxed)
             rec["sound"]["video"] = f"videos/{muxed.name}"
             rec["sound"]["video_sha256"] = sha256_file(muxed)
-    if thumb is not None:
+    if info.get("thumb") is not None:
         buf = io.BytesIO()
-        thumb.save(buf, format="PNG")
+        info["thumb"].save(buf, format="PNG")
         rec["_thumb"] = buf.getvalue()
     return rec
+
+
+def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -> dict:
+    """Render and encode one clip into ``out_dir`` (see :func:`render_motion_clips`)."""
+    return render_motion_clips([job], [motion], goal_width, out_dir)[0]
+
+
+def render_clips(jobs, out_dir: str) -> list[dict]:
+    """Worker entry point (local processes): the clips of one sequence (see
+    :func:`render_motion_clips`); one record per job."""
+    jobs = list(jobs)
+    threads = jobs[0].threads if jobs else None
+    if threads and "LP_NUM_THREADS" not in os.environ:
+        os.environ["LP_NUM_THREADS"] = str(threads)
+    motions, gws = zip(*(clip_motion(job) for job in jobs))
+    return render_motion_clips(jobs, list(motions), gws[0], Path(out_dir))
 
 
 def render_clip(job: ClipJob, out_dir: str) -> dict:

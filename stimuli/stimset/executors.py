@@ -2,6 +2,8 @@
 
 Every runner takes ``todo`` (a list of ``(ClipJob, key)``) and calls ``finished(job, key, rec)``
 in this process for each clip as it completes, and ``bar.update(1)`` where a bar is given.
+Locally the clips of one sequence still to be made go to one worker together
+(:func:`sequence_units`), which renders the layer their frames share once.
 """
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from stimuli.errors import StimuliError
-from stimuli.stimset.clip import clip_motion, render_clip, render_clip_remote
+from stimuli.stimset.clip import clip_motion, render_clip_remote, render_clips
 
 
 def default_jobs() -> int:
@@ -28,12 +30,29 @@ def default_jobs() -> int:
     return n if n <= 4 else n // 2
 
 
-def run_serial(todo, out: Path, finished, bar=None) -> None:
-    """Render the clips one after the other in this process."""
+def sequence_units(todo) -> list[list]:
+    """``todo`` gathered by sequence (log and first cycle), in the order of first appearance:
+    one unit of work per sequence, its ``(job, key)`` pairs in their order."""
+    units: dict = {}
     for job, key in todo:
-        finished(job, key, render_clip(job, str(out)))
-        if bar:
-            bar.update(1)
+        units.setdefault((job.log_path, job.sequence_id, job.start_cycle), []).append((job, key))
+    return list(units.values())
+
+
+def unit_name(unit) -> str:
+    """The clips of a unit, for messages: ``s01_none (with s01_run, s01_kick)``."""
+    names = [job.name for job, _ in unit]
+    return names[0] + (f" (with {', '.join(names[1:])})" if len(names) > 1 else "")
+
+
+def run_serial(todo, out: Path, finished, bar=None) -> None:
+    """Render the clips in this process, a sequence at a time."""
+    for unit in sequence_units(todo):
+        recs = render_clips([job for job, _ in unit], str(out))
+        for (job, key), rec in zip(unit, recs):
+            finished(job, key, rec)
+            if bar:
+                bar.update(1)
 
 
 #: New pools started after a worker process died (a crash in native code - Mesa/EGL, ffmpeg -
@@ -57,19 +76,23 @@ def _pool_round(pending, out: Path, finished, jobs: int, bar) -> list:
     left = list(pending)
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
     futs: dict = {}
-    try:
-        for job, key in pending:
-            futs[pool.submit(render_clip, job, str(out))] = (job, key)
-        for fut in as_completed(futs):
-            job, key = futs[fut]
-            try:
-                rec = fut.result()
-            except BrokenProcessPool:
-                break
+
+    def done(unit, recs) -> None:
+        for (job, key), rec in zip(unit, recs):
             finished(job, key, rec)
             left.remove((job, key))
             if bar:
                 bar.update(1)
+
+    try:
+        for unit in sequence_units(pending):
+            futs[pool.submit(render_clips, [job for job, _ in unit], str(out))] = unit
+        for fut in as_completed(futs):
+            try:
+                recs = fut.result()
+            except BrokenProcessPool:
+                break
+            done(futs[fut], recs)
     except BrokenProcessPool:           # it broke while jobs were still being submitted
         pass
     except BaseException:
@@ -79,23 +102,21 @@ def _pool_round(pending, out: Path, finished, jobs: int, bar) -> list:
         raise
     pool.shutdown(wait=True, cancel_futures=True)
     # clips that finished just before the break are kept too
-    for fut, (job, key) in futs.items():
-        if (job, key) in left and fut.done() and not fut.cancelled() and fut.exception() is None:
-            finished(job, key, fut.result())
-            left.remove((job, key))
-            if bar:
-                bar.update(1)
+    for fut, unit in futs.items():
+        if unit[0] in left and fut.done() and not fut.cancelled() and fut.exception() is None:
+            done(unit, fut.result())
     return left
 
 
 def run_pool(todo, out: Path, finished, jobs: int, bar=None, *,
              restarts: int = POOL_RESTARTS, clip_kills: int = CLIP_KILLS) -> None:
-    """Render the clips in ``jobs`` local worker processes (spawn: no inherited GL state).
+    """Render the clips in ``jobs`` local worker processes (spawn: no inherited GL state),
+    the clips of one sequence together in one worker.
 
     A worker that dies (a rare crash in native code, or a kill) breaks its pool: the finished
     clips are kept and a new pool renders the unfinished ones, up to ``restarts`` times; then
-    one job at a time, where the clip in flight is known. Only a clip that kills its worker
-    ``clip_kills`` times stops the build, with one line naming it.
+    one job at a time, where the sequence in flight is known. Only a sequence whose clips
+    kill their worker ``clip_kills`` times stops the build, with one line naming them.
     """
     total = len(todo)
     left = list(todo)
@@ -114,17 +135,19 @@ def run_pool(todo, out: Path, finished, jobs: int, bar=None, *,
         left = _pool_round(left, out, finished, 1, bar)
         if not left:
             break
-        job = left[0][0]          # one worker takes the jobs in order: this one was running
-        kills[job.name] = kills.get(job.name, 0) + 1
-        if kills[job.name] >= clip_kills:
+        # one worker takes the sequences in order: the first one left was running
+        unit = sequence_units(left)[0]
+        job, name = unit[0][0], unit_name(unit)
+        kills[name] = kills.get(name, 0) + 1
+        if kills[name] >= clip_kills:
             raise StimuliError(
-                f"clip {job.name} ({job.log}, cycles {job.start_cycle}-"
-                f"{job.start_cycle + job.cycles}): its render worker process died "
-                f"{kills[job.name]} times (a crash in native code - OpenGL/EGL, ffmpeg - or a "
+                f"clip {name} ({job.log}, cycles "
+                f"{job.start_cycle}-{job.start_cycle + job.cycles}): its render worker process "
+                f"died {kills[name]} times (a crash in native code - OpenGL/EGL, ffmpeg - or a "
                 f"kill); the "
                 f"{total - len(left)} finished clips are kept, run the same command again to "
                 f"retry the rest")
-        _say(bar, f"vrc: warning: the render worker process died while rendering {job.name}; "
+        _say(bar, f"vrc: warning: the render worker process died while rendering {name}; "
                   f"trying it again ({total - len(left)} of {total} clips done)")
 
 
