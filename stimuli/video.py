@@ -16,6 +16,7 @@ import hashlib
 import queue
 import subprocess
 import threading
+import time
 import wave
 from pathlib import Path
 
@@ -62,6 +63,8 @@ class VideoWriter:
     ----------
     frames : number of frames written.
     frames_sha256 : hex SHA-256 over the raw frames in order (after :meth:`close`).
+    hash_cpu_s, pipe_cpu_s : CPU seconds the writer thread spent hashing and writing to the
+        pipe (for ``vrc bench render``).
     """
 
     def __init__(self, path, width: int, height: int, fps: int = D.FPS, *, pix_fmt: str = "rgba",
@@ -77,6 +80,7 @@ class VideoWriter:
         self.pix_fmt = pix_fmt
         self.bytes_per_frame = int(self.width * self.height * FRAME_BYTES[pix_fmt])
         self.frames = 0
+        self.hash_cpu_s = self.pipe_cpu_s = 0.0    # CPU of the writer thread (benchmarks)
         self._hash = hashlib.sha256()
         self.frames_sha256 = None
         cmd = [ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-y",
@@ -110,6 +114,7 @@ class VideoWriter:
         self._closed = False
 
     def _pump(self) -> None:
+        clock = time.thread_time
         while True:
             frame = self._queue.get()
             if frame is None:
@@ -117,8 +122,12 @@ class VideoWriter:
             if self._fail is not None:
                 continue
             try:
+                t0 = clock()
                 self._hash.update(frame)
+                t1 = clock()
                 self._proc.stdin.write(frame)
+                self.hash_cpu_s += t1 - t0
+                self.pipe_cpu_s += clock() - t1
             except BaseException as exc:   # broken pipe: ffmpeg died (reported by close)
                 self._fail = exc
 

@@ -149,8 +149,8 @@ class Renderer:
                                     (self.inst, "3f 3f 3f 3f 12x/i", *names[:4])])
             for prog in (self.p_shadow, self.p_shadow_apply))
         self.vao_ball = ctx.vertex_array(self.p_ball, [(sphere, "3f 3f", "in_pos", "in_normal")])
-        self.vao_ground = ctx.vertex_array(
-            self.p_ground, [(ctx.buffer(scene.ground_quad().tobytes()), "3f", "in_pos")])
+        ground_buf = ctx.buffer(scene.ground_quad().tobytes())
+        self.vao_ground = ctx.vertex_array(self.p_ground, [(ground_buf, "3f", "in_pos")])
         nets = scene.net_quads(self.goal_width)
         self.vao_net = ctx.vertex_array(self.p_net, [(ctx.buffer(nets.tobytes()), "3f 2f",
                                                       "in_pos", "in_uv")])
@@ -158,19 +158,21 @@ class Renderer:
         self.vao_resolve = ctx.vertex_array(self.p_resolve, [])
         # (the resolve pass only runs inside the antialiased rectangles)
 
-        # render targets: the shared layer (ground and sky; colour and depth, sampled by the
+        # render targets: the shared layer (ground and sky; its colour is sampled by the
         # per-condition passes), the main image (read back) and the multisampled one for the
         # rectangles that hold the players, goals, ball and shadows
         size = (width, height)
         self.shared_tex = ctx.texture(size, 4)
-        self.shared_depth = ctx.depth_texture(size)
-        self.shared_depth.compare_func = ""          # plain depth values, no comparison
         self.fbo_shared = ctx.framebuffer(color_attachments=[self.shared_tex],
-                                          depth_attachment=self.shared_depth)
-        self.p_copy = ctx.program(vertex_shader=scene.RESOLVE_VS, fragment_shader=scene.COPY_FS)
+                                          depth_attachment=ctx.depth_renderbuffer(size))
+        self.p_copy = ctx.program(vertex_shader=scene.COPY_VS, fragment_shader=scene.COPY_FS)
         self.p_copy["u_colour"].value = 0
-        self.p_copy["u_depth"].value = 1
         self.vao_copy = ctx.vertex_array(self.p_copy, [])
+        self.p_copy_ground = ctx.program(vertex_shader=scene.GROUND_VS,
+                                         fragment_shader=scene.COPY_FS)
+        self.p_copy_ground["u_colour"].value = 0
+        self.vao_copy_ground = ctx.vertex_array(self.p_copy_ground,
+                                                [(ground_buf, "3f", "in_pos")])
         self.main_tex = ctx.texture(size, 4)
         self.fbo_main = ctx.framebuffer(color_attachments=[self.main_tex],
                                         depth_attachment=ctx.depth_renderbuffer(size))
@@ -197,7 +199,7 @@ class Renderer:
             self.fbo_read = self.fbo_main
             self.frame_bytes = width * height * 4
         self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
-        self.max_rects = 6         # more passes cost more than the area they save
+        self.max_rects = 16        # (the objects are drawn once, whatever the count)
         self.boxes_per_player = 15
         self.last_rects: list = []
         self.timer = None          # a StageTimer: per-stage times (vrc bench render)
@@ -241,9 +243,9 @@ class Renderer:
         ctx.disable(ctx.DEPTH_TEST)
         self._stage("shared layer (ground, sky)")
 
-    def _draw_objects(self, fbo, vp: bytes, n: int, ball4) -> None:
-        """The draws of one condition over the shared layer (copied into ``fbo``): shadows,
-        boxes (players and goals), the ball, the nets."""
+    def _draw_objects(self, vp: bytes, n: int, ball4) -> None:
+        """The draws of one condition over the shared layer (copied into the bound
+        framebuffer): shadows, boxes (players and goals), the ball, the nets."""
         import moderngl
 
         ctx = self.ctx
@@ -253,13 +255,13 @@ class Renderer:
         # alpha back to 0, so that an overlapping quad finds nothing left to darken). Only
         # the shadows' pixels are blended, never the whole ground. The sky (alpha 1) is never
         # under a shadow: the quads lie on the ground.
+        # (MAX leaves the colour as it is: the shadows' colour is 0; no colour mask, whose
+        # change would bind the framebuffer again)
         ctx.disable(ctx.DEPTH_TEST)
         ctx.enable(ctx.BLEND)
         ctx.blend_equation = moderngl.MAX
-        _mask(fbo, (False, False, False, True))
         self.p_shadow["u_viewproj"].write(vp)
         self.vao_shadow.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n + 1)
-        _mask(fbo, (True, True, True, True))
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.blend_func = moderngl.ZERO, moderngl.ONE_MINUS_DST_ALPHA, moderngl.ZERO, moderngl.ZERO
         self.p_shadow_apply["u_viewproj"].write(vp)
@@ -309,17 +311,21 @@ class Renderer:
         ctx = self.ctx
         self.fbo_ms.use()
         self.shared_tex.use(0)
-        self.shared_depth.use(1)
         ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "1"                     # always: the copy writes every depth
+        self.p_copy_ground["u_viewproj"].write(vp)
+        # (no framebuffer is bound again until the rectangles are done: on llvmpipe every
+        # binding after a draw submits the multisampled image's scene, about 1 ms each)
         for rect in rects:
             self.fbo_ms.scissor = rect
+            ctx.depth_func = "1"                 # always: colour, and depth 1 (the sky's)
             self.vao_copy.render(vertices=3)
+            ctx.depth_func = "<="
+            self.vao_copy_ground.render()        # the same colour, the ground's depth
         self.fbo_ms.scissor = None
         self._stage("shared layer into the rectangles")
         # every object lies inside the rectangles: one pass draws them all (no scissor;
         # the image outside the rectangles is never read)
-        self._draw_objects(self.fbo_ms, vp, n, ball4)
+        self._draw_objects(vp, n, ball4)
         self._stage("players, goals, ball, shadows (multisampled rectangles)")
         self.fbo_main.use()
         self.ms_tex.use(0)
@@ -456,13 +462,6 @@ class StageTimer:
         wall, c = self.totals.get(name, (0.0, 0.0))
         self.totals[name] = (wall + now - self.t, c + cpu - self.c)
         self.t, self.c = now, cpu
-
-
-def _mask(fbo, mask) -> None:
-    """Set a framebuffer's colour mask for the draws that follow (moderngl applies a
-    framebuffer's mask to the GL state when it is bound: bind it again)."""
-    fbo.color_mask = mask
-    fbo.use()
 
 
 _CUBE_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)

@@ -593,16 +593,19 @@ void main() {
 
 
 # The shared layer (ground and sky, the same for every condition of a sequence) copied into
-# the per-condition pass, colour and depth: the fragment's colour and depth are written to
-# every sample it covers, so the players are then drawn over it with a correct depth test.
+# the per-condition pass: its colour on a triangle at the far plane (depth 1, the sky's), then
+# again on the ground quad (GROUND_VS, COPY_FS), which gives every sample the ground's exact
+# depth; the players are then drawn over it with a correct depth test.
+COPY_VS = """
+#version 330
+void main() {
+    vec2 p = vec2((gl_VertexID == 1) ? 3.0 : -1.0, (gl_VertexID == 2) ? 3.0 : -1.0);
+    gl_Position = vec4(p, 1.0, 1.0);
+}
+"""
 COPY_FS = """
 #version 330
 uniform sampler2D u_colour;
-uniform sampler2D u_depth;
 out vec4 f_colour;
-void main() {
-    ivec2 c = ivec2(gl_FragCoord.xy);
-    f_colour = texelFetch(u_colour, c, 0);
-    gl_FragDepth = texelFetch(u_depth, c, 0).r;
-}
+void main() { f_colour = texelFetch(u_colour, ivec2(gl_FragCoord.xy), 0); }
 """

@@ -7,12 +7,17 @@ HELP = "time rendering and end-to-end clip making (render + read back + H.264 en
 DESCRIPTION = """\
 Animates the first selected sequence of a log (real pipeline: reader, selector, animation),
 then times (1) rendering alone (frames read back and dropped) and (2) end to end: rendering,
-read-back and libx264 encoding into an MP4, as a build does. With --jobs N, N clips are made
-at once by N processes (the aggregate frames/s is what a build with --jobs N gets). Prints
-frames/s, CPU time per frame and peak memory. The target on a 2-core machine with Mesa's
-llvmpipe: >= 40 frames/s end to end at 1280x720 with antialiasing."""
+read-back and libx264 encoding into MP4s, as a build does: the --conditions of one sequence
+rendered together (the ground and sky once a frame, each condition's players over them), one
+encoder per clip. With --jobs N, N sequences are made at once by N processes (the aggregate
+frames/s is what a build with --jobs N gets). Prints frames/s (clip frames), CPU time per
+frame, peak memory, and a per-stage breakdown of the per-frame path in ms per clip frame
+(CPU of the render process with its rasteriser threads, and wall; the GPU is made to finish
+at every stage, which a normal frame does not do). The target on a 2-core machine with
+Mesa's llvmpipe: >= 90 frames/s end to end at 1280x720 with antialiasing (a 48-clip set)."""
 
-TARGET_FPS = 40.0
+TARGET_FPS = 90.0
+CONDITIONS = ("both", "none", "run", "kick")
 
 
 def add_arguments(parser) -> None:
@@ -32,6 +37,11 @@ def add_arguments(parser) -> None:
                         help="frames handed to the encoder: I420 converted on the GPU, or "
                              "RGBA converted by ffmpeg (auto: yuv420p where the size allows, "
                              "as a build does)")
+    parser.add_argument("--conditions", type=int, default=4, choices=[1, 2, 3, 4],
+                        help="conditions of the sequence rendered together (default 4, as a "
+                             "build of the paper's study; 1: one clip alone)")
+    parser.add_argument("--no-stages", action="store_true",
+                        help="skip the per-stage breakdown")
     parser.add_argument("--skip-render-only", action="store_true",
                         help="only time the end-to-end pipeline")
     parser.add_argument("--compare", metavar="DIR",
@@ -41,47 +51,73 @@ def add_arguments(parser) -> None:
 
 
 def _clip(args_tuple):
-    """One end-to-end clip in a worker process: returns (frames, wall s, cpu s, rss MB)."""
+    """One end-to-end sequence in a worker process: returns (clip frames, wall s, cpu s,
+    rss MB, encoder rss MB, stage totals, writer-thread CPU s (hash, pipe), ffmpeg CPU s)."""
     import os
     import resource
     import tempfile
     import time
     from pathlib import Path
 
-    log, start, cycles, cond, w, h, aa, preset, camera, mode, output, jobs = args_tuple
+    log, start, cycles, conds, w, h, aa, preset, camera, mode, output, jobs = args_tuple
     if jobs > 1 and "LP_NUM_THREADS" not in os.environ:      # as a build with --jobs does
         os.environ["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
     from stimuli.animation import animate
     from stimuli.rcg import read_game
-    from stimuli.render.renderer import Renderer, yuv_ok
+    from stimuli.render.renderer import Renderer, StageTimer, yuv_ok
     from stimuli.video import VideoWriter
 
     game = read_game(log)
-    motion = animate(game, start, cycles, condition=cond)
+    motions = [animate(game, start, cycles, condition=c) for c in conds]
     r = Renderer(w, h, antialias=aa, goal_width=game.goal_width,
                  output=("yuv420p" if yuv_ok(w, h) else "rgba") if output == "auto" else output)
-    list(r.frames(motion, camera, "l", frames=range(2)))      # warm up (shader compilation)
+    list(r.frames(motions[0], camera, "l", frames=range(2)))   # warm up (shader compilation)
     c0 = os.times()
     t0 = time.perf_counter()
     n = 0
-    if mode == "render":
-        for _ in r.frames(motion, camera, "l"):
-            n += 1
+    stages, hash_s, pipe_s = {}, 0.0, 0.0
+    if mode in ("render", "stages"):
+        if mode == "stages":
+            r.timer = StageTimer()
+        for frames in r.frames_multi(motions, camera, "l"):
+            n += len(frames)
+        stages = r.timer.totals if r.timer else {}
     else:
         with tempfile.TemporaryDirectory() as tmp:
             threads = max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
-            with VideoWriter(Path(tmp) / "bench.mp4", w, h, pix_fmt=r.output,
-                             preset=preset, threads=threads) as vw:
-                for fr in r.frames(motion, camera, "l"):
-                    vw.write(fr)
-                    n += 1
+            writers = [VideoWriter(Path(tmp) / f"bench_{c}.mp4", w, h, pix_fmt=r.output,
+                                   preset=preset, threads=threads) for c in conds]
+            try:
+                for frames in r.frames_multi(motions, camera, "l"):
+                    for vw, fr in zip(writers, frames):
+                        vw.write(fr)
+                        n += 1
+                for vw in writers:
+                    vw.close()
+            except BaseException:
+                for vw in writers:
+                    vw.abort()
+                raise
+            hash_s = sum(vw.hash_cpu_s for vw in writers)
+            pipe_s = sum(vw.pipe_cpu_s for vw in writers)
     wall = time.perf_counter() - t0
     c1 = os.times()
-    cpu = (c1.user - c0.user) + (c1.system - c0.system) + (c1.children_user - c0.children_user) \
-        + (c1.children_system - c0.children_system)
+    child = (c1.children_user - c0.children_user) + (c1.children_system - c0.children_system)
+    cpu = (c1.user - c0.user) + (c1.system - c0.system) + child
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     rss_c = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return n, wall, cpu, rss, rss_c
+    return n, wall, cpu, rss, rss_c, stages, (hash_s, pipe_s), child
+
+
+def _print_stages(stages: dict, frames: int, conds: int) -> None:
+    print(f"per-stage breakdown, ms per clip frame ({conds} condition(s) sharing a frame; "
+          "CPU of the render process with its rasteriser threads [wall]):")
+    for name, (wall, cpu) in stages.items():
+        print(f"  {name:58s} {1000 * cpu / frames:6.2f} [{1000 * wall / frames:6.2f}]")
+    tw = sum(v[0] for v in stages.values())
+    tc = sum(v[1] for v in stages.values())
+    print(f"  {'all stages (GPU finished at each)':58s} {1000 * tc / frames:6.2f} "
+          f"[{1000 * tw / frames:6.2f}]")
 
 
 def run(args) -> int:
@@ -148,9 +184,10 @@ def run(args) -> int:
     animate(game, start, cycles, condition="both")
     print(f"animation: {time.perf_counter() - t0:.3f} s for {args.frames} frames")
 
-    conds = ["both", "none", "run", "kick"]
+    conds = list(CONDITIONS[:args.conditions])
     runs = ([] if args.skip_render_only else [("render", 1)]) + \
-        [("end-to-end", n) for n in job_counts]
+        [("end-to-end", n) for n in job_counts] + \
+        ([] if args.no_stages else [("stages", 1)])
     ctx = mp.get_context("spawn")
     try:
         load = "load average %.2f %.2f %.2f" % os.getloadavg()
@@ -159,11 +196,14 @@ def run(args) -> int:
     print(f"machine: {load} (other processes slow the wall-clock figures down; the CPU "
           "figure is per frame, all processes of the pipeline together)")
     for mode, jobs in runs:
-        tasks = [(log, start, cycles, conds[i % 4], w, h, args.antialias, args.preset,
-                  args.camera, "render" if mode == "render" else "encode", args.output,
+        tasks = [(log, start, cycles, conds, w, h, args.antialias, args.preset,
+                  args.camera, "encode" if mode == "end-to-end" else mode, args.output,
                   jobs) for i in range(jobs)]
         with ctx.Pool(jobs) as pool:
             res = pool.map(_clip, tasks)
+        if mode == "stages":
+            _print_stages(res[0][5], res[0][0], len(conds))
+            continue
         total_wall = max(r[1] for r in res)
         frames = sum(r[0] for r in res)
         fps = frames / total_wall
@@ -174,6 +214,12 @@ def run(args) -> int:
               f"{total_wall:.2f} s), CPU {cpu_ms:.1f} ms/frame, peak memory {rss:.0f} MB "
               f"(encoder {rss_c:.0f} MB)")
         if mode == "end-to-end":
+            hash_ms = 1000 * sum(r[6][0] for r in res) / frames
+            pipe_ms = 1000 * sum(r[6][1] for r in res) / frames
+            enc_ms = 1000 * sum(r[7] for r in res) / frames
+            print(f"  encoder, CPU ms per frame: ffmpeg (libx264, {args.preset}) {enc_ms:.2f}, "
+                  f"frame hash (SHA-256) {hash_ms:.2f}, pipe write {pipe_ms:.2f}; rendering "
+                  f"and the rest {cpu_ms - enc_ms - hash_ms - pipe_ms:.2f}")
             ok = fps >= TARGET_FPS
             ncpu = os.cpu_count() or 1
             print(f"  target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
