@@ -44,6 +44,16 @@ def ffmpeg_version() -> str:
     return out.stdout.split("\n", 1)[0].replace("ffmpeg version ", "").split(" ")[0]
 
 
+def _widen_pipe(pipe, size: int = 1 << 20) -> None:
+    """Make the pipe to ffmpeg hold a whole frame or most of one (Linux: F_SETPIPE_SZ, up to
+    /proc/sys/fs/pipe-max-size): a 64 KiB pipe wakes both processes 20 times a 720p frame."""
+    try:
+        import fcntl
+        fcntl.fcntl(pipe.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), size)
+    except (ImportError, OSError, ValueError):
+        pass             # another system, or a lower limit: the default pipe works as well
+
+
 class VideoWriter:
     """Encode frames to an MP4 file as they come.
 
@@ -103,6 +113,7 @@ class VideoWriter:
             raise StimuliError(f"{self.path.parent}: cannot create the folder ({exc.strerror})") from exc
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.PIPE)
+        _widen_pipe(self._proc.stdin)
         self._err: list[bytes] = []
         self._errt = threading.Thread(target=lambda: self._err.append(self._proc.stderr.read()),
                                       daemon=True)

@@ -343,3 +343,134 @@ def test_absent_players_have_no_boxes():
     b = len(m.segment_names)
     size = np.abs(boxes[..., 3:12]).sum(-1).reshape(m.n_frames, m.n_players, b)
     assert (size[2:, 1] == 0).all() and (size[:2, 1] > 0).all() and (size[:, 0] > 0).all()
+
+
+# -- the shared layer: conditions rendered together --------------------------------------
+REFERENCE = ROOT / "tests" / "fixtures" / "render_reference"
+
+
+def _reference_jobs():
+    import json
+
+    from stimuli.stimset.clip import ClipJob
+    ref = json.loads((REFERENCE / "reference.json").read_text())
+    s = dict(ref["settings"])
+    log = ROOT / "data" / "logs" / s["log"]
+    return [ClipJob(log_path=str(log), condition=c, **s) for c in ref["clips"]], ref
+
+
+def _render_reference_set(out_dir):
+    """The reference clips' four conditions made as a build makes them: one job, the shared
+    layer drawn once a frame; returns the records."""
+    from stimuli.stimset.clip import render_clips
+    jobs, _ = _reference_jobs()
+    return render_clips(jobs, str(out_dir))
+
+
+def _decoded(path):
+    """Every frame of a clip as its decoded Y, U and V planes (what the encoder was given)."""
+    import av
+    with av.open(str(path)) as box:
+        return [[np.asarray(p) for p in _planes(f)] for f in box.decode(video=0)]
+
+
+def _planes(frame):
+    a = frame.to_ndarray(format="yuv420p")          # (H * 3 / 2, W): Y, then U and V
+    h, w = frame.height, frame.width
+    return a[:h], a[h:h + h // 4].reshape(h // 2, w // 2), a[h + h // 4:].reshape(h // 2, w // 2)
+
+
+def plane_ssim(old, new) -> float:
+    """The lowest SSIM of the three planes of a decoded frame (scikit-image)."""
+    from skimage.metrics import structural_similarity
+    return min(structural_similarity(a, b, data_range=255) for a, b in zip(old, new))
+
+
+@pytest.mark.gl
+def test_frames_match_the_reference_renderer(child, tmp_path):
+    """Every decoded frame of the paper's study (1280x720, msaa4, corner camera; the four
+    conditions of a sequence rendered together) against the clips of the renderer before the
+    shared layer (tests/fixtures/render_reference, made by bench/make_render_reference.py
+    from commit 55ad563): SSIM >= 0.995 (scikit-image) in each of the Y, U and V planes."""
+    recs = child(_render_reference_set, tmp_path)
+    _, ref = _reference_jobs()
+    worst = {}
+    for rec in recs:
+        cond = rec["condition"]
+        new = _decoded(tmp_path / rec["file"])
+        old = _decoded(REFERENCE / ref["clips"][cond]["file"])
+        assert len(new) == len(old) == ref["clips"][cond]["frames"] == 40
+        worst[cond] = min(plane_ssim(a, b) for a, b in zip(old, new))
+    assert set(worst) == {"none", "run", "kick", "both"}
+    assert min(worst.values()) >= 0.995, worst
+
+
+def _shared_vs_alone():
+    """Frames of three conditions rendered together, and of each rendered alone."""
+    from stimuli.render.renderer import Renderer
+    motions = [_motion(cycles=20, condition=c) for c in ("none", "both", "kick")]
+    r = Renderer(320, 180, output="yuv420p")
+    path = cam.camera_path("corner", motions[0], "l", r.aspect)
+    together = [[hashlib.sha256(f).hexdigest() for f in frs]
+                for frs in r.frames_multi(motions, path, "l")]
+    alone = []
+    for m in motions:
+        r2 = Renderer(320, 180, output="yuv420p")
+        alone.append([hashlib.sha256(f).hexdigest() for f in r2.frames(m, path, "l")])
+    rgba = Renderer(320, 180, output="rgba")
+    rgba_frames = [list(frs) for frs in rgba.frames_multi(motions, path, "l", frames=[10])][0]
+    return together, alone, [hashlib.sha256(f).hexdigest() for f in rgba_frames]
+
+
+@pytest.mark.gl
+def test_a_condition_rendered_with_others_is_byte_identical_to_it_alone(child):
+    # what makes a resumed build (some conditions of a sequence left to do) byte-identical
+    together, alone, rgba = child(_shared_vs_alone)
+    assert len(together) == 40 and all(len(fr) == 3 for fr in together)
+    for c in range(3):
+        assert [fr[c] for fr in together] == alone[c]
+    assert together[10][0] != together[10][1]          # the conditions differ
+    assert len(set(rgba)) == 3
+
+
+def test_conditions_share_a_pass_only_with_the_same_camera_path():
+    from stimuli.stimset.clip import ClipJob, shared_groups
+    base = dict(log_path="x.rcg", log="x.rcg", sequence_id="s01", start_cycle=10, cycles=20,
+                defender_side="l", width=320, height=180, camera="corner", antialias="msaa4",
+                preset="superfast", crf=18, sound=False, mux_sound=False)
+    jobs = [ClipJob(condition=c, **base) for c in ("none", "run")] + [
+        ClipJob(condition="kick", **{**base, "camera": "player:l2"}),
+        ClipJob(condition="both", **{**base, "fps": 30})]
+    f = 4
+    same = cam.CameraPath("corner", np.zeros((f, 3)), np.ones((f, 3)), np.full(f, 30.0))
+    other = cam.CameraPath("player:l2", np.full((f, 3), 2.0), np.ones((f, 3)), np.full(f, 30.0))
+    assert shared_groups(jobs, [same, same, other, same]) == [[0, 1], [2], [3]]
+    # a camera that follows a player differs with the player's animation: nothing shared
+    moved = cam.CameraPath("corner", np.zeros((f, 3)) + 1e-9, np.ones((f, 3)), np.full(f, 30.0))
+    assert shared_groups(jobs[:2], [same, moved]) == [[0], [1]]
+
+
+def test_rectangles_hold_every_shadow_quad_and_keep_the_i420_alignment():
+    from stimuli.render.renderer import FLIP_Y, clip_geometry, edge_rects, shadow_quads
+    m = _motion(cycles=4)
+    boxes, ball = clip_geometry(m, "l")
+    statics = scene.goal_boxes(D.GOAL_WIDTH)
+    path = cam.camera_path("corner", m, "l", 16 / 9)
+    sun = np.asarray(D.SUN_DIRECTION) / np.linalg.norm(D.SUN_DIRECTION)
+    W, H = 1280, 720
+    for k in (0, 5):
+        vp = FLIP_Y @ cam.view_projection(path, k, 16 / 9)
+        allb = np.concatenate([statics, boxes[k]])
+        rects = edge_rects(vp, allb, ball[k], sun, W, H, 16, align=(8, 4))
+        assert rects and len(rects) <= 16
+        assert all(x % 8 == 0 and y % 4 == 0 and w % 8 == 0 and h % 4 == 0
+                   for x, y, w, h in rects)
+        quads = shadow_quads(np.concatenate([allb, scene.ball_box(ball[k])]), sun)
+        hq = np.concatenate([quads.reshape(-1, 3), np.ones((quads.size // 3, 1))], 1) @ vp.T
+        px = (hq[:, 0] / hq[:, 3] + 1) * W / 2
+        py = (hq[:, 1] / hq[:, 3] + 1) * H / 2
+        on = (px >= 0) & (px < W) & (py >= 0) & (py < H) & (hq[:, 3] > 0)
+        inside = np.zeros(len(px), bool)
+        for x, y, w, h in rects:
+            inside |= (px >= x) & (px <= x + w) & (py >= y) & (py <= y + h)
+        assert inside[on].all()
