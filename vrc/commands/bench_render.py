@@ -148,8 +148,11 @@ def run(args) -> int:
         args.compare = None
         rc = run(args)
         print(f"== compare: {other}", flush=True)
-        env = dict(os.environ, PYTHONPATH=str(other))
-        sub = subprocess.run([sys.executable, "-m", "vrc"] + argv, env=env, check=False)
+        # the other checkout's packages first on the path (``-m vrc`` would put the current
+        # folder first, which is usually this checkout)
+        code = ("import runpy, sys; sys.path.insert(0, sys.argv[1]); sys.argv = ['vrc'] + "
+                "sys.argv[2:]; runpy.run_module('vrc', run_name='__main__')")
+        sub = subprocess.run([sys.executable, "-c", code, str(other)] + argv, check=False)
         return rc or sub.returncode
     w, h = parse_resolution(args.resolution)
     if args.frames < 2 or args.frames % 2:
