@@ -31,8 +31,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--preset", default=D.VIDEO_PRESET, help="libx264 preset")
     parser.add_argument("--camera", default=D.CAMERA)
     parser.add_argument("--jobs", default="1,2", metavar="N[,N...]",
-                        help="clips made at once (processes), one end-to-end run per value "
-                             "(default 1,2; a build makes one clip at a time on up to 7 cores)")
+                        help="sequences made at once (processes, each its --conditions), one "
+                             "end-to-end run per value (default 1,2)")
     parser.add_argument("--output", default="auto", choices=["auto", "yuv420p", "rgba"],
                         help="frames handed to the encoder: I420 converted on the GPU, or "
                              "RGBA converted by ffmpeg (auto: yuv420p where the size allows, "
