@@ -4,7 +4,8 @@ Run it with the renderer whose frames are the reference (the one before the shar
 renderer, commit 55ad563 of main) first on the path, e.g. from a copy of that commit:
 
     git archive 55ad563 stimuli vrc | tar -x -C /tmp/ref
-    PYTHONPATH=/tmp/ref python bench/make_render_reference.py tests/fixtures/render_reference
+    PYTHONPATH=/tmp/ref python bench/make_render_reference.py tests/fixtures/render_reference \
+        "stimuli/ of commit 55ad563"
 
 It writes one short clip per condition of the paper's study (1280x720, 20 frames/s, the corner
 camera, the first selected sequence of data/logs/g01_*.rcg.gz) and ``reference.json`` with the
@@ -20,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CYCLES = 20
 
 
-def main(out: str) -> None:
+def main(out: str, made_with: str | None = None) -> None:
     from stimuli.attacks import select_sequences
     from stimuli.rcg import read_game
     from stimuli.stimset.clip import ClipJob, clip_motion, render_motion_clip
@@ -42,9 +43,10 @@ def main(out: str) -> None:
     (out_dir / "videos").rmdir()
     import stimuli
     (out_dir / "reference.json").write_text(json.dumps(
-        {"settings": settings, "clips": clips, "made_with": str(Path(stimuli.__file__).parent)},
+        {"settings": settings, "clips": clips,
+         "made_with": made_with or str(Path(stimuli.__file__).parent)},
         indent=1) + "\n")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])
