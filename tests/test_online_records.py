@@ -40,13 +40,26 @@ def server(site, tmp_path):
     srv.server_close()
 
 
-def _post(srv, kind, body, raw=None, headers=None):
+SECRETS: dict[tuple[str, str], str] = {}        # (data folder, participant) -> the session's secret
+
+
+def _post(srv, kind, body, raw=None, headers=None, secret=True):
+    """A post as the page sends it: with the session's secret (from its first session post)
+    unless ``secret`` is False or another secret (str); answers without ``secret``."""
     conn = http.client.HTTPConnection(*srv.server_address[:2], timeout=10)
     data = raw if raw is not None else json.dumps(body).encode()
-    conn.request("POST", f"/api/{kind}", body=data, headers=headers or {"Content-Type": "application/json"})
+    headers = dict(headers or {"Content-Type": "application/json"})
+    key = (str(srv.sink.data_dir), (body or {}).get("participant") if isinstance(body, dict) else None)
+    if isinstance(secret, str):
+        headers[defaults.SECRET_HEADER] = secret
+    elif secret and key in SECRETS:
+        headers[defaults.SECRET_HEADER] = SECRETS[key]
+    conn.request("POST", f"/api/{kind}", body=data, headers=headers)
     res = conn.getresponse()
     out = json.loads(res.read() or b"{}")
     conn.close()
+    if "secret" in out:
+        SECRETS[key] = out.pop("secret")
     return res.status, out
 
 
@@ -127,7 +140,8 @@ def test_trials_are_written_in_the_lab_format_and_never_overwritten(server):
 def test_bad_participant_ids_are_refused(server, pid):
     st, out = _post(server, "session", dict(_session(server, "ok"), participant=pid))
     assert st == 400 and "letters, digits, _ and -" in out["error"]
-    assert not server.sink.data_dir.exists() or not any(server.sink.data_dir.iterdir())
+    assert not server.sink.data_dir.exists() or [p.name for p in server.sink.data_dir.iterdir()] == [
+        defaults.SERVE_LOCK_FILE]
 
 
 def test_malformed_posts_get_a_4xx_with_the_reason(server):
@@ -170,15 +184,15 @@ def test_a_lab_folder_is_never_touched(server):
 def test_a_row_cut_by_a_crash_is_set_aside_on_restart(site, tmp_path):
     sink = DataSink(site, tmp_path / "data", log=lambda m: None)
     srv = type("S", (), {"sink": sink})
-    assert sink.handle("session", _session(srv, "P03"))["ok"]
-    sink.handle("trial", _trial(srv, "P03", 1))
+    secret = sink.handle("session", _session(srv, "P03"))["secret"]
+    sink.handle("trial", _trial(srv, "P03", 1), secret)
     path = sink.folder("P03") / "trials.csv"
     with open(path, "ab") as fh:
         fh.write(b"P03,1,2,practice")                        # the server died mid-write
     sink2 = DataSink(site, tmp_path / "data", log=lambda m: None)
     srv.sink = sink2
-    assert sink2.state("P03")["confirmed"] == [1]
-    assert sink2.handle("trial", _trial(srv, "P03", 2)) == {"ok": True, "trial": 2}
+    assert sink2.state("P03", secret)["confirmed"] == [1]
+    assert sink2.handle("trial", _trial(srv, "P03", 2), secret) == {"ok": True, "trial": 2}
     assert [r["trial"] for r in _rows(path)] == ["1", "2"]
     assert (path.with_name("trials.csv.partial")).read_bytes() == b"P03,1,2,practice\n"
 

@@ -62,3 +62,38 @@ ONLINE_COLUMNS: tuple[str, ...] = (
 )
 #: Columns of the online frames.csv after the lab's (experiment.store.FRAME_COLUMNS).
 FRAME_EXTRA_COLUMNS: tuple[str, ...] = ("presented_frames", "callback_time_s")
+
+# --- the production server (experiment/online/server.py; docs/online.md) -------------------
+#: The request header that carries a session's secret (the page keeps it in localStorage).
+SECRET_HEADER: str = "X-VRC-Secret"
+#: A connection must have sent its request line and headers within this time (slowloris).
+HEADER_TIMEOUT_S: float = 10.0
+#: A post's body must have arrived within this time (a client sending 1 byte/s is cut off).
+BODY_TIMEOUT_S: float = 30.0
+#: An idle keep-alive connection is closed after this time.
+KEEP_ALIVE_S: float = 5.0
+#: Open connections (and requests in progress) at most; beyond, 503 at once.
+MAX_CONNECTIONS: int = 1000
+#: Connections the kernel queues before the server accepts them.
+BACKLOG: int = 2048
+#: On SIGTERM: the longest wait for posts in flight to be written and answered.
+GRACEFUL_S: float = 30.0
+#: The lock a running `vrc online serve` holds on its --data folder (host, PID, start inside).
+SERVE_LOCK_FILE: str = "online-serve.lock"
+#: Security headers on every response. The site's own origin only: scripts, styles (jsPsych's
+#: plugins write style attributes, hence 'unsafe-inline' for styles alone), clips (played from
+#: blob: URLs of the fetched bytes), posts. No framing, no referrer (IDs are in the URL).
+SECURITY_HEADERS: tuple[tuple[str, str], ...] = (
+    ("Content-Security-Policy",
+     "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
+     "img-src 'self' data: blob:; media-src 'self' blob:; connect-src 'self'; "
+     "font-src 'self'; object-src 'none'; base-uri 'self'; form-action 'self'; "
+     "frame-ancestors 'none'"),
+    ("X-Content-Type-Options", "nosniff"),
+    ("Referrer-Policy", "no-referrer"),
+    ("X-Frame-Options", "DENY"),
+    ("Cross-Origin-Opener-Policy", "same-origin"),
+    ("Cross-Origin-Resource-Policy", "same-origin"),
+    ("Permissions-Policy", "camera=(), microphone=(), geolocation=()"),
+    ("Cache-Control", "no-cache"),
+)

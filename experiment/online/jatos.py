@@ -7,6 +7,13 @@ them as text (one component result after another) or as a results archive (.zip 
 :class:`~experiment.online.records.DataSink` as a post to the server, in its order, so the
 files are identical, the lab's trial order is checked the same way and nothing is overwritten
 (a line already imported is confirmed again, as a resent post is).
+
+Secrets: on JATOS no server answers the page, so the page makes its session's secret itself
+(``crypto.getRandomValues``, 256 bits, kept in localStorage) and puts it in every line; the
+first session line of a participant makes it the owner's (only its sha256 is stored), and a
+line with another secret (the same ID in a second browser) is set aside, counted and named,
+as the server refuses it with 403. Lines without a secret (exports of older sites) are
+imported as before: JATOS's own study links then decide who may write.
 """
 from __future__ import annotations
 
@@ -36,8 +43,8 @@ def import_results(results: Path | str, site: Path | str, data_dir: Path | str,
     results = Path(results)
     if not results.is_file():
         raise SessionError(f"{results}: not found (expected JATOS result data: .txt or .zip)")
-    sink = DataSink(site, data_dir, log=lambda m: None)
-    counts = {"lines": 0, "stored": 0, "again": 0}
+    sink = DataSink(site, data_dir, log=lambda m: None, client_secrets=True)
+    counts = {"lines": 0, "stored": 0, "again": 0, "other_browser": 0}
     for name, text in _texts(results):
         for i, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
@@ -51,9 +58,15 @@ def import_results(results: Path | str, site: Path | str, data_dir: Path | str,
             try:
                 answer = sink.handle(kind, body)
             except PostError as exc:
+                if exc.status == 403:          # the same ID in another browser: set aside
+                    counts["other_browser"] += 1
+                    log(f"{name}, line {i}: set aside ({exc.message})")
+                    continue
                 raise SessionError(f"{name}, line {i}: refused ({exc.message})") from None
             counts["lines"] += 1
             counts["again" if answer.get("duplicate") else "stored"] += 1
     log(f"imported {counts['lines']} result lines from {results} into {data_dir} "
-        f"({counts['again']} already there)")
+        f"({counts['again']} already there"
+        + (f", {counts['other_browser']} from another browser set aside)" if counts["other_browser"]
+           else ")"))
     return counts

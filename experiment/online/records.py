@@ -19,12 +19,21 @@ with other answers is refused (409), a folder of a lab session is never touched.
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
+import getpass
+import hashlib
+import hmac
 import io
 import json
 import math
 import os
 import re
+import secrets
+import socket
 import threading
+import time
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -34,8 +43,8 @@ from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
-from experiment.store import (FRAME_COLUMNS, TRIAL_COLUMNS, append_durable, cut_partial_row,
-                              write_json_atomic)
+from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TRIAL_COLUMNS, append_durable,
+                              cut_partial_row, is_disk_full, write_json_atomic)
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -48,12 +57,63 @@ LATE_FACTOR = 1.2
 
 
 class PostError(Exception):
-    """A post that is refused: HTTP ``status`` and a one-line ``message`` for the page."""
+    """A post that is refused: HTTP ``status``, a one-line ``message`` for the page and, for
+    a 403, a ``reason`` the page acts on (``open_elsewhere``)."""
 
-    def __init__(self, status: int, message: str):
+    def __init__(self, status: int, message: str, reason: str | None = None):
         super().__init__(message)
         self.status = status
         self.message = message
+        self.reason = reason
+
+
+#: Windows' reserved device names: a folder of that name cannot be made there (also with an
+#: extension, ``NUL.txt``), so no participant may have one.
+RESERVED_NAMES = frozenset({"CON", "PRN", "AUX", "NUL"} | {f"COM{i}" for i in range(1, 10)}
+                           | {f"LPT{i}" for i in range(1, 10)})
+#: How long a post waits for another process's post on the same participant (s).
+LOCK_WAIT_S = 10.0
+
+
+def secret_hash(secret: str) -> str:
+    """What session.json keeps of a session's secret: its sha256 (hex)."""
+    return hashlib.sha256(secret.encode("utf-8")).hexdigest()
+
+
+def _disk_error(exc: OSError, pid: str) -> PostError:
+    """A failed write as a 5xx the page retries (it keeps the data)."""
+    if is_disk_full(exc):
+        return PostError(507, f"the server's disk is full; nothing of this post was stored "
+                              f"for {pid} (the page keeps it and sends it again)")
+    return PostError(500, f"the server could not write {pid}'s data ({exc.strerror}); nothing "
+                          f"of this post was stored (the page keeps it and sends it again)")
+
+
+@contextmanager
+def participant_lock(folder: Path, wait_s: float = LOCK_WAIT_S):
+    """An exclusive ``flock`` on the participant's folder for one post, across processes.
+
+    Two servers (or workers, or an import and a server) on one data folder take turns: each
+    post reads the folder's state again under the lock, so one trial can never be stored
+    twice. (A lab session's folder is refused by its session.json before anything is written.)
+    """
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)    # the folder itself: no file made
+    try:
+        deadline = time.monotonic() + wait_s
+        delay = 0.001
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise PostError(409, f"{folder}: in use by another process (a lab session "
+                                         f"or another server); nothing was changed") from None
+                time.sleep(delay)
+                delay = min(delay * 2, 0.02)
+        yield
+    finally:
+        os.close(fd)                       # drops the flock
 
 
 def _utc() -> str:
@@ -67,9 +127,13 @@ def _csv_line(values) -> bytes:
 
 
 def check_participant(pid) -> str:
+    """A participant ID that can be a folder on every lab computer (PostError 400 if not)."""
     if not isinstance(pid, str) or not _ID.match(pid):
         raise PostError(400, f"participant {pid!r}: use letters, digits, _ and - only "
                              f"(1-64 characters)")
+    if pid.split(".")[0].upper() in RESERVED_NAMES:
+        raise PostError(400, f"participant {pid!r}: a name Windows reserves for a device "
+                             f"(CON, PRN, AUX, NUL, COM1-9, LPT1-9); use another participant ID")
     return pid
 
 
@@ -114,9 +178,19 @@ def _str(body: dict, key: str, choices: tuple[str, ...] | None = None, *, empty:
 
 
 class DataSink:
-    """Receives the posts of one site into ``data_dir`` (thread-safe)."""
+    """Receives the posts of one site into ``data_dir``.
 
-    def __init__(self, site: Path | str, data_dir: Path | str, log=print):
+    Safe for threads and for several processes on one ``data_dir`` (server workers, two
+    servers, an import): each post holds the participant's lock (a thread lock, then
+    :func:`participant_lock`) and reads the folder's state from disk under it.
+
+    ``client_secrets``: the page makes the session's secret itself (JATOS, where no server
+    answers the page) and sends it in every post; `vrc online import` checks it the same way.
+    Otherwise the first session post is answered with a new secret (:mod:`secrets`).
+    """
+
+    def __init__(self, site: Path | str, data_dir: Path | str, log=print,
+                 client_secrets: bool = False):
         self.site = Path(site)
         self.data_dir = Path(data_dir)
         self.log = log
@@ -138,16 +212,19 @@ class DataSink:
         self.seed = int(self.info["experiment_seed"])
         self.practice = int(self.info["practice"])
         self.grade_min, self.grade_max = grade_range(self.info.get("study") or self.sset.study)
-        self.lock = threading.Lock()
+        self.client_secrets = client_secrets
+        self.lock = threading.Lock()               # guards the dicts below
+        self._locks: dict[str, threading.Lock] = {}
         self._orders: dict[str, list] = {}
-        self._stored: dict[str, dict[int, tuple]] = {}
+        self._stored: dict[str, tuple[tuple, dict[int, tuple]]] = {}
 
     # --- participant folders ------------------------------------------------------------
     def order(self, pid: str):
         """The lab's trial list of a participant (experiment.design.make_trials)."""
-        if pid not in self._orders:
-            self._orders[pid] = make_trials(self.sset, pid, self.seed, self.practice)
-        return self._orders[pid]
+        order = self._orders.get(pid)
+        if order is None:
+            order = self._orders[pid] = make_trials(self.sset, pid, self.seed, self.practice)
+        return order
 
     def folder(self, pid: str) -> Path:
         return self.data_dir / pid
@@ -173,21 +250,55 @@ class DataSink:
         """A folder from a start that died before session.json: only the two headers."""
         folder = self.folder(pid)
         names = {p.name for p in folder.iterdir()}
-        if lab.SESSION_FILE in names or not names <= {lab.TRIALS_FILE, lab.FRAMES_FILE}:
+        if lab.SESSION_FILE in names or not names <= {lab.TRIALS_FILE, lab.FRAMES_FILE, LOCK_FILE}:
             return False
         t = folder / lab.TRIALS_FILE
         return not t.is_file() or t.read_bytes().count(b"\n") <= 1
 
     def _stored_trials(self, pid: str) -> dict[int, tuple]:
         """trial number -> (choice, grade_a, grade_b, reviews) of the rows in trials.csv."""
-        if pid not in self._stored:
-            path = self.folder(pid) / lab.TRIALS_FILE
-            cut_partial_row(path)                             # a row cut short by a crash
-            data = path.read_bytes() if path.is_file() else b""
-            rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"))))
-            self._stored[pid] = {int(r["trial"]): (r["choice"], r["grade_a"], r["grade_b"],
-                                                   r["reviews"]) for r in rows}
-        return self._stored[pid]
+        path = self.folder(pid) / lab.TRIALS_FILE
+        try:
+            st = os.stat(path)
+            sig = (st.st_size, st.st_mtime_ns, st.st_ino)
+        except FileNotFoundError:
+            sig = None
+        cached = self._stored.get(pid)
+        if cached is not None and cached[0] == sig:      # another process wrote nothing since
+            return cached[1]
+        if cut_partial_row(path):                         # a row cut short by a crash
+            st = os.stat(path)
+            sig = (st.st_size, st.st_mtime_ns, st.st_ino)
+        data = path.read_bytes() if path.is_file() else b""
+        rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"))))
+        stored = {int(r["trial"]): (r["choice"], r["grade_a"], r["grade_b"], r["reviews"])
+                  for r in rows}
+        self._stored[pid] = (sig, stored)
+        return stored
+
+    def _repair(self, pid: str, info: dict) -> None:
+        """Make frames.csv and session.json agree with trials.csv, the commit record.
+
+        A trial's frames are appended before its row; a post that failed (a full disk) or
+        died between the two leaves frame rows past ``frames_bytes`` of the last committed
+        trial: they are cut. A row committed before session.json was written (a kill just
+        then) counts: trials_done follows the rows.
+        """
+        folder = self.folder(pid)
+        stored = self._stored_trials(pid)
+        fpath = folder / lab.FRAMES_FILE
+        try:
+            fsize = fpath.stat().st_size
+        except FileNotFoundError:
+            return
+        fb = info.get("frames_bytes")
+        if len(stored) == info.get("trials_done") and isinstance(fb, int) and fsize > fb:
+            os.truncate(fpath, fb)
+            self.log(f"{pid}: {fsize - fb} bytes of frame rows of an unconfirmed trial removed")
+        elif len(stored) != info.get("trials_done"):
+            info["trials_done"] = len(stored)
+            info["frames_bytes"] = fsize
+            write_json_atomic(folder / lab.SESSION_FILE, info)
 
     def _header(self, path: Path, default: tuple[str, ...]) -> tuple[str, ...]:
         with open(path, newline="", encoding="utf-8") as fh:
@@ -195,33 +306,110 @@ class DataSink:
         return tuple(next(csv.reader([first]))) if first else default
 
     # --- the posts ----------------------------------------------------------------------
-    def handle(self, kind: str, body) -> dict:
-        """One post; returns the JSON answer or raises PostError."""
+    @contextmanager
+    def _participant(self, pid: str):
+        """This participant's posts one at a time: in this process, then across processes."""
+        with self.lock:
+            tlock = self._locks.setdefault(pid, threading.Lock())
+        with tlock:
+            folder = self.folder(pid)
+            if not folder.is_dir():
+                yield                              # nothing to lock yet (see _session)
+                return
+            with participant_lock(folder):
+                yield
+
+    def handle(self, kind: str, body, secret: str | None = None) -> dict:
+        """One post; returns the JSON answer or raises PostError.
+
+        ``secret``: the session's secret (the page's ``X-VRC-Secret`` header); a ``secret``
+        field of the body is used where the header is missing (JATOS result lines).
+        """
         if not isinstance(body, dict):
             raise PostError(400, "expected a JSON object")
         pid = check_participant(body.get("participant"))
-        with self.lock:
-            if kind == "session":
-                return self._session(pid, body)
-            if kind == "trial":
-                return self._trial(pid, body)
-            if kind == "debrief":
-                return self._debrief(pid, body)
-            if kind == "finish":
-                return self._finish(pid, body)
-        raise PostError(404, f"unknown data endpoint {kind!r} (session, trial, debrief, finish)")
+        if secret is None and isinstance(body.get("secret"), str):
+            secret = body["secret"]
+        if kind not in ("session", "trial", "debrief", "finish"):
+            raise PostError(404, f"unknown data endpoint {kind!r} (session, trial, debrief, finish)")
+        run = None
+        if kind == "session":
+            run = self._session_run(pid, body)     # checked before any folder is made
+            self._make_folder(pid)
+        with self._participant(pid):
+            try:
+                if kind == "session":
+                    return self._session(pid, body, secret, run)
+                info = self._read_session(pid)
+                if info is None:
+                    raise PostError(409, f"participant {pid}: no session started (the page "
+                                         f"posts api/session first)")
+                self._check_owner(pid, info, secret)
+                self._repair(pid, info)
+                return getattr(self, f"_{kind}")(pid, body, info)
+            except OSError as exc:             # a full disk: the page keeps it and retries
+                self._stored.pop(pid, None)
+                raise _disk_error(exc, pid) from None
 
-    def state(self, pid: str) -> dict:
+    def _check_owner(self, pid: str, info: dict, secret: str | None) -> None:
+        """403 unless ``secret`` is the session's (only its sha256 is stored)."""
+        want = (info.get("owner") or {}).get("secret_sha256")
+        if want is None:
+            if self.client_secrets:
+                return           # a JATOS export from before secrets: JATOS's links protect it
+            raise PostError(403, f"participant {pid}: the session has no owner (released by the "
+                                 f"experimenter); reload the page to continue it",
+                            reason="released")
+        if not secret:
+            raise PostError(403, f"participant {pid}: the session is open in another browser or "
+                                 f"on another device (this page has not its secret); nothing was "
+                                 f"changed", reason="open_elsewhere")
+        if not hmac.compare_digest(secret_hash(secret), want):
+            raise PostError(403, f"participant {pid}: the secret sent is not this session's (it "
+                                 f"is open in another browser or on another device); nothing "
+                                 f"was changed", reason="open_elsewhere")
+
+    def state(self, pid: str, secret: str | None = None) -> dict:
+        """The confirmed trials (only those whose row and frames are on disk)."""
         pid = check_participant(pid)
-        with self.lock:
+        with self._participant(pid):
             info = self._read_session(pid)
             if info is None:
                 return {"participant": pid, "confirmed": [], "debrief": False, "status": None}
+            if (info.get("owner") or {}).get("secret_sha256") is not None:
+                self._check_owner(pid, info, secret)
+            try:
+                self._repair(pid, info)
+            except OSError as exc:
+                raise _disk_error(exc, pid) from None
             return {"participant": pid, "confirmed": sorted(self._stored_trials(pid)),
                     "debrief": (self.folder(pid) / lab.DEBRIEF_FILE).is_file(),
                     "status": info.get("status")}
 
-    def _session(self, pid: str, body: dict) -> dict:
+    def _make_folder(self, pid: str) -> None:
+        """DATA/<pid>/, refused where another participant's folder differs only in case (one
+        folder on the case-insensitive file systems of macOS and Windows)."""
+        try:
+            names = os.listdir(self.data_dir)
+        except FileNotFoundError:
+            names = []
+        other = [n for n in names if n.lower() == pid.lower() and n != pid]
+        if other:
+            raise PostError(409, f"participant {pid}: the data folder already has {other[0]!r}, "
+                                 f"which differs only in case (one folder on macOS and Windows); "
+                                 f"use another participant ID")
+        if pid in names:
+            return
+        try:
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+            os.mkdir(self.folder(pid))
+        except FileExistsError:
+            pass                                   # another process made it just now
+        except OSError as exc:
+            raise _disk_error(exc, pid) from None
+
+    def _session_run(self, pid: str, body: dict) -> dict:
+        """The page's session post checked against the lab's order; its ``runs`` entry."""
         trials, pseed = self.order(pid)
         want = [[t.trial, t.phase, t.sequence_id, t.condition] for t in trials]
         got = body.get("trial_order")
@@ -244,18 +432,26 @@ class DataSink:
                "browser": body.get("browser") if isinstance(body.get("browser"), dict) else None,
                "participant_source": _str(body, "participant_source"),
                "prolific": body.get("prolific") if isinstance(body.get("prolific"), dict) else None}
+        return run
+
+    def _session(self, pid: str, body: dict, secret: str | None, run: dict) -> dict:
+        trials, pseed = self.order(pid)
         info = self._read_session(pid)
         folder = self.folder(pid)
+        answer = {}
+        if info is not None:
+            owner = info.get("owner") or {}
+            if owner.get("secret_sha256") is not None:
+                self._check_owner(pid, info, secret)
+            else:                                  # released (or from before secrets): claimed anew
+                answer["secret"] = self._claim(info, secret)
+            self._repair(pid, info)
         if info is None:
-            self.data_dir.mkdir(parents=True, exist_ok=True)
-            if folder.exists():                   # a start that died before session.json
-                for name in (lab.TRIALS_FILE, lab.FRAMES_FILE):
-                    (folder / name).unlink(missing_ok=True)
-            else:
-                os.mkdir(folder)
+            for name in (lab.TRIALS_FILE, lab.FRAMES_FILE):  # a start that died before session.json
+                (folder / name).unlink(missing_ok=True)
             append_durable(folder / lab.TRIALS_FILE, _csv_line(COLUMNS))
             append_durable(folder / lab.FRAMES_FILE, _csv_line(FRAMES_COLUMNS))
-            self._stored[pid] = {}
+            self._stored.pop(pid, None)
             sset = self.sset
             info = {
                 "format": defaults.SESSION_FORMAT, "format_version": 1, "source": "online",
@@ -281,7 +477,9 @@ class DataSink:
                 "n_trials": len(trials), "n_practice": sum(t.phase == "practice" for t in trials),
                 "n_main": sum(t.phase == "main" for t in trials),
                 "trial_order": [t.to_dict() for t in trials], "runs": [], "trials_done": 0,
+                "frames_bytes": (folder / lab.FRAMES_FILE).stat().st_size,
             }
+            answer["secret"] = self._claim(info, secret)
             self.log(f"{pid}: new online session ({len(trials)} trials)")
         else:
             self.log(f"{pid}: page loaded again (run {len(info['runs']) + 1}); "
@@ -294,13 +492,26 @@ class DataSink:
         if info["status"] != "complete":
             info["status"] = "in_progress"
         write_json_atomic(folder / lab.SESSION_FILE, info)
+        if not self.client_secrets and answer.get("secret"):
+            return {"ok": True, "run": run["run"], "confirmed": sorted(self._stored_trials(pid)),
+                    "secret": answer["secret"]}
         return {"ok": True, "run": run["run"], "confirmed": sorted(self._stored_trials(pid))}
 
-    def _trial(self, pid: str, body: dict) -> dict:
-        info = self._read_session(pid)
-        if info is None:
-            raise PostError(409, f"participant {pid}: no session started (the page posts "
-                                 f"api/session first)")
+    def _claim(self, info: dict, secret: str | None) -> str | None:
+        """A new owner: a new secret (>= 128 bits), of which only the sha256 is kept; under
+        ``client_secrets`` the page's own (none from before secrets: no owner)."""
+        if self.client_secrets:
+            if not secret:
+                info["owner"] = {"secret_sha256": None, "claimed_utc": _utc(), "by": "jatos"}
+                return None
+            new = secret
+        else:
+            new = secrets.token_urlsafe(32)       # 256 bits
+        info["owner"] = {"secret_sha256": secret_hash(new), "claimed_utc": _utc(),
+                         "by": "page" if self.client_secrets else "server"}
+        return new
+
+    def _trial(self, pid: str, body: dict, info: dict) -> dict:
         trials, _ = self.order(pid)
         n = _int(body, "trial", 1, len(trials))
         t = trials[n - 1]
@@ -365,19 +576,40 @@ class DataSink:
             "frames_flagged": int(shown < lab.MIN_FRAME_SHARE * clip.frames),
             "video_error": _str(body, "video_error"), "received_utc": _utc(),
         })
-        folder = self.folder(pid)
-        tpath, fpath = folder / lab.TRIALS_FILE, folder / lab.FRAMES_FILE
-        header = self._header(tpath, COLUMNS)      # an older file keeps its own columns
-        append_durable(tpath, _csv_line(row.get(c, "") for c in header))
+        self._commit(pid, info, row, frames)
         stored[n] = answers
-        fheader = self._header(fpath, FRAMES_COLUMNS)
-        if frames:
-            append_durable(fpath, b"".join(_csv_line(r.get(c, "") for c in fheader) for r in frames))
-        info["trials_done"] = len(stored)
-        write_json_atomic(folder / lab.SESSION_FILE, info)
         self.log(f"{pid}: trial {n}/{len(trials)} stored (frames shown {shown}/{clip.frames}, "
                  f"reviews {answers[3]})")
         return {"ok": True, "trial": n}
+
+    def _commit(self, pid: str, info: dict, row: dict, frames: list[dict]) -> None:
+        """The trial's frames, then its row (the commit), then session.json; all or nothing.
+
+        A failed write (a full disk) cuts both files back to their old length and leaves
+        session.json as it was, so the page's retry writes both (:meth:`_repair` does the
+        same after a kill between the steps).
+        """
+        folder = self.folder(pid)
+        tpath, fpath = folder / lab.TRIALS_FILE, folder / lab.FRAMES_FILE
+        header = self._header(tpath, COLUMNS)      # an older file keeps its own columns
+        fheader = self._header(fpath, FRAMES_COLUMNS)
+        sizes = [(tpath, tpath.stat().st_size), (fpath, fpath.stat().st_size)]
+        try:
+            if frames:
+                append_durable(fpath, b"".join(_csv_line(r.get(c, "") for c in fheader)
+                                               for r in frames))
+            append_durable(tpath, _csv_line(row.get(c, "") for c in header))
+            new = dict(info, trials_done=info.get("trials_done", 0) + 1,
+                       frames_bytes=fpath.stat().st_size)
+            write_json_atomic(folder / lab.SESSION_FILE, new)
+        except OSError:
+            for path, size in sizes:
+                try:
+                    os.truncate(path, size)
+                except OSError:
+                    pass
+            raise
+        info.update(new)
 
     @staticmethod
     def _frame_rows(pid: str, n: int, run: int, rate: float, fps: float, frames,
@@ -418,9 +650,7 @@ class DataSink:
             prev[viewing] = pts
         return rows
 
-    def _debrief(self, pid: str, body: dict) -> dict:
-        if self._read_session(pid) is None:
-            raise PostError(409, f"participant {pid}: no session started")
+    def _debrief(self, pid: str, body: dict, info: dict) -> dict:
         answers = _get(body, "answers")
         if not isinstance(answers, list) or len(answers) > 20:
             raise PostError(400, "'answers' is not a list of answers")
@@ -443,10 +673,7 @@ class DataSink:
         self.log(f"{pid}: debrief stored")
         return {"ok": True}
 
-    def _finish(self, pid: str, body: dict) -> dict:
-        info = self._read_session(pid)
-        if info is None:
-            raise PostError(409, f"participant {pid}: no session started")
+    def _finish(self, pid: str, body: dict, info: dict) -> dict:
         done = len(self._stored_trials(pid))
         complete = done == info["n_trials"] and (self.folder(pid) / lab.DEBRIEF_FILE).is_file()
         info["status"] = "complete" if complete else "in_progress"
@@ -462,3 +689,42 @@ class DataSink:
 
 def _fmt(x: float | None) -> str:
     return "" if x is None else f"{x:.4f}"
+
+
+def release(data_dir: Path | str, pid: str, log=print) -> dict:
+    """`vrc online release`: the session of ``pid`` loses its owner (its secret), so that the
+    next page to open it (another browser or device) takes it over; recorded in session.json
+    (``releases``). Returns the release record; SessionError if there is no online session."""
+    check = check_participant
+    try:
+        check(pid)
+    except PostError as exc:
+        raise SessionError(exc.message) from None
+    folder = Path(data_dir) / pid
+    path = folder / lab.SESSION_FILE
+    if not path.is_file():
+        raise SessionError(f"{path}: no online session of participant {pid} in {data_dir}")
+    try:
+        with participant_lock(folder):
+            try:
+                info = json.loads(path.read_text(encoding="utf-8"))
+            except json.JSONDecodeError as exc:
+                raise SessionError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+            if not isinstance(info, dict) or info.get("source") != "online":
+                raise SessionError(f"{path}: not an online session; nothing was changed")
+            owner = info.get("owner") or {}
+            record = {"utc": _utc(), "by": f"{getpass.getuser()}@{socket.gethostname()}",
+                      "previous_owner_claimed_utc": owner.get("claimed_utc"),
+                      "previous_secret_sha256": owner.get("secret_sha256"),
+                      "trials_done": info.get("trials_done")}
+            info["owner"] = {"secret_sha256": None, "claimed_utc": None, "by": None}
+            info.setdefault("releases", []).append(record)
+            for r in info.get("runs", []):
+                if r.get("status") == "in_progress":
+                    r["status"] = "released"
+            write_json_atomic(path, info)
+    except PostError as exc:
+        raise SessionError(exc.message) from None
+    log(f"{pid}: released ({info.get('trials_done')} trials stored); the next page opened with "
+        f"this ID continues the session")
+    return record

@@ -1,130 +1,306 @@
-"""`vrc online serve`: the site as static files plus its data endpoint, on this machine.
+"""`vrc online serve`: the site as static files plus its data endpoint (Starlette on uvicorn).
 
-``GET /...`` serves the files of SITE (no directory listings); ``POST /api/session``,
-``/api/trial``, ``/api/debrief``, ``/api/finish`` take one JSON object each and answer
-``{"ok": true, ...}`` once it is on disk (:class:`experiment.online.records.DataSink`), or a 4xx
-with ``{"ok": false, "error": "..."}``: 400 malformed (not JSON, a bad field, a bad participant
-ID), 404 unknown endpoint, 409 a conflict (other answers already stored, another set, a lab
-folder), 411 no length, 413 too large. ``GET /api/state?participant=ID`` lists the confirmed
-trials, which the page uses to resume. Bound to 127.0.0.1 unless told otherwise.
+``GET /...`` serves the files of SITE (correct types, HTTP Range: 206 for the clips, no
+directory listings); ``POST /api/session``, ``/api/trial``, ``/api/debrief``, ``/api/finish``
+take one JSON object each and answer ``{"ok": true, ...}`` once it is on disk
+(:class:`experiment.online.records.DataSink`), or ``{"ok": false, "error": "...", "reason":
+...}``: 400 malformed, 403 no or another session's secret (``X-VRC-Secret``) or a post from
+another origin, 404 unknown endpoint, 408 a body too slow, 409 a conflict, 411 no length, 413
+too large, 415 not JSON, 507 a full disk (nothing stored; the page sends it again).
+``GET /api/state?participant=ID`` lists the complete trials, which the page uses to resume.
+
+Limits (:mod:`experiment.online.defaults`): request headers within HEADER_TIMEOUT_S, a body
+within BODY_TIMEOUT_S, idle keep-alive KEEP_ALIVE_S, MAX_CONNECTIONS; the data writes run in
+threads, so a slow client never holds up another's post. SIGTERM (or Ctrl+C) stops taking
+connections, finishes the posts in flight (at most GRACEFUL_S) and exits 0. Every response
+carries :data:`~experiment.online.defaults.SECURITY_HEADERS`. Bound to 127.0.0.1 unless told
+otherwise. One server per --data folder (:class:`ServeLock`).
 """
 from __future__ import annotations
 
+import asyncio
+import fcntl
 import json
+import mimetypes
+import os
+import signal
+import socket
 import threading
-from functools import partial
-from http import HTTPStatus
-from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+import time
+from datetime import datetime, timezone
 from pathlib import Path
-from urllib.parse import parse_qs, urlsplit
+from urllib.parse import urlsplit
+
+import uvicorn
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.requests import ClientDisconnect, Request
+from starlette.responses import JSONResponse
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.online.records import DataSink, PostError
 
+for _ext, _type in ((".js", "text/javascript"), (".mp4", "video/mp4"), (".json", "application/json"),
+                    (".css", "text/css"), (".html", "text/html")):
+    mimetypes.add_type(_type, _ext)
 
-class Handler(SimpleHTTPRequestHandler):
-    """Static files of the site + the data endpoint (``self.server.sink``)."""
 
-    server_version = "vrc-online"
-    extensions_map = {**SimpleHTTPRequestHandler.extensions_map, ".js": "text/javascript",
-                      ".mp4": "video/mp4", ".json": "application/json"}
+class HeaderTimeoutProtocol(H11Protocol):
+    """uvicorn's HTTP/1.1 protocol, closing a connection whose first request has not arrived
+    within HEADER_TIMEOUT_S (uvicorn times out only idle keep-alive connections)."""
 
-    def log_message(self, format, *args):         # the sink logs what matters
-        if self.server.verbose:
-            super().log_message(format, *args)
+    def connection_made(self, transport) -> None:
+        super().connection_made(transport)
+        self._header_timer = self.loop.call_later(defaults.HEADER_TIMEOUT_S, self._header_timeout)
 
-    def end_headers(self):
-        self.send_header("Cache-Control", "no-cache")
-        super().end_headers()
+    def _header_timeout(self) -> None:
+        if self.cycle is None and not self.transport.is_closing():
+            self.transport.close()
 
-    def list_directory(self, path):
-        self.send_error(HTTPStatus.NOT_FOUND, "no directory listings")
+    def connection_lost(self, exc) -> None:
+        self._header_timer.cancel()
+        super().connection_lost(exc)
+
+
+class SecurityHeaders:
+    """ASGI middleware: the security headers on every response of the app (and, verbose, an
+    access log line per request: ``client "METHOD path" status``)."""
+
+    def __init__(self, app, log=None):
+        self.app, self.log = app, log
+        self.extra = [(k.lower().encode(), v.encode()) for k, v in defaults.SECURITY_HEADERS]
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                have = {k for k, _ in message.get("headers", [])}
+                message["headers"] = list(message.get("headers", [])) + [
+                    (k, v) for k, v in self.extra if k not in have]
+                if self.log:
+                    client = scope.get("client") or ("-", 0)
+                    self.log(f'{client[0]}:{client[1]} "{scope["method"]} {scope["path"]} '
+                             f'HTTP/{scope.get("http_version", "1.1")}" {message["status"]}')
+            await send(message)
+        await self.app(scope, receive, send_with_headers)
+
+
+def _refuse(status: int, error: str, reason: str | None = None) -> JSONResponse:
+    body = {"ok": False, "error": error}
+    if reason:
+        body["reason"] = reason
+    return JSONResponse(body, status_code=status)
+
+
+def _other_origin(request: Request) -> str | None:
+    """Why a post comes from another site, or None (browsers send Origin and Sec-Fetch-Site)."""
+    site = request.headers.get("sec-fetch-site")
+    if site is not None and site not in ("same-origin", "none"):
+        return f"a post from another site (Sec-Fetch-Site: {site})"
+    origin = request.headers.get("origin")
+    if origin is None:
+        return None                   # not a browser (curl, the bench): the secret decides
+    host = request.headers.get("x-forwarded-host") or request.headers.get("host", "")
+    if urlsplit(origin).netloc.lower() != host.split(",")[0].strip().lower():
+        return f"a post from another origin ({origin[:80]}, this server is {host[:80]})"
+    return None
+
+
+async def _read_body(request: Request, limit: int) -> bytes | None:
+    """The body within BODY_TIMEOUT_S and ``limit`` bytes; None when too slow."""
+    async def read() -> bytes:
+        chunks, n = [], 0
+        async for chunk in request.stream():
+            n += len(chunk)
+            if n > limit:
+                raise ValueError
+            chunks.append(chunk)
+        return b"".join(chunks)
+    try:
+        return await asyncio.wait_for(read(), defaults.BODY_TIMEOUT_S)
+    except asyncio.TimeoutError:
         return None
 
-    def _json(self, status: int, obj: dict) -> None:
-        data = json.dumps(obj).encode("utf-8")
-        self.send_response(status)
-        self.send_header("Content-Type", "application/json; charset=utf-8")
-        self.send_header("Content-Length", str(len(data)))
-        self.end_headers()
-        self.wfile.write(data)
 
-    def do_GET(self):
-        url = urlsplit(self.path)
-        if url.path == "/api/state":
-            pid = (parse_qs(url.query).get("participant") or [""])[0]
-            try:
-                self._json(200, self.server.sink.state(pid))
-            except PostError as exc:
-                self._json(exc.status, {"ok": False, "error": exc.message})
-            return
-        if url.path.startswith("/api/"):
-            self._json(404, {"ok": False, "error": f"unknown endpoint {url.path}"})
-            return
-        super().do_GET()
+def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bool = False,
+               sink: DataSink | None = None) -> Starlette:
+    """The ASGI app: the site's files and the data endpoint into ``data_dir``."""
+    site = Path(site)
+    sink = sink or DataSink(site, data_dir, log=log)
 
-    def do_POST(self):
-        url = urlsplit(self.path)
-        if not url.path.startswith("/api/"):
-            self._json(404, {"ok": False, "error": f"unknown endpoint {url.path}"})
-            return
-        kind = url.path[len("/api/"):]
-        length = self.headers.get("Content-Length")
+    async def post(request: Request):
+        kind = request.path_params["kind"]
+        why = _other_origin(request)
+        if why:
+            return _refuse(403, f"{why}; refused", "origin")
+        length = request.headers.get("content-length")
         if length is None:
-            self._json(411, {"ok": False, "error": "Content-Length is required"})
-            return
+            return _refuse(411, "Content-Length is required")
         try:
             n = int(length)
         except ValueError:
             n = -1
         if n < 0 or n > defaults.MAX_POST_BYTES:
-            self.close_connection = True           # the body is not read
-            self._json(413 if n > 0 else 400, {
-                "ok": False, "error": f"body of {length} bytes; at most "
-                                      f"{defaults.MAX_POST_BYTES} bytes are accepted"})
-            return
-        raw = self.rfile.read(n)
+            return _refuse(413 if n > 0 else 400, f"body of {length} bytes; at most "
+                           f"{defaults.MAX_POST_BYTES} bytes are accepted")
+        ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            return _refuse(415, f"Content-Type {ctype or 'missing'}: expected application/json")
+        try:
+            raw = await _read_body(request, n)
+        except (ValueError, ClientDisconnect):
+            return _refuse(400, "the body is longer than its Content-Length or was cut off")
+        if raw is None:
+            return _refuse(408, f"the body did not arrive within {defaults.BODY_TIMEOUT_S:g} s")
         try:
             body = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            self._json(400, {"ok": False, "error": f"not valid JSON ({exc})"})
-            return
+            return _refuse(400, f"not valid JSON ({exc})")
+        secret = request.headers.get(defaults.SECRET_HEADER)
         try:
-            self._json(200, self.server.sink.handle(kind, body))
+            return JSONResponse(await run_in_threadpool(sink.handle, kind, body, secret))
         except PostError as exc:
-            self.server.log(f"refused {kind} post: {exc.message}")
-            self._json(exc.status, {"ok": False, "error": exc.message})
-        except Exception as exc:          # a bug or a full disk: the page keeps it and retries
+            log(f"refused {kind} post: {exc.message}")
+            return _refuse(exc.status, exc.message, exc.reason)
+        except Exception as exc:          # a bug: the page keeps the data and retries
             import traceback
-            self.server.log(f"error on a {kind} post ({type(exc).__name__}: {exc}); the page "
-                            f"keeps the data and sends it again\n{traceback.format_exc()}")
-            self._json(500, {"ok": False, "error": f"server error ({type(exc).__name__})"})
+            log(f"error on a {kind} post ({type(exc).__name__}: {exc}); the page keeps the data "
+                f"and sends it again\n{traceback.format_exc()}")
+            return _refuse(500, f"server error ({type(exc).__name__})")
+
+    async def state(request: Request):
+        pid = request.query_params.get("participant", "")
+        try:
+            return JSONResponse(await run_in_threadpool(
+                sink.state, pid, request.headers.get(defaults.SECRET_HEADER)))
+        except PostError as exc:
+            return _refuse(exc.status, exc.message, exc.reason)
+
+    async def unknown(request: Request):
+        return _refuse(404, f"unknown endpoint {request.url.path}")
+
+    routes = [Route("/api/state", state, methods=["GET"]),
+              Route("/api/{kind}", post, methods=["POST"]),
+              Route("/api/{rest:path}", unknown, methods=["GET", "POST", "PUT", "DELETE", "HEAD"]),
+              Mount("/", StaticFiles(directory=str(site), html=True))]
+    app = Starlette(routes=routes)
+    app.state.sink = sink
+    return SecurityHeaders(app, log if verbose else None)
 
 
-class OnlineServer(ThreadingHTTPServer):
-    daemon_threads = True
+def worker_app():
+    """The app of one `vrc online serve --workers N` worker (settings from the environment;
+    the parent holds the --data folder's :class:`ServeLock`)."""
+    return create_app(os.environ["VRC_ONLINE_SITE"], os.environ["VRC_ONLINE_DATA"],
+                      log=lambda m: print(m, flush=True),
+                      verbose=os.environ.get("VRC_ONLINE_VERBOSE") == "1")
+
+
+def uvicorn_settings() -> dict:
+    """The limits of every server (a worker's too)."""
+    return dict(http=HeaderTimeoutProtocol, lifespan="off", log_level="warning",
+                access_log=False, timeout_keep_alive=int(defaults.KEEP_ALIVE_S),
+                limit_concurrency=defaults.MAX_CONNECTIONS, backlog=defaults.BACKLOG,
+                timeout_graceful_shutdown=int(defaults.GRACEFUL_S),
+                h11_max_incomplete_event_size=64 * 1024, server_header=False)
+
+
+class ServeLock:
+    """An exclusive ``flock`` on ``DATA/online-serve.lock`` for the server's lifetime: a second
+    `vrc online serve` on the same folder is refused in one line naming the first."""
+
+    def __init__(self, data_dir: Path):
+        self.path = Path(data_dir) / defaults.SERVE_LOCK_FILE
+        self.fd: int | None = None
+
+    def acquire(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                h = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
+                holder = f"host {h['host']}, PID {h['pid']}, started {h['start_utc']}"
+            except (OSError, ValueError, KeyError, TypeError):
+                holder = "host, PID and start time not recorded yet"
+            os.close(fd)
+            raise SessionError(f"{self.path.parent}: served by another `vrc online serve` "
+                               f"({holder}); one server per --data folder (use --workers N "
+                               f"for more processes)") from None
+        owner = {"host": socket.gethostname(), "pid": os.getpid(),
+                 "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
+        except OSError:
+            pass
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def _listen(host: str, port: int) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise SessionError(f"cannot listen on {host}:{port} ({exc.strerror}); choose another "
+                           f"--port") from None
+    sock.listen(defaults.BACKLOG)
+    sock.set_inheritable(True)
+    return sock
+
+
+class OnlineServer:
+    """One server process: uvicorn on a socket bound at once (``port=0``: a free port)."""
 
     def __init__(self, site: Path, data_dir: Path, host: str, port: int, log=print,
                  verbose: bool = False):
-        self.sink = DataSink(site, data_dir, log=log)
-        self.log = log
-        self.verbose = verbose
+        self.lock = ServeLock(data_dir)
+        self.lock.acquire()
         try:
-            super().__init__((host, port), partial(Handler, directory=str(site)))
-        except OSError as exc:
-            raise SessionError(f"cannot listen on {host}:{port} ({exc.strerror}); choose another "
-                               f"--port") from None
+            self.sink = DataSink(site, data_dir, log=log)
+            self.sock = _listen(host, port)
+        except BaseException:
+            self.lock.release()
+            raise
+        self.log = log
+        self.server_address = self.sock.getsockname()[:2]
+        app = create_app(site, data_dir, log=log, verbose=verbose, sink=self.sink)
+        self.uv = uvicorn.Server(uvicorn.Config(app, **uvicorn_settings()))
+        self._done = threading.Event()
 
-    def handle_error(self, request, client_address):
-        import sys
-        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError)):
-            return            # the browser went away mid-transfer (a reload, a closed tab)
-        super().handle_error(request, client_address)
+    def serve_forever(self) -> None:
+        try:
+            self.uv.run(sockets=[self.sock])
+        finally:
+            self._done.set()
+
+    def shutdown(self) -> None:
+        """Stop (from another thread): the posts in flight are finished first."""
+        self.uv.should_exit = True
+        self._done.wait(defaults.GRACEFUL_S + 5)
+
+    def server_close(self) -> None:
+        self.sock.close()
+        self.lock.release()
 
     @property
     def url(self) -> str:
-        host, port = self.server_address[:2]
+        host, port = self.server_address
         return f"http://{host}:{port}/"
 
 
@@ -138,23 +314,51 @@ def make_server(site: Path | str, data_dir: Path | str, *, host: str = defaults.
 
 
 def serve(site: Path | str, data_dir: Path | str, *, host: str = defaults.HOST,
-          port: int = defaults.PORT, log=print, verbose: bool = False) -> None:
-    """Serve until Ctrl+C (or SIGTERM)."""
-    import signal
+          port: int = defaults.PORT, log=print, verbose: bool = False, workers: int = 1) -> None:
+    """Serve until SIGTERM or Ctrl+C; the posts in flight are written first."""
+    if workers > 1:
+        return _serve_workers(Path(site), Path(data_dir), host, port, log, verbose, workers)
     srv = make_server(site, data_dir, host=host, port=port, log=log, verbose=verbose)
     log(f"serving {site} at {srv.url} ; data -> {Path(data_dir).resolve()}")
     log(f"participants open {srv.url}?participant=ID  (Prolific: ?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}})")
-
-    def stop(signum, frame):
-        threading.Thread(target=srv.shutdown, daemon=True).start()
-    try:
-        signal.signal(signal.SIGTERM, stop)
-    except ValueError:
-        pass
+    previous = signal.signal(signal.SIGTERM, lambda s, f: None)   # uvicorn re-raises it at the end
     try:
         srv.serve_forever()
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGTERM, previous)
         srv.server_close()
         log("server stopped")
+
+
+def _serve_workers(site: Path, data_dir: Path, host: str, port: int, log, verbose: bool,
+                   workers: int) -> None:
+    """uvicorn's process manager with ``workers`` processes on one socket. The data layer is
+    safe for it: every post holds the participant folder's flock and reads the folder again
+    under it (records.participant_lock)."""
+    if not (site / "index.html").is_file():
+        raise SessionError(f"{site}: no index.html; SITE must be a folder made by "
+                           f"`vrc online build`")
+    lock = ServeLock(data_dir)
+    lock.acquire()
+    try:
+        DataSink(site, data_dir, log=lambda m: None)      # refuse a bad site here, once
+        sock = _listen(host, port)
+        os.environ.update(VRC_ONLINE_SITE=str(site.resolve()), VRC_ONLINE_DATA=str(data_dir.resolve()),
+                          VRC_ONLINE_VERBOSE="1" if verbose else "0")
+        url = f"http://{host}:{sock.getsockname()[1]}/"
+        log(f"serving {site} at {url} with {workers} workers ; data -> {data_dir.resolve()}")
+        config = uvicorn.Config("experiment.online.server:worker_app", factory=True,
+                                workers=workers, **uvicorn_settings())
+        from uvicorn.supervisors import Multiprocess
+        server = uvicorn.Server(config)
+        previous = signal.signal(signal.SIGTERM, lambda s, f: None)
+        try:
+            Multiprocess(config, target=server.run, sockets=[sock]).run()
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            sock.close()
+    finally:
+        lock.release()
+    log("server stopped")

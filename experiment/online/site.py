@@ -240,14 +240,18 @@ def build_site(stimuli: Path | str, out: Path | str, *, study: Path | str | None
     (out / "config.js").write_text(_config_js(cfg), encoding="utf-8")
     info = {"format": defaults.SITE_FORMAT, "format_version": defaults.SITE_FORMAT_VERSION,
             "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "stimuli": str(Path(stimuli).resolve()), "manifest_sha256": sset.manifest_sha256,
+            # no absolute paths (a site is copied to a server): the set's copy inside the site
+            # and the name of the folder it was built from
+            "stimuli": "stimuli", "stimuli_source": Path(stimuli).resolve().name,
+            "manifest_sha256": sset.manifest_sha256,
             "clips": len(sset.clips), "lang": lang, "experiment_seed": int(seed),
             "practice": practice, "break_every": break_every, "site_id": cfg["site_id"],
             "libraries": {pkg: v for pkg, (_b, v) in libs.items()}, "study": st,
             "jatos": None}
     if jatos:
-        info["jatos"] = str(write_jatos(out, cfg, str(title), lang))
-        log(f"JATOS study archive: {info['jatos']}")
+        jzip = write_jatos(out, cfg, str(title), lang)
+        info["jatos"] = jzip.name                  # beside the site
+        log(f"JATOS study archive: {jzip}")
     (out / SITE_FILE).write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
     log(f"site: {out} ({len(sset.clips)} clips, {practice} practice trials, lang {lang}, "
         f"jsPsych {libs['jspsych'][1]})")

@@ -14,11 +14,15 @@ DATA/<participant>/trials.csv (the lab session's columns plus the browser's: sou
 screen, refresh_estimate_hz, ...), frames.csv, session.json and debrief.json. Nothing is ever
 overwritten; malformed or oversized posts and bad participant IDs get a 4xx with the reason.
 Binds to 127.0.0.1 unless --host says otherwise (put a TLS reverse proxy in front of it to
-reach participants on the internet). Ctrl+C stops it; confirmed trials are already on disk.
+reach participants on the internet: docs/online.md has a Caddy set-up). Every participant's
+session can only be written by the browser that started it (a secret it keeps); `vrc online
+release` hands a session to another browser. Ctrl+C or SIGTERM stops it after the posts in
+flight are written; confirmed trials are already on disk. One server per --data folder.
 
 examples:
   vrc online serve site --data data/online
   vrc online serve site --data data/online --host 0.0.0.0 --port 8080
+  vrc online serve site --data data/online --workers 2
 """
 
 
@@ -30,11 +34,16 @@ def add_arguments(p) -> None:
     p.add_argument("--host", default=defaults.HOST,
                    help=f"address to listen on (default {defaults.HOST}: this machine only)")
     p.add_argument("--verbose", action="store_true", help="log every HTTP request")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="server processes on the one port (default 1); safe: every post holds "
+                        "its participant folder's lock and reads the folder again under it")
 
 
 def run(args) -> int:
     from experiment.online.server import serve
 
+    if args.workers < 1:
+        raise SystemExit("vrc online serve: --workers must be 1 or more")
     serve(args.site, args.data, host=args.host, port=args.port, verbose=args.verbose,
-          log=lambda m: print(m, flush=True))
+          workers=args.workers, log=lambda m: print(m, flush=True))
     return 0
