@@ -109,6 +109,16 @@ def _wait_screen(page, kinds, timeout=30.0, not_id=None) -> str:
     raise AssertionError(f"waited for {kinds}, screen is {_screen(page)!r}: {page.inner_text('body')[:200]}")
 
 
+def wait_js(page, expr: str, timeout: float = 30000) -> None:
+    """Wait until ``expr`` is true in the page. Polled from here with page.evaluate (Playwright's
+    wait_for_function evaluates strings in the page, which the site's CSP forbids: no eval)."""
+    deadline = time.time() + timeout / 1000
+    while not page.evaluate(expr):
+        if time.time() > deadline:
+            raise AssertionError(f"waited {timeout / 1000:g} s for {expr}")
+        time.sleep(0.05)
+
+
 def _screen_id(page) -> int:
     return page.evaluate("window.VRC_SCREEN ? window.VRC_SCREEN.id : 0")
 
@@ -142,7 +152,7 @@ def _answer_text_screen(page, kind, shots):
     _enabled(page, "#vrc-btn-continue")
     sid = _screen_id(page)
     page.keyboard.press("Space")
-    page.wait_for_function(f"window.VRC_SCREEN.id !== {sid}")
+    wait_js(page, f"window.VRC_SCREEN.id !== {sid}")
 
 
 def _grade(page, value: int, by_mouse: bool) -> tuple[int, str]:
@@ -246,7 +256,7 @@ def test_a_participant_with_real_clicks_and_keys_and_a_reload(study, tmp_path):
         _wait_screen(page, ["end"])
         _answer_text_screen(page, "end", shots)
         _wait_screen(page, ["finished"], timeout=30)
-        page.wait_for_function("document.getElementById('vrc-status').textContent === 'saved'", timeout=20000)
+        wait_js(page, "document.getElementById('vrc-status').textContent === 'saved'", timeout=20000)
         left = page.evaluate(f"JSON.parse(localStorage.getItem(Object.keys(localStorage)[0])).pending")
     assert left == {}                                      # everything confirmed by the server
     rows = _rows(folder / "trials.csv")
@@ -287,12 +297,12 @@ def test_a_killed_server_loses_no_confirmed_trial_and_analyze_reads_it(study, tm
         before = _rows(path)
         assert len(before) >= 3
         # the page goes on; its trials wait in localStorage while the server is down
-        page.wait_for_function("(() => { const k = Object.keys(localStorage)[0]; return k && "
+        wait_js(page, "(() => { const k = Object.keys(localStorage)[0]; return k && "
                                "Object.keys(JSON.parse(localStorage.getItem(k)).pending).length > 0; })()",
                                timeout=30000)
         srv.start()
         _wait_screen(page, ["finished"], timeout=90)
-        page.wait_for_function("document.getElementById('vrc-status').textContent === 'saved'", timeout=30000)
+        wait_js(page, "document.getElementById('vrc-status').textContent === 'saved'", timeout=30000)
     after = _rows(path)
     assert after[:len(before)] == before                    # nothing confirmed was lost or changed
     assert [int(r["trial"]) for r in after] == [t.trial for t in trials]

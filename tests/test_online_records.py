@@ -243,7 +243,7 @@ def test_jatos_result_data_import_writes_what_the_server_writes(server, site, tm
     assert strip(_rows(a / "trials.csv")) == strip(_rows(b / "trials.csv"))
     assert _rows(a / "frames.csv") == _rows(b / "frames.csv")
     counts = import_results(res, site, tmp_path / "imported", log=lambda m: None)  # again: no change
-    assert counts == {"lines": 3, "stored": 1, "again": 2} and len(_rows(b / "trials.csv")) == 2
+    assert counts == {"lines": 3, "stored": 1, "again": 2, "other_browser": 0} and len(_rows(b / "trials.csv")) == 2
     res.write_text(lines + "\nnot json\n")
     with pytest.raises(SessionError, match=r"jatos_results.txt, line 4: not a post"):
         import_results(res, site, tmp_path / "imported", log=lambda m: None)

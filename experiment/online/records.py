@@ -37,6 +37,8 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
+import orjson
+
 from experiment import defaults as lab
 from experiment.design import make_trials
 from experiment.errors import SessionError
@@ -44,7 +46,7 @@ from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
 from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TRIAL_COLUMNS, append_durable,
-                              cut_partial_row, is_disk_full, write_json_atomic)
+                              cut_partial_row, is_disk_full, write_text_atomic)
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -114,6 +116,14 @@ def participant_lock(folder: Path, wait_s: float = LOCK_WAIT_S):
         yield
     finally:
         os.close(fd)                       # drops the flock
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """JSON as :func:`experiment.store.write_json_atomic` writes it (indented, UTF-8, atomic),
+    encoded with orjson: session.json is written after every trial, and the standard library's
+    encoder took most of a post's CPU time."""
+    write_text_atomic(path, orjson.dumps(obj, default=str, option=orjson.OPT_INDENT_2).decode()
+                      + "\n")
 
 
 def _utc() -> str:
@@ -234,8 +244,8 @@ class DataSink:
         if not self.folder(pid).exists() or self._leftover(pid):
             return None
         try:
-            info = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+            info = orjson.loads(path.read_bytes())
+        except (OSError, orjson.JSONDecodeError):
             info = None
         if not isinstance(info, dict) or info.get("source") != "online":
             raise PostError(409, f"participant {pid} already has data that is not an online "

@@ -352,10 +352,9 @@ def _serve_workers(site: Path, data_dir: Path, host: str, port: int, log, verbos
         config = uvicorn.Config("experiment.online.server:worker_app", factory=True,
                                 workers=workers, **uvicorn_settings())
         from uvicorn.supervisors import Multiprocess
-        server = uvicorn.Server(config)
         previous = signal.signal(signal.SIGTERM, lambda s, f: None)
         try:
-            Multiprocess(config, target=server.run, sockets=[sock]).run()
+            Multiprocess(config, sockets=[sock]).run()
         finally:
             signal.signal(signal.SIGTERM, previous)
             sock.close()

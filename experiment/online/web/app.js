@@ -66,8 +66,15 @@ function loadState() {
     const s = JSON.parse(localStorage.getItem(storeKey()) || "null");
     if (s && typeof s === "object") return s;
   } catch (e) { /* a damaged entry: start from the server's state */ }
-  return { pending: {}, confirmed: [], debrief: null, debrief_confirmed: false, runs: 0 };
+  return { pending: {}, confirmed: [], debrief: null, debrief_confirmed: false, runs: 0, secret: null };
 }
+function newSecret() {
+  // JATOS: no server answers the page, so the page makes the session's secret (256 bits)
+  const b = new Uint8Array(32);
+  crypto.getRandomValues(b);
+  return Array.from(b, (x) => x.toString(16).padStart(2, "0")).join("");
+}
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 let state = null;
 function saveState() {
   try {
@@ -79,17 +86,23 @@ function saveState() {
 
 async function post(kind, body) {
   if (CFG.mode === "jatos") {
-    await window.jatos.appendResultData(JSON.stringify({ kind, body }) + "\n");
+    await window.jatos.appendResultData(JSON.stringify({ kind, body: { ...body, secret: state.secret } }) + "\n");
     return { ok: true };
   }
-  const res = await fetch(`api/${kind}`, { method: "POST", headers: { "Content-Type": "application/json" },
-                                           body: JSON.stringify(body) });
+  const headers = { "Content-Type": "application/json" };
+  if (state.secret) headers[CFG.secret_header] = state.secret;      // only this browser has it
+  const res = await fetch(`api/${kind}`, { method: "POST", headers, body: JSON.stringify(body) });
   let answer = {};
   try { answer = await res.json(); } catch (e) { /* not JSON */ }
   if (!res.ok) {
     const err = new Error(answer.error || `HTTP ${res.status}`);
     err.permanent = res.status >= 400 && res.status < 500;
+    err.reason = answer.reason || null;
     throw err;
+  }
+  if (answer.secret) {               // the session is this browser's from now on
+    state.secret = answer.secret;
+    saveState();
   }
   return answer;
 }
@@ -137,7 +150,7 @@ async function flush() {
         await postUntilDone(item.kind, item.body);
       } catch (e) {
         refused.add(item.key);
-        status(`${T.online.refused}: ${e.message}`, true);
+        status(e.reason ? T.online.open_elsewhere : `${T.online.refused}: ${e.message}`, true);
       }
       if (refused.has(item.key)) continue;
       if (item.kind === "trial") {
@@ -481,15 +494,49 @@ function record(trial, cur) {
 }
 
 // --- the whole session -----------------------------------------------------------------------
+function waitScreen(kind, text) {
+  // a message in place of the session, until the page can go on by itself
+  document.getElementById("vrc-display").innerHTML = `<div class="vrc-text" id="vrc-wait">${html(text)}</div>`;
+  announce(kind);
+}
 async function serverState() {
+  // the server's confirmed trials; while the session is open in another browser or device
+  // (this page has not its secret), says so and asks again until it is released
   if (CFG.mode !== "server") return null;
-  try {
-    const res = await fetch(`api/state?participant=${encodeURIComponent(participant)}`);
-    if (!res.ok) return null;
-    return await res.json();
-  } catch (e) {
-    return null;
+  for (let told = false; ; told = true) {
+    try {
+      const headers = state.secret ? { [CFG.secret_header]: state.secret } : {};
+      const res = await fetch(`api/state?participant=${encodeURIComponent(participant)}`, { headers });
+      let answer = null;
+      try { answer = await res.json(); } catch (e) { /* not JSON */ }
+      if (res.status === 403 && answer && answer.reason === "open_elsewhere") {
+        if (!told) waitScreen("open_elsewhere", T.online.open_elsewhere);
+        await sleep(2000);
+        continue;
+      }
+      if (told) document.getElementById("vrc-display").innerHTML = "";
+      return res.ok ? answer : null;
+    } catch (e) {
+      return null;
+    }
   }
+}
+async function holdTab() {
+  // one tab of this browser at a time (they share the secret): a second tab waits until the
+  // first is closed (Web Locks; the lock ends with the page)
+  if (!navigator.locks) return;
+  const name = `vrc-online:${CFG.site_id}:${participant}`;
+  let told = false;
+  await new Promise((resolve) => {
+    navigator.locks.request(name, { ifAvailable: true }, (lock) => {
+      if (lock) { resolve(); return new Promise(() => {}); }       // held while the page lives
+      waitScreen("open_other_tab", T.online.open_other_tab);
+      told = true;
+      navigator.locks.request(name, () => { resolve(); return new Promise(() => {}); });
+      return null;
+    });
+  });
+  if (told) document.getElementById("vrc-display").innerHTML = "";
 }
 
 async function main() {
@@ -504,6 +551,11 @@ async function main() {
   const { trials, seed } = window.VRC_DESIGN.makeTrials(CFG.pool, participant, CFG.experiment_seed, CFG.practice);
   for (const t of trials) t.stimulus_file = CFG.pool_files[t.file];
   state = loadState();
+  if (CFG.mode === "jatos" && !state.secret) {
+    state.secret = newSecret();
+    saveState();
+  }
+  await holdTab();
   const srv = await serverState();
   if (srv && Array.isArray(srv.confirmed)) {
     for (const n of srv.confirmed) {
@@ -562,8 +614,11 @@ async function main() {
       body.browser = { name: d.browser, version: d.browser_version, os: d.os, mobile: d.mobile,
                        width: d.width, height: d.height };
       sessionPosted = postUntilDone("session", body).catch((e) => {
-        sessionPosted = null;    // refused for good (another set, a lab folder): stop here
-        jsPsych.abortExperiment(`<div class="vrc-text">${html(T.online.refused)}: ${esc(e.message)}</div>`);
+        sessionPosted = null;    // refused for good (another set, a lab folder, open elsewhere)
+        if (e.reason === "open_elsewhere") announce("open_elsewhere");
+        jsPsych.abortExperiment(e.reason === "open_elsewhere"
+          ? `<div class="vrc-text">${html(T.online.open_elsewhere_reload)}</div>`
+          : `<div class="vrc-text">${html(T.online.refused)}: ${esc(e.message)}</div>`);
       });
       flush();                     // what an earlier page load left unconfirmed
     },
