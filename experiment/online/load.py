@@ -253,8 +253,10 @@ def _pct(xs: list[float], q: float) -> float:
 
 def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0,
              kill_at: float | None = None, workers: int = 1, url: str | None = None,
-             data: Path | None = None, server_pid: int | None = None, log=print) -> dict:
-    """Run the load benchmark; returns (and logs) the figures."""
+             data: Path | None = None, server_pid: int | None = None,
+             workdir: Path | None = None, practice: int | None = None, log=print) -> dict:
+    """Run the load benchmark; returns (and logs) the figures. ``workdir``: build the site and
+    keep the data there (default: a temporary folder, removed)."""
     from experiment.design import make_trials
     from experiment.online.site import build_site
     from experiment.stimset import load_stimulus_set
@@ -263,9 +265,10 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
         raise SessionError(f"--load {n}: expected 1 to 2000 participants")
     sset = load_stimulus_set(stimuli)
     with tempfile.TemporaryDirectory(prefix="vrc-online-load-") as tmp:
+        tmp = workdir or tmp
         srv = None
         if url is None:
-            site = build_site(stimuli, Path(tmp) / "site", log=lambda m: None)
+            site = build_site(stimuli, Path(tmp) / "site", practice=practice, log=lambda m: None)
             info = json.loads((site / "site.json").read_text())
             data = Path(tmp) / "data"
             port = _free_port()
