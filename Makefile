@@ -10,6 +10,7 @@ setup:
 demo: setup
 	$(VENV)/bin/vrc demo
 
+test: export VRC_SETUP_TESTS = 1
 test: setup
 	$(VENV)/bin/python -m pytest -q
 

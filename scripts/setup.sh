@@ -14,6 +14,13 @@ command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
 # chromium: the headless browser of the online session's tests and benchmark (docs/online.md).
 DEB_PACKAGES=(xvfb xauth libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libjack-jackd2-0 libxcb-cursor0 fonts-dejavu-core chromium)
 
+# For the tests only (`make test` sets VRC_SETUP_TESTS=1): Debian's caddy, the HTTPS reverse
+# proxy of tests/test_online_https.py (docs/online.md), and certutil (libnss3-tools) to trust
+# caddy's local CA in the test browser's NSS database. A demo does not need them.
+if [ "${VRC_SETUP_TESTS:-0}" = "1" ]; then
+  DEB_PACKAGES+=(caddy libnss3-tools)
+fi
+
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${DEB_PACKAGES[@]}"; do

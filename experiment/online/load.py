@@ -1,6 +1,6 @@
 """`vrc online bench --load N`: N simulated participants posting to `vrc online serve` at once.
 
-Each participant is an HTTP client of its own (httpx, one connection, as a browser keeps one)
+Each participant is an HTTP client of its own (aiohttp, one connection, as a browser keeps one)
 that posts what the page posts, in the page's order: ``api/session`` (keeping the secret it
 gets), one ``api/trial`` per trial of the lab's order for its ID (with a frame log of one
 viewing, as big as the page's), ``api/debrief``, ``api/finish``. A post that gets no answer
@@ -29,6 +29,8 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+import orjson
 
 from experiment.errors import SessionError
 
@@ -125,10 +127,15 @@ class Meter:
         self._th.join(2)
 
 
+_FRAMES: dict[tuple[int, float], list] = {}
+
+
 def _trial_body(pid: str, t, run: int, rng: random.Random, fps: float = 20.0) -> dict:
     n = t.frames
-    frames = [[0, i, round(i / fps, 6), round(i / fps, 6), i + 1, round(i / fps + 0.002, 6)]
-              for i in range(n)]
+    frames = _FRAMES.get((n, fps))              # the page's frame log of one viewing
+    if frames is None:
+        frames = _FRAMES[(n, fps)] = [[0, i, round(i / fps, 6), round(i / fps, 6), i + 1,
+                                       round(i / fps + 0.002, 6)] for i in range(n)]
     return {"participant": pid, "run": run, "trial": t.trial, "phase": t.phase,
             "phase_trial": t.phase_trial, "sequence_id": t.sequence_id, "condition": t.condition,
             "stimulus_file": t.file, "stimulus_sha256": t.sha256,
@@ -160,10 +167,11 @@ class Client:
             headers = {"Content-Type": "application/json"}
             if self.secret:
                 headers["X-VRC-Secret"] = self.secret
+            data = orjson.dumps(body)
             t0 = time.perf_counter()
             try:
-                res = await http.post(f"{self.b.url}api/{kind}", content=json.dumps(body),
-                                      headers=headers)
+                async with http.post(f"{self.b.url}api/{kind}", data=data, headers=headers) as res:
+                    status, text = res.status, await res.read()
             except Exception:             # refused, reset, timed out: the page tries again
                 self.b.retries += 1
                 await asyncio.sleep(wait)
@@ -171,10 +179,10 @@ class Client:
                 continue
             if measure:
                 self.b.latencies.append(time.perf_counter() - t0)
-            if res.status_code == 200:
-                return res.json()
-            if res.status_code < 500:
-                self.b.refused.append(f"{self.pid} {kind}: {res.status_code} {res.text[:120]}")
+            if status == 200:
+                return orjson.loads(text)
+            if status < 500:
+                self.b.refused.append(f"{self.pid} {kind}: {status} {text[:120]!r}")
                 return None
             self.b.retries += 1
             await asyncio.sleep(wait)
@@ -220,11 +228,12 @@ class LoadBench:
         self.refused: list[str] = []
 
     async def run(self, clients: list[Client], kill=None) -> float:
-        import httpx
+        import aiohttp
         t0 = time.monotonic()
         self.end, self.hard_end = t0 + self.duration, t0 + self.duration + GRACE_S
-        limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
-        https = [httpx.AsyncClient(limits=limits, timeout=10.0) for _ in clients]
+        timeout = aiohttp.ClientTimeout(total=10.0)
+        https = [aiohttp.ClientSession(connector=aiohttp.TCPConnector(limit=1), timeout=timeout)
+                 for _ in clients]
         tasks = [asyncio.create_task(c.run(h)) for c, h in zip(clients, https)]
         if kill is not None:
             tasks.append(asyncio.create_task(kill()))
@@ -232,8 +241,17 @@ class LoadBench:
             await asyncio.gather(*tasks)
         finally:
             for h in https:
-                await h.aclose()
+                await h.close()
         return time.monotonic() - t0
+
+
+def _run(coro):
+    """On uvloop where it is there (the clients' own CPU time is part of every figure)."""
+    try:
+        import uvloop
+        return uvloop.run(coro)
+    except ImportError:
+        return asyncio.run(coro)
 
 
 def _rows_on_disk(data: Path, pid: str) -> list[int]:
@@ -304,7 +322,7 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
             await loop.run_in_executor(None, srv.start)
             meter.watch(srv.proc.pid)
         try:
-            wall = asyncio.run(bench.run(clients, kill if (kill_at is not None and srv) else None))
+            wall = _run(bench.run(clients, kill if (kill_at is not None and srv) else None))
         finally:
             meter.stop()
             if srv:

@@ -118,12 +118,34 @@ def participant_lock(folder: Path, wait_s: float = LOCK_WAIT_S):
         os.close(fd)                       # drops the flock
 
 
-def write_json_atomic(path: Path, obj) -> None:
+def write_json_atomic(path: Path, obj, *, rename_durable: bool = True) -> None:
     """JSON as :func:`experiment.store.write_json_atomic` writes it (indented, UTF-8, atomic),
     encoded with orjson: session.json is written after every trial, and the standard library's
-    encoder took most of a post's CPU time."""
-    write_text_atomic(path, orjson.dumps(obj, default=str, option=orjson.OPT_INDENT_2).decode()
-                      + "\n")
+    encoder took most of a post's CPU time.
+
+    ``rename_durable=False`` (a trial's session.json: only trials_done and frames_bytes change)
+    skips the folder's fsync after the rename: the file is complete either way (fsync before
+    the rename), and an older one left by a power cut is brought up to date from the rows by
+    :meth:`DataSink._repair`. One fsync less per trial post.
+    """
+    data = orjson.dumps(obj, default=str, option=orjson.OPT_INDENT_2) + b"\n"
+    if rename_durable:
+        write_text_atomic(path, data.decode("utf-8"))
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _utc() -> str:
@@ -133,6 +155,13 @@ def _utc() -> str:
 def _csv_line(values) -> bytes:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(values)
+    return buf.getvalue().encode("utf-8")
+
+
+def _csv_lines(rows) -> bytes:
+    """Many CSV rows with one writer (a trial's frame log: hundreds of rows per post)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
     return buf.getvalue().encode("utf-8")
 
 
@@ -606,12 +635,11 @@ class DataSink:
         sizes = [(tpath, tpath.stat().st_size), (fpath, fpath.stat().st_size)]
         try:
             if frames:
-                append_durable(fpath, b"".join(_csv_line(r.get(c, "") for c in fheader)
-                                               for r in frames))
+                append_durable(fpath, _csv_lines([r.get(c, "") for c in fheader] for r in frames))
             append_durable(tpath, _csv_line(row.get(c, "") for c in header))
             new = dict(info, trials_done=info.get("trials_done", 0) + 1,
                        frames_bytes=fpath.stat().st_size)
-            write_json_atomic(folder / lab.SESSION_FILE, new)
+            write_json_atomic(folder / lab.SESSION_FILE, new, rename_durable=False)
         except OSError:
             for path, size in sizes:
                 try:

@@ -31,6 +31,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import urlsplit
 
+import orjson
 import uvicorn
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -39,6 +40,11 @@ from starlette.responses import JSONResponse
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 from uvicorn.protocols.http.h11_impl import H11Protocol
+
+try:
+    from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+except ImportError:                       # httptools is a dependency; h11 is the fallback
+    HttpToolsProtocol = None
 
 from experiment.errors import SessionError
 from experiment.online import defaults
@@ -49,9 +55,9 @@ for _ext, _type in ((".js", "text/javascript"), (".mp4", "video/mp4"), (".json",
     mimetypes.add_type(_type, _ext)
 
 
-class HeaderTimeoutProtocol(H11Protocol):
-    """uvicorn's HTTP/1.1 protocol, closing a connection whose first request has not arrived
-    within HEADER_TIMEOUT_S (uvicorn times out only idle keep-alive connections)."""
+class _HeaderTimeout:
+    """Closes a connection whose first request has not arrived within HEADER_TIMEOUT_S
+    (uvicorn itself times out only idle keep-alive connections)."""
 
     def connection_made(self, transport) -> None:
         super().connection_made(transport)
@@ -64,6 +70,19 @@ class HeaderTimeoutProtocol(H11Protocol):
     def connection_lost(self, exc) -> None:
         self._header_timer.cancel()
         super().connection_lost(exc)
+
+
+if HttpToolsProtocol is not None:
+    class HeaderTimeoutProtocol(_HeaderTimeout, HttpToolsProtocol):
+        """uvicorn's HTTP/1.1 protocol on httptools (the C parser) with the header timeout."""
+
+
+class HeaderTimeoutH11Protocol(_HeaderTimeout, H11Protocol):
+    """The same on h11 (pure Python), where httptools is missing."""
+
+
+if HttpToolsProtocol is None:
+    HeaderTimeoutProtocol = HeaderTimeoutH11Protocol
 
 
 class SecurityHeaders:
@@ -159,8 +178,8 @@ def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bo
         if raw is None:
             return _refuse(408, f"the body did not arrive within {defaults.BODY_TIMEOUT_S:g} s")
         try:
-            body = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            body = orjson.loads(raw)
+        except orjson.JSONDecodeError as exc:
             return _refuse(400, f"not valid JSON ({exc})")
         secret = request.headers.get(defaults.SECRET_HEADER)
         try:
@@ -204,11 +223,17 @@ def worker_app():
 
 def uvicorn_settings() -> dict:
     """The limits of every server (a worker's too)."""
-    return dict(http=HeaderTimeoutProtocol, lifespan="off", log_level="warning",
+    try:
+        import uvloop  # noqa: F401 - a dependency; asyncio's loop where it is missing
+        loop = "uvloop"
+    except ImportError:
+        loop = "asyncio"
+    return dict(http=HeaderTimeoutProtocol, loop=loop, lifespan="off", log_level="warning",
                 access_log=False, timeout_keep_alive=int(defaults.KEEP_ALIVE_S),
                 limit_concurrency=defaults.MAX_CONNECTIONS, backlog=defaults.BACKLOG,
                 timeout_graceful_shutdown=int(defaults.GRACEFUL_S),
-                h11_max_incomplete_event_size=64 * 1024, server_header=False)
+                h11_max_incomplete_event_size=64 * 1024, server_header=False,
+                date_header=True)
 
 
 class ServeLock:
