@@ -190,7 +190,7 @@ def test_a_slow_client_does_not_delay_other_posts(server):
             out.append(time.perf_counter() - t0)
             assert r.status_code == 200
         return out
-    alone = posts(1, 4)
+    alone = posts(1, 5)
     slow = []
     stop = threading.Event()
 
@@ -209,7 +209,7 @@ def test_a_slow_client_does_not_delay_other_posts(server):
     for t in threads:
         t.start()
     time.sleep(1.5)
-    beside = posts(5, 4)
+    beside = posts(6, 5)
     stop.set()
     for s in slow:
         s.close()
