@@ -19,7 +19,6 @@ with other answers is refused (409), a folder of a lab session is never touched.
 from __future__ import annotations
 
 import csv
-import errno
 import fcntl
 import getpass
 import hashlib

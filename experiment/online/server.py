@@ -26,7 +26,6 @@ import os
 import signal
 import socket
 import threading
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import urlsplit
