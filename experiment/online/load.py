@@ -172,6 +172,7 @@ class Client:
             try:
                 async with http.post(f"{self.b.url}api/{kind}", data=data, headers=headers) as res:
                     status, text = res.status, await res.read()
+                    timing = res.headers.get("Server-Timing", "")
             except Exception:             # refused, reset, timed out: the page tries again
                 self.b.retries += 1
                 await asyncio.sleep(wait)
@@ -179,6 +180,8 @@ class Client:
                 continue
             if measure:
                 self.b.latencies.append(time.perf_counter() - t0)
+                if "dur=" in timing:
+                    self.b.server_ms.append(float(timing.split("dur=")[1].split(";")[0]))
             if status == 200:
                 return orjson.loads(text)
             if status < 500:
@@ -224,6 +227,7 @@ class LoadBench:
         self.url, self.order, self.manifest, self.pace = url, order, manifest, pace
         self.duration = duration
         self.latencies: list[float] = []
+        self.server_ms: list[float] = []       # the server's own time per post (Server-Timing)
         self.retries = 0
         self.refused: list[str] = []
 
@@ -341,6 +345,8 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
                "latency_ms_p50": round(1000 * _pct(lat, 0.50), 1),
                "latency_ms_p99": round(1000 * _pct(lat, 0.99), 1),
                "latency_ms_max": round(1000 * max(lat), 1) if lat else float("nan"),
+               "server_ms_p50": round(_pct(bench.server_ms, 0.50), 1),
+               "server_ms_p99": round(_pct(bench.server_ms, 0.99), 1),
                "retries": bench.retries, "refused": bench.refused[:5], "refused_n": len(bench.refused),
                "acknowledged": sum(len(c.acked) for c in clients), "rows_on_disk": on_disk,
                "lost": lost, "duplicated": dup,
@@ -352,7 +358,8 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
         f"{f', server SIGKILLed at {kill_at:g} s and restarted' if kills else ''}: "
         f"{out['trial_posts_answered']} trial posts answered ({out['posts_per_s']}/s), latency "
         f"p50 {out['latency_ms_p50']} ms, p99 {out['latency_ms_p99']} ms, max "
-        f"{out['latency_ms_max']} ms; {out['retries']} retries; server CPU {out['server_cpu_s']} s "
+        f"{out['latency_ms_max']} ms (in the server: p50 {out['server_ms_p50']} ms, p99 "
+        f"{out['server_ms_p99']} ms); {out['retries']} retries; server CPU {out['server_cpu_s']} s "
         f"({out['server_cpu_percent']} % of one core), RSS max {out['server_rss_mb_max']} MB; "
         f"acknowledged {out['acknowledged']}, rows on disk {on_disk}, lost {lost}, duplicated "
         f"{dup}; sessions complete {out['sessions_complete']} of {n}")

@@ -26,6 +26,7 @@ import os
 import signal
 import socket
 import threading
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -153,6 +154,13 @@ def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bo
     sink = sink or DataSink(site, data_dir, log=log)
 
     async def post(request: Request):
+        t0 = time.perf_counter()
+        response = await _post(request)
+        # how long the server took, from the request's headers to the answer (Server-Timing)
+        response.headers["Server-Timing"] = f"app;dur={1000 * (time.perf_counter() - t0):.1f}"
+        return response
+
+    async def _post(request: Request):
         kind = request.path_params["kind"]
         why = _other_origin(request)
         if why:
