@@ -76,6 +76,8 @@ KEEP_ALIVE_S: float = 5.0
 MAX_CONNECTIONS: int = 1000
 #: Connections the kernel queues before the server accepts them.
 BACKLOG: int = 2048
+#: Data posts written at once per server process (threads; the others wait their turn).
+WRITE_THREADS: int = 8
 #: On SIGTERM: the longest wait for posts in flight to be written and answered.
 GRACEFUL_S: float = 30.0
 #: The lock a running `vrc online serve` holds on its --data folder (host, PID, start inside).

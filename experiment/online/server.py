@@ -34,7 +34,6 @@ from urllib.parse import urlsplit
 import orjson
 import uvicorn
 from starlette.applications import Starlette
-from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect, Request
 from starlette.responses import JSONResponse
 from starlette.routing import Mount, Route
@@ -147,11 +146,26 @@ async def _read_body(request: Request, limit: int) -> bytes | None:
         return None
 
 
+class _Writers:
+    """The data posts' threads: at most WRITE_THREADS at once (the rest wait their turn), so
+    that a burst of posts does not become a crowd of threads fighting for the GIL."""
+
+    def __init__(self):
+        self.limiter = None
+
+    async def run(self, fn, *args):
+        import anyio
+        if self.limiter is None:                  # made inside the event loop
+            self.limiter = anyio.CapacityLimiter(defaults.WRITE_THREADS)
+        return await anyio.to_thread.run_sync(fn, *args, limiter=self.limiter)
+
+
 def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bool = False,
                sink: DataSink | None = None) -> Starlette:
     """The ASGI app: the site's files and the data endpoint into ``data_dir``."""
     site = Path(site)
     sink = sink or DataSink(site, data_dir, log=log)
+    writes = _Writers()
 
     async def post(request: Request):
         t0 = time.perf_counter()
@@ -190,7 +204,7 @@ def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bo
             return _refuse(400, f"not valid JSON ({exc})")
         secret = request.headers.get(defaults.SECRET_HEADER)
         try:
-            return JSONResponse(await run_in_threadpool(sink.handle, kind, body, secret))
+            return JSONResponse(await writes.run(sink.handle, kind, body, secret))
         except PostError as exc:
             log(f"refused {kind} post: {exc.message}")
             return _refuse(exc.status, exc.message, exc.reason)
@@ -203,7 +217,7 @@ def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bo
     async def state(request: Request):
         pid = request.query_params.get("participant", "")
         try:
-            return JSONResponse(await run_in_threadpool(
+            return JSONResponse(await writes.run(
                 sink.state, pid, request.headers.get(defaults.SECRET_HEADER)))
         except PostError as exc:
             return _refuse(exc.status, exc.message, exc.reason)
