@@ -63,8 +63,9 @@ def run(args) -> int:
         import json
 
         from experiment.online.load import run_load
+        from experiment.errors import SessionError
         if args.pace < 0 or args.duration <= 0 or args.duration > 3600:
-            raise SystemExit("vrc online bench: --pace must be >= 0 and --duration from 0 to 3600 s")
+            raise SessionError("--pace must be 0 or more and --duration from 0 to 3600 seconds")
         out = run_load(args.stimuli[0], args.load, pace=args.pace, duration=args.duration,
                        kill_at=args.kill_at, workers=args.workers, url=args.url, data=args.data,
                        server_pid=args.server_pid, log=lambda m: print(m, flush=True))

@@ -42,8 +42,9 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from experiment.online.server import serve
 
+    from experiment.errors import SessionError
     if args.workers < 1:
-        raise SystemExit("vrc online serve: --workers must be 1 or more")
+        raise SessionError(f"--workers {args.workers}: expected 1 or more")
     serve(args.site, args.data, host=args.host, port=args.port, verbose=args.verbose,
           workers=args.workers, log=lambda m: print(m, flush=True))
     return 0
