@@ -361,11 +361,18 @@ def test_sigterm_finishes_the_posts_in_flight(site, tmp_path):
     s.sendall(f"POST /api/trial HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json"
               f"\r\n{defaults.SECRET_HEADER}: {a['secret']}\r\nContent-Length: {len(body)}\r\n\r\n".encode()
               + body[:100])
-    time.sleep(0.5)
+    time.sleep(2.0)                 # the server has read the headers: a request in flight
     proc.send_signal(signal.SIGTERM)
     time.sleep(0.5)
     s.sendall(body[100:])
-    answer = s.recv(65536).decode()
+    s.settimeout(30)
+    answer = b""
+    while b'"trial":1' not in answer:
+        chunk = s.recv(65536)
+        if not chunk:
+            break
+        answer += chunk
+    answer = answer.decode()
     s.close()
     out, _ = proc.communicate(timeout=60)
     assert answer.startswith("HTTP/1.1 200") and '"trial":1' in answer
