@@ -226,6 +226,32 @@ def test_a_connection_that_sends_no_request_is_closed(server, monkeypatch):
     s.close()
 
 
+def test_a_keep_alive_connection_that_drips_its_next_headers_is_closed(server):
+    s = socket.create_connection(server.server_address, timeout=60)
+    s.sendall(b"GET /index.html HTTP/1.1\r\nHost: x\r\n\r\n")
+    assert s.recv(100).startswith(b"HTTP/1.1 200")
+    t0 = time.monotonic()
+    s.settimeout(1.0)
+    closed = False
+    for ch in b"GET / HTTP/1.1\r\nHost: x\r\nX-Slow: " + b"a" * 100:   # a byte a second
+        try:
+            s.sendall(bytes([ch]))
+            while True:
+                data = s.recv(65536)          # the rest of the first answer, then the close
+                if not data:
+                    closed = True
+                    break
+        except socket.timeout:
+            pass
+        except OSError:
+            closed = True
+        if closed:
+            break
+    s.close()
+    limit = defaults.KEEP_ALIVE_S + defaults.HEADER_TIMEOUT_S
+    assert closed and limit - 2 < time.monotonic() - t0 < limit + 5
+
+
 @pytest.mark.parametrize("pid", ["CON", "con", "Nul", "COM1", "lpt9", "AUX", "PRN"])
 def test_windows_reserved_names_are_refused(server, pid):
     st, out = _post(server, "session", _session(server.sink, "ok") | {"participant": pid})

@@ -55,16 +55,24 @@ for _ext, _type in ((".js", "text/javascript"), (".mp4", "video/mp4"), (".json",
 
 
 class _HeaderTimeout:
-    """Closes a connection whose first request has not arrived within HEADER_TIMEOUT_S
-    (uvicorn itself times out only idle keep-alive connections)."""
+    """Closes a connection whose request headers have not all arrived within HEADER_TIMEOUT_S
+    of connecting, or within KEEP_ALIVE_S + HEADER_TIMEOUT_S of the last answer (uvicorn
+    itself times out only keep-alive connections that send nothing at all)."""
 
     def connection_made(self, transport) -> None:
         super().connection_made(transport)
-        self._header_timer = self.loop.call_later(defaults.HEADER_TIMEOUT_S, self._header_timeout)
+        self._header_timer = self.loop.call_later(defaults.HEADER_TIMEOUT_S, self._header_timeout,
+                                                  None)
 
-    def _header_timeout(self) -> None:
-        if self.cycle is None and not self.transport.is_closing():
+    def _header_timeout(self, answered) -> None:
+        if self.cycle is answered and not self.transport.is_closing():   # no new request since
             self.transport.close()
+
+    def on_response_complete(self) -> None:
+        super().on_response_complete()
+        self._header_timer.cancel()
+        self._header_timer = self.loop.call_later(defaults.KEEP_ALIVE_S + defaults.HEADER_TIMEOUT_S,
+                                                  self._header_timeout, self.cycle)
 
     def connection_lost(self, exc) -> None:
         self._header_timer.cancel()
