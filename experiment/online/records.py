@@ -45,7 +45,8 @@ from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
 from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TRIAL_COLUMNS, append_durable,
-                              cut_partial_row, is_disk_full, write_text_atomic)
+                              case_twin, cut_partial_row, is_disk_full, reserved_name_problem,
+                              write_text_atomic)
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -68,10 +69,6 @@ class PostError(Exception):
         self.reason = reason
 
 
-#: Windows' reserved device names: a folder of that name cannot be made there (also with an
-#: extension, ``NUL.txt``), so no participant may have one.
-RESERVED_NAMES = frozenset({"CON", "PRN", "AUX", "NUL"} | {f"COM{i}" for i in range(1, 10)}
-                           | {f"LPT{i}" for i in range(1, 10)})
 #: How long a post waits for another process's post on the same participant (s).
 LOCK_WAIT_S = 10.0
 
@@ -169,9 +166,9 @@ def check_participant(pid) -> str:
     if not isinstance(pid, str) or not _ID.match(pid):
         raise PostError(400, f"participant {pid!r}: use letters, digits, _ and - only "
                              f"(1-64 characters)")
-    if pid.split(".")[0].upper() in RESERVED_NAMES:
-        raise PostError(400, f"participant {pid!r}: a name Windows reserves for a device "
-                             f"(CON, PRN, AUX, NUL, COM1-9, LPT1-9); use another participant ID")
+    problem = reserved_name_problem(pid)                 # the lab's rule (experiment.store)
+    if problem:
+        raise PostError(400, problem)
     return pid
 
 
@@ -427,16 +424,12 @@ class DataSink:
     def _make_folder(self, pid: str) -> None:
         """DATA/<pid>/, refused where another participant's folder differs only in case (one
         folder on the case-insensitive file systems of macOS and Windows)."""
-        try:
-            names = os.listdir(self.data_dir)
-        except FileNotFoundError:
-            names = []
-        other = [n for n in names if n.lower() == pid.lower() and n != pid]
-        if other:
-            raise PostError(409, f"participant {pid}: the data folder already has {other[0]!r}, "
+        other = case_twin(self.data_dir, pid)               # the lab's rule (experiment.store)
+        if other is not None:
+            raise PostError(409, f"participant {pid}: the data folder already has {other!r}, "
                                  f"which differs only in case (one folder on macOS and Windows); "
                                  f"use another participant ID")
-        if pid in names:
+        if (self.data_dir / pid).is_dir():
             return
         try:
             self.data_dir.mkdir(parents=True, exist_ok=True)
