@@ -136,6 +136,19 @@ def test_trials_are_written_in_the_lab_format_and_never_overwritten(server):
     assert [f["late"] for f in _rows(folder / "frames.csv") if f["trial"] == "4"] == ["0", "0", "0", "1", "0", "0"]
 
 
+def test_text_cells_of_online_rows_are_escaped(server):
+    """A user agent (or any text the page sends) that begins with = + - @ is stored with the
+    lab's escape (experiment.store.escape_cell); the statistics stay numbers."""
+    assert _post(server, "session", _session(server, "P02"))[0] == 200
+    body = _trial(server, "P02", 1, user_agent="=HYPERLINK(\"http://x\")", window="@1x1",
+                  video_error="+err", grade_a=0)
+    assert _post(server, "trial", body)[0] == 200
+    row = _rows(server.sink.folder("P02") / "trials.csv")[0]
+    assert (row["user_agent"], row["window"], row["video_error"]) == (
+        "'=HYPERLINK(\"http://x\")", "'@1x1", "'+err")
+    assert (row["grade_a"], row["screen"]) == ("0", "1280x720@1")
+
+
 @pytest.mark.parametrize("pid", ["../x", "a b", "ä", "", "P" * 65, "x/y", None, 12])
 def test_bad_participant_ids_are_refused(server, pid):
     st, out = _post(server, "session", dict(_session(server, "ok"), participant=pid))

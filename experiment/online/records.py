@@ -44,15 +44,18 @@ from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
-from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TRIAL_COLUMNS, append_durable,
-                              case_twin, cut_partial_row, is_disk_full, reserved_name_problem,
-                              write_text_atomic)
+from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TEXT_COLUMNS, TRIAL_COLUMNS,
+                              append_durable, case_twin, cut_partial_row, escape_row,
+                              is_disk_full, reserved_name_problem, write_text_atomic)
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
 FRAMES_COLUMNS: tuple[str, ...] = tuple(FRAME_COLUMNS) + tuple(
     c for c in defaults.FRAME_EXTRA_COLUMNS if c not in FRAME_COLUMNS)
 _ID = re.compile(defaults.PARTICIPANT_PATTERN)
+#: The text columns of an online row (the lab's and the browser's): escaped as the lab's are.
+ONLINE_TEXT_COLUMNS: frozenset[str] = TEXT_COLUMNS | {"source", "user_agent", "screen", "window",
+                                                      "video_error", "received_utc"}
 #: A presented frame is late when it came more than this many frame periods after the one
 #: before (one extra refresh at 60 Hz makes a 20 fps frame 1.33 periods long).
 LATE_FACTOR = 1.2
@@ -628,7 +631,8 @@ class DataSink:
         try:
             if frames:
                 append_durable(fpath, _csv_lines([r.get(c, "") for c in fheader] for r in frames))
-            append_durable(tpath, _csv_line(row.get(c, "") for c in header))
+            cells = escape_row(row, ONLINE_TEXT_COLUMNS)   # formula injection (OWASP)
+            append_durable(tpath, _csv_line(cells.get(c, "") for c in header))
             new = dict(info, trials_done=info.get("trials_done", 0) + 1,
                        frames_bytes=fpath.stat().st_size)
             write_json_atomic(folder / lab.SESSION_FILE, new, rename_durable=False)
