@@ -16,7 +16,7 @@ import pandas as pd
 
 from analysis import defaults, sets
 from analysis.errors import AnalysisError
-from analysis.study import condition_names, grade_range, study_for_file
+from analysis.study import condition_names, grade_range, procedure_of, study_for_file, task_of
 
 
 @dataclass
@@ -78,6 +78,9 @@ class TrialData:
     sources : dict
         participant -> "lab" (`vrc session run`, `vrc simulate`) or "online" (`vrc online
         serve`: its trials.csv has ``source = online``).
+    task, procedure : dict, dict or None
+        The studies' ``[task]`` and ``[procedure]`` (docs/study.md; every file's study must have
+        the same task kind): ``{"kind": "rating"}`` and None for the paper's rating task.
     grades : tuple of float
         (lowest, highest) grade of the studies' scales (the paper's 0..12 by default); the
         figures' axes and labels use it.
@@ -99,6 +102,8 @@ class TrialData:
     sources: dict[str, str] = field(default_factory=dict)
     grades: tuple[float, float] = (float(defaults.GRADE_MIN), float(defaults.GRADE_MAX))
     other_sets: dict[str, str] = field(default_factory=dict)
+    task: dict = field(default_factory=lambda: {"kind": "rating"})
+    procedure: dict | None = None
 
 
 def _sha256(path: Path) -> str:
@@ -321,11 +326,14 @@ def _line(i: int) -> int:
 
 def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
                 conditions=defaults.CONDITIONS,
-                grades=(defaults.GRADE_MIN, defaults.GRADE_MAX)) -> pd.DataFrame:
+                grades=(defaults.GRADE_MIN, defaults.GRADE_MAX),
+                task: str = "rating") -> pd.DataFrame:
     """Validate one trials.csv; return it with typed columns and ``source_line``.
 
     ``conditions`` and ``grades`` (min, max) are those of the study the file was collected
-    under (:func:`analysis.study.study_for_file`; the paper's by default)."""
+    under (:func:`analysis.study.study_for_file`; the paper's by default). A ``task`` other
+    than "rating" (2ifc, yesno) has no choice or grades to check, shows a sequence more than
+    once, and its main rows must carry the procedure's columns (:func:`_check_task_rows`)."""
     missing = [c for c in defaults.REQUIRED_COLUMNS if c not in df.columns]
     if missing:
         raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; expected at least "
@@ -362,10 +370,13 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
     same = np.flatnonzero((df["team_a"] == df["team_b"]).to_numpy())
     if len(same):
         fail(same[0], f"team_a and team_b are both {df['team_a'].iloc[same[0]]!r}")
-    for i, v in enumerate(df["choice"]):
+    if task != "rating":
+        for col in ("grade_a", "grade_b"):       # no grades in a detection task
+            df[col] = pd.to_numeric(df[col], errors="coerce").astype(float)
+    for i, v in enumerate(df["choice"] if task == "rating" else ()):
         if v not in defaults.CHOICES:
             fail(i, f"choice {v!r}; expected A or B")
-    for col in ("grade_a", "grade_b"):
+    for col in ("grade_a", "grade_b") if task == "rating" else ():
         num = pd.to_numeric(df[col], errors="coerce")
         for i in np.flatnonzero((num.isna() | (num < grades[0]) | (num > grades[1]) |
                                  (num != np.round(num))).to_numpy())[:1]:
@@ -379,7 +390,8 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
         df[col] = num.astype(int)
     # Duplicated trials: the same trial number twice in a phase, or a main sequence x condition twice.
     for keys, what in ((["phase", "trial"], "trial number"),
-                       (["sequence_id", "condition"], "sequence and condition")):
+                       (["sequence_id", "condition"], "sequence and condition")
+                       )[:1 if task != "rating" else 2]:
         sub = df if keys[0] == "phase" else df[df["phase"] == "main"]
         dup = sub.duplicated(keys, keep=False)
         if dup.any():
@@ -388,7 +400,61 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
             a, b = first["source_line"].iloc[0], first["source_line"].iloc[1]
             vals = ", ".join(f"{k} {first[k].iloc[0]}" for k in keys)
             raise AnalysisError(f"{path}, line {b}: duplicated {what} ({vals}) already on line {a}")
+    return df if task == "rating" else _check_task_rows(path, df, task)
+
+
+#: The procedures' columns of trials.csv (docs/trials.md; experiment.procedures COLUMNS).
+TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
+                "response", "estimate")
+PROCEDURES = ("constant", "staircase", "quest_plus")
+
+
+def _check_task_rows(path: Path, df: pd.DataFrame, task: str) -> pd.DataFrame:
+    """The procedure's columns of a 2ifc / yesno file, typed; main rows must have them."""
+    missing = [c for c in TASK_COLUMNS if c not in df.columns]
+    if missing:
+        raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; a {task} study's "
+                            f"trials.csv has the procedure's columns {', '.join(TASK_COLUMNS)} "
+                            f"(docs/trials.md)")
+    main = (df["phase"] == "main").to_numpy()
+    for col in ("procedure", "axis", "stair_id"):
+        df[col] = df[col].astype(str).str.strip()
+    for col in ("intensity", "distance", "test_interval", "response", "estimate"):
+        df[col] = pd.to_numeric(df[col].astype(str).str.strip().replace("", "nan"),
+                                errors="coerce")
+    checks = (
+        ("procedure", ~df["procedure"].isin(PROCEDURES), "one of " + ", ".join(PROCEDURES)),
+        ("axis", ~df["axis"].isin(("detail", "fps")), "detail or fps"),
+        ("intensity", df["intensity"].isna(), "a number (the test clip's level)"),
+        ("distance", df["distance"].isna() | (df["distance"] < 0), "a number >= 0"),
+        ("stair_id", df["stair_id"] == "", "the staircase or condition"),
+        ("response", ~df["response"].isin((0, 1)), "1 or 0"),
+        ("test_interval", ~df["test_interval"].isin((1, 2)) if task == "2ifc"
+         else pd.Series(False, index=df.index), "1 or 2 (2ifc)"),
+    )
+    for col, bad, expected in checks:
+        rows = np.flatnonzero(bad.to_numpy() & main)
+        if len(rows):
+            i = rows[0]
+            raise AnalysisError(f"{path}, line {_line(i)}: {col} = {df[col].iloc[i]!r}; "
+                                f"expected {expected}")
     return df
+
+
+def task_trials(trials: pd.DataFrame) -> pd.DataFrame:
+    """The tidy table of a 2ifc / yesno study's main trials, in trial order per participant.
+
+    Columns: participant, condition (text), trial, sequence_id, procedure, axis, stair_id,
+    intensity, distance, test_interval, response (0/1), estimate, ``correct`` (2ifc: the
+    answer was right, = response; yesno: the answer was "reduced") and ``signal`` (the test
+    clip was not the reference: distance > 0; yesno's signal trials)."""
+    cols = ["participant", "condition", "trial", "sequence_id", *TASK_COLUMNS]
+    t = trials[cols].copy()
+    t["condition"] = t["condition"].astype(str)
+    t["response"] = t["response"].astype(int)
+    t["correct"] = t["response"]
+    t["signal"] = t["distance"] > 1e-9
+    return t.sort_values(["participant", "trial"]).reset_index(drop=True)
 
 
 def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
@@ -423,10 +489,16 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
     seen: dict[str, Path] = {}
     conditions: list[str] = []          # the studies' conditions, in study order
     scales: list[tuple[float, float]] = []
+    tasks: list[tuple] = []             # (task, path, procedure) per file
     for path in paths:
         study, _ = study_for_file(path, ranks.source)
         names = condition_names(study)
-        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study))
+        kind = task_of(study)["kind"]
+        if tasks and kind != tasks[0][0]["kind"]:
+            raise AnalysisError(f"{path}: a {kind} study, but {tasks[0][1]} was a "
+                                f"{tasks[0][0]['kind']} study; analyse each study on its own")
+        tasks.append((task_of(study), path, procedure_of(study)))
+        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study), kind)
         pid = df["participant"].iloc[0]
         if pid in seen:
             raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
@@ -453,8 +525,10 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
     if not frames:
         raise AnalysisError(f"{data_dir}: no main trials left (all participants excluded)")
     all_rows = pd.concat(frames, ignore_index=True)
-    return _finish(data_dir, ranks, all_rows, files, excluded, notes, seen, conditions, scales,
+    data = _finish(data_dir, ranks, all_rows, files, excluded, notes, seen, conditions, scales,
                    other)
+    data.task, _, data.procedure = tasks[0]
+    return data
 
 
 def _check_sets(paths: list[Path], ranks: Ranks, allow: bool, exclude: list[str]) -> dict:

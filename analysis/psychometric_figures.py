@@ -21,6 +21,7 @@ from analysis.psychometric import WeibullObserver
 def psychometric_figure(trials: pd.DataFrame, fits: dict, out_dir: Path,
                         stem: str = "psychometric", x: str = "distance",
                         correct: str = "correct", x_label: str = "|reference - level| (detail)",
+                        y_label: str = "proportion correct",
                         participant: str = "participant",
                         condition: str = "condition") -> list[Path]:
     """Write the figure; ``fits`` is ``results.json["psychometric"]`` of the same trials."""
@@ -46,7 +47,7 @@ def psychometric_figure(trials: pd.DataFrame, fits: dict, out_dir: Path,
                 ax.plot([f["threshold"]], [half], marker="v", color=colour[p], ms=7)
         ax.set_title(f"condition {cond}")
         ax.set_xlabel(x_label)
-        ax.set_ylabel("proportion correct")
+        ax.set_ylabel(y_label)
         ax.set_ylim(0.0, 1.02)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right", title="participant")

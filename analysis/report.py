@@ -102,9 +102,10 @@ def _clean(obj):
     return obj
 
 
-def _versions() -> dict[str, str]:
+def _versions(psignifit: bool = False) -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for pkg in ("virtual-robocup", "numpy", "pandas", "scipy", "statsmodels", "pingouin", "matplotlib"):
+    for pkg in ("virtual-robocup", "numpy", "pandas", "scipy", "statsmodels", "pingouin", "matplotlib",
+                *(("psignifit",) if psignifit else ())):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
@@ -164,6 +165,8 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
     """
     data = load_trials(data_dir, ranks, exclude, allow_other_sets)
     presentation, data.trials = presentation_quality(data.trials, exclude_late)
+    if data.task["kind"] != "rating":           # 2ifc / yesno: what the observers saw
+        return compute_task(data_dir, data, ranks, presentation)
     seqs = ranks.sequences["sequence_id"].tolist() if ranks.sequences is not None else None
     comp = check_completeness(data.trials, seqs, data.participants)
     complete = comp.complete
@@ -245,6 +248,43 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
     }
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
               "team_condition": tc, "long": long, "completeness": comp.table, "ranks": ranks.table}
+    return _clean(results), tables
+
+
+def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict, dict]:
+    """(results, tables) of a 2ifc / yesno study (:mod:`analysis.tasks`); no ANOVA."""
+    from analysis.load import task_trials
+    from analysis.tasks import task_results
+
+    tt = task_trials(data.trials)
+    task_res, tables = task_results(tt, data.task, data.procedure)
+    notes = list(data.notes)
+    if data.excluded:
+        notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))
+    failed = task_res.get("psychometric_failed") or {}
+    notes += [f"no psychometric fit for {p}, condition {c}: {why}"
+              for p, cells in failed.items() for c, why in cells.items()]
+    results = {
+        "format": RESULTS_FORMAT, "format_version": RESULTS_VERSION,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "software": _versions(psignifit=True),
+        "inputs": {"data_dir": str(data_dir), "ranks_source": ranks.source, "files": data.files},
+        "n_participants": int(tt["participant"].nunique()),
+        "n_participants_total": int(tt["participant"].nunique()),
+        "participants_read": data.participants,
+        "participants_left_out": {p: "no main trials" for p in data.participants
+                                  if p not in set(tt["participant"])},
+        "participants_excluded": data.excluded,
+        "participants_other_set": data.other_sets,
+        "n_main_trials": int(len(tt)),
+        "n_practice_trials_dropped": data.n_practice,
+        "design": {"conditions": sorted(tt["condition"].unique()),
+                   "n_trials": {p: int(n) for p, n in tt.groupby("participant").size().items()}},
+        **task_res,
+        "presentation": presentation,
+        "notes": notes,
+    }
+    tables.update({"trials": data.trials, "ranks": ranks.table})
     return _clean(results), tables
 
 
@@ -343,6 +383,8 @@ def _publish(stage: Path, out: Path) -> None:
 
 def write_report(results: dict, tables: dict, out: Path) -> None:
     """Write results.json, report.md, report.html, the CSV tables and figures/ into ``out``."""
+    if "task" in results:
+        return write_task_report(results, tables, out)
     figdir = out / "figures"
     labels = results["factorial_design"]["labels"]
     scale = (results["grade_scale"]["min"], results["grade_scale"]["max"])
@@ -778,3 +820,188 @@ def render_html(blocks: list[tuple], out_dir: Path) -> str:
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<title>Virtual RoboCup statistics report</title>"
             f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+# --- detection and discrimination tasks (2ifc, yesno; analysis.tasks) -------------------------
+
+def write_task_report(results: dict, tables: dict, out: Path) -> None:
+    """A 2ifc / yesno study's results.json, report, tidy tables and psychometric figure."""
+    from analysis.psychometric_figures import psychometric_figure
+
+    figs = {}
+    if results.get("psychometric"):
+        kind = results["task"]["kind"]
+        figs["psychometric"] = psychometric_figure(
+            tables["task_trials"], results["psychometric"], out / "figures",
+            x_label=_distance_label(results), y_label="proportion correct" if kind == "2ifc"
+            else "proportion 'reduced'")
+    results["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
+    keep = [c for c in tables["trials"].columns if c not in ("source_file",)]
+    escape_text(tables["trials"][keep]).to_csv(out / "trials_clean.csv", index=False)
+    escape_text(tables["task_trials"]).to_csv(out / "task_trials.csv", index=False)
+    results["tables"] = ["trials_clean.csv", "task_trials.csv"]
+    if "sdt" in tables:
+        escape_text(tables["sdt"]).to_csv(out / "sdt.csv", index=False)
+        results["tables"].append("sdt.csv")
+    if results.get("psychometric"):
+        rows = [{"participant": p, "condition": c, **f}
+                for p, cells in results["psychometric"].items() for c, f in cells.items()]
+        escape_text(pd.DataFrame(rows)).to_csv(out / "psychometric.csv", index=False)
+        results["tables"].append("psychometric.csv")
+    (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n",
+                                      encoding="utf-8")
+    blocks = task_blocks(results)
+    (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
+    (out / "report.html").write_text(render_html(blocks, out), encoding="utf-8")
+
+
+def _axis(res: dict) -> tuple[str, float]:
+    """(axis, reference level) of the study."""
+    axis = (res.get("procedure") or {}).get("axis", "detail")
+    return axis, float(res["task"].get("reference", 1.0))
+
+
+def _distance_label(res: dict) -> str:
+    axis, ref = _axis(res)
+    return f"reference − level ({axis}, reference {ref:g})"
+
+
+def _ci(lo, hi) -> str:
+    """'0.28-0.41'; with a negative bound '-0.12 to 0.41' (a dash would read as a minus)."""
+    return f"{fmt(lo)} to {fmt(hi)}" if lo < 0 or hi < 0 else f"{fmt(lo)}-{fmt(hi)}"
+
+
+def _in_units(res: dict, value: float, lo=None, hi=None) -> str:
+    """'0.34 (95 % CI 0.28-0.41) of full animation' / '5.2 (95 % CI ...) frames per second'."""
+    axis, _ = _axis(res)
+    ci = "" if lo is None or hi is None else f" (95 % CI {_ci(lo, hi)})"
+    unit = "of full animation" if axis == "detail" else "frames per second"
+    return f"{fmt(value)}{ci} {unit}"
+
+
+def threshold_sentence(res: dict, participant: str, condition: str) -> str:
+    """The plain-language sentence of one psychometric fit (docs/results.md)."""
+    f = res["psychometric"][participant][condition]
+    axis, ref = _axis(res)
+    level = ref - f["threshold"] if axis == "detail" or ref >= f["threshold"] else None
+    what = ("told the reduced clip from the reference in about 75 % of the trials"
+            if res["task"]["kind"] == "2ifc" else
+            "called a clip 'reduced' halfway between the false-alarm rate and 1 − lapse")
+    at = f" (a clip at {axis} {fmt(level)} against the reference {ref:g})" if level is not None \
+        else ""
+    return (f"{participant}, condition {condition}: the {axis} threshold was "
+            f"{_in_units(res, f['threshold'], f['ci_low'], f['ci_high'])} below the reference: "
+            f"at that reduction{at} the observer {what} (slope {fmt(f['slope'])}, lapse "
+            f"{fmt(f['lapse'], 3)}, {f['n_trials']} trials).")
+
+
+def sdt_sentence(res: dict, participant: str, condition: str) -> str:
+    """The plain-language sentence of one participant's signal detection."""
+    s = res["sdt"][participant][condition]
+    bias = ("no bias" if abs(s["c"]) < 0.1 else "a bias towards 'complete'" if s["c"] > 0
+            else "a bias towards 'reduced'")
+    return (f"{participant}, condition {condition}: {s['n_hits']} of {s['n_signal']} reduced "
+            f"clips called reduced (hits {pct(s['hits'])} %), {s['n_false_alarms']} of "
+            f"{s['n_noise']} complete clips called reduced (false alarms "
+            f"{pct(s['false_alarms'])} %): d′ = {fmt(s['d_prime'])}, c = {fmt(s['c'])} "
+            f"({bias}).")
+
+
+def _mean_words(m: dict) -> str:
+    ci = "" if m["ci_low"] is None else f" (95 % CI {_ci(m['ci_low'], m['ci_high'])})"
+    return f"{fmt(m['mean'])}{ci}, N = {m['n']}"
+
+
+def task_blocks(res: dict) -> list[tuple]:
+    """The report of a 2ifc / yesno study: sample, signal detection, psychometric fits,
+    staircases and QUEST+; a section per analysis the task has."""
+    kind = res["task"]["kind"]
+    proc = (res.get("procedure") or {}).get("kind", "")
+    name = {"2ifc": "two-interval forced choice (2IFC)", "yesno": "yes/no detection"}[kind]
+    B: list[tuple] = [("h1", f"Virtual RoboCup: {name} of animation detail — statistics report"),
+                      ("p", f"Created {res['created']} from {res['inputs']['data_dir']}. Task "
+                            f"{kind}, procedure {proc or 'none'} on the axis "
+                            f"{_axis(res)[0]} (reference {_axis(res)[1]:g}).")]
+    lines = [f"{res['n_participants']} participant(s) with {res['n_main_trials']} main trials; "
+             f"{res['n_practice_trials_dropped']} practice trials dropped."]
+    lines += [f"Excluded from every analysis: {p} — {why}."
+              for p, why in res["participants_excluded"].items()]
+    lines += ["Note: " + n for n in res["notes"] if not n.startswith("excluded on request")]
+    B += [("h2", "Sample and data checks"), ("ul", lines)]
+    if res.get("presentation"):
+        B.extend(presentation_blocks(res["presentation"]))
+    if "sdt" in res:
+        B.extend(_sdt_blocks(res))
+    if res.get("psychometric"):
+        B.extend(_psychometric_blocks(res))
+    if res.get("staircase"):
+        B.extend(_staircase_blocks(res))
+    if res.get("quest_plus"):
+        B.extend(_quest_plus_blocks(res))
+    B += [("h2", "Software"), ("p", ", ".join(f"{k} {v}" for k, v in res["software"].items()))]
+    return B
+
+
+def _sdt_blocks(res: dict) -> list[tuple]:
+    head = ["participant", "condition", "hits", "false alarms", "d′", "c"]
+    rows = [[p, c, f"{s['n_hits']}/{s['n_signal']}", f"{s['n_false_alarms']}/{s['n_noise']}",
+             fmt(s["d_prime"]), fmt(s["c"])] for p, cells in res["sdt"].items()
+            for c, s in cells.items()]
+    group = [f"Condition {c}: mean d′ = {_mean_words(g['d_prime'])}; mean c = "
+             f"{_mean_words(g['c'])}; hits {pct(g['hits']['mean'])} %, false alarms "
+             f"{pct(g['false_alarms']['mean'])} %." for c, g in res["sdt_group"].items()]
+    return [("h2", "Signal detection: did the observers see the reduced detail?"),
+            ("p", "A reduced clip (any level below the reference) is a signal trial, the answer "
+                  "'reduced' a yes. d′ = z(H) − z(F) and c = −(z(H) + z(F)) / 2 with the "
+                  "log-linear correction (Hautus, 1995); d′ = 0 means the observer could not "
+                  "tell, c > 0 a tendency to answer 'complete'."),
+            ("ul", [sdt_sentence(res, p, c) for p, cells in res["sdt"].items() for c in cells]),
+            ("table", head, rows), ("h3", "Group"), ("ul", group)]
+
+
+def _psychometric_blocks(res: dict) -> list[tuple]:
+    fits = res["psychometric"]
+    head = ["participant", "condition", "threshold", "95 % CI", "slope", "lapse", "trials"]
+    rows = [[p, c, fmt(f["threshold"]), _ci(f["ci_low"], f["ci_high"]),
+             fmt(f["slope"]), fmt(f["lapse"], 3), str(f["n_trials"])]
+            for p, cells in fits.items() for c, f in cells.items()]
+    axis, _ = _axis(res)
+    group = [f"Condition {c}: the mean {axis} threshold was "
+             f"{_in_units(res, g['mean'], g['ci_low'], g['ci_high'])} below the reference, "
+             f"over N = {g['n']} participant(s)." for c, g in res["psychometric_group"].items()]
+    B = [("h2", "Psychometric functions: how much detail must there be?"),
+         ("p", "psignifit 4 fits of each participant's answers against the distance from the "
+               "reference; the threshold is where the function is halfway between the guess "
+               "rate and 1 − lapse (about 75 % correct in 2IFC), with its 95 % credible "
+               "interval."),
+         ("ul", [threshold_sentence(res, p, c) for p, cells in fits.items() for c in cells]),
+         ("table", head, rows), ("h3", "Group"), ("ul", group)]
+    for path in res.get("figures", {}).get("psychometric", [])[:1]:
+        B.append(("fig", path, "Each participant's proportions (area ∝ trials) and fitted "
+                               "function; right: the thresholds with 95 % CIs, bar = mean"))
+    return B
+
+
+def _staircase_blocks(res: dict) -> list[tuple]:
+    lines = []
+    for p, stairs in res["staircase"].items():
+        for sid, s in stairs.items():
+            mean = "no reversal yet" if s["reversal_mean"] is None else \
+                f"the mean of the last {s['n_used']} of {s['n_reversals']} reversals was " \
+                f"{_in_units(res, s['reversal_mean'])}"
+            rec = "" if s["estimate_recorded"] is None else \
+                f"; the session's running estimate {fmt(s['estimate_recorded'])}"
+            lines.append(f"{p}, staircase {sid} ({s['n_trials']} trials): {mean}{rec}.")
+    return [("h2", "Staircases"), ("p", "Reversals of each staircase's sequence of distances "
+                                        "from the reference, from the rows."), ("ul", lines)]
+
+
+def _quest_plus_blocks(res: dict) -> list[tuple]:
+    lines = [f"{p}, condition {q['condition']}: the QUEST+ posterior estimate after "
+             f"{q['n_trials']} trials was "
+             + ("n/a" if q["estimate"] is None else _in_units(res, q["estimate"]))
+             + " below the reference." for p, cells in res["quest_plus"].items()
+             for q in cells.values()]
+    return [("h2", "QUEST+"), ("p", "The posterior mean at psignifit's threshold, as the "
+                                    "session wrote it on the last trial's row (estimate)."),
+            ("ul", lines)]

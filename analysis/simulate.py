@@ -283,3 +283,145 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
         (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         written.append(path)
     return written
+
+
+# --- detection and discrimination tasks (issue 23) ---------------------------------------------
+#: The procedures' columns after the session's (docs/trials.md), as the lab writes them.
+TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
+                "response", "estimate")
+#: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none.
+YESNO_GUESS = 0.1
+
+
+def task_observer(spec: str, task: str):
+    """The simulated observer of a 2ifc or yesno task from ``"weibull:threshold=T,slope=B,
+    lapse=L[,guess=G]"`` (:func:`analysis.psychometric.parse_observer`).
+
+    2ifc: P(correct | d) of the distance d = |reference - level| (guess 0.5). yesno: P("reduced"
+    | d), the same function with ``guess`` the false-alarm rate at d = 0 (default
+    :data:`YESNO_GUESS`): a simple yes/no observer whose hits rise with the distance.
+    """
+    from analysis.psychometric import WeibullObserver, parse_observer
+    obs = parse_observer(spec)
+    if task == "yesno" and "guess=" not in str(spec).replace(" ", ""):
+        obs = WeibullObserver(obs.threshold, obs.slope, obs.lapse, YESNO_GUESS)
+    return obs
+
+
+def constant_picks(study: dict, sequences: list[str], rng: np.random.Generator) -> list[dict]:
+    """The main trials of the method of constant stimuli: conditions x sequences x levels x
+    repeats in a random order (and, for 2ifc, a random test interval per trial)."""
+    from analysis.study import procedure_of, task_of
+    proc, task = procedure_of(study), task_of(study)
+    cells = [(c["name"], s, float(lv)) for c in study["conditions"] for s in sequences
+             for lv in proc["levels"] for _ in range(int(proc.get("repeats", 1)))]
+    picks = []
+    for j in rng.permutation(len(cells)):
+        cond, seq, lv = cells[j]
+        picks.append({"condition": cond, "sequence_id": seq, "level": lv, "stair_id": cond,
+                      "test_interval": (1 if rng.random() < 0.5 else 2)
+                      if task["kind"] == "2ifc" else None, "estimate": None})
+    return picks
+
+
+def _fmt(v) -> str:
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:g}"
+
+
+def task_rows(pid: str, study: dict, picks: list[dict], responses, ranks: Ranks,
+              rng: np.random.Generator, practice: int = 0) -> list[dict]:
+    """trials.csv rows of one 2ifc / yesno session: ``practice`` practice trials (the first
+    picks' clips, no procedure columns), then one main row per pick with the answer given
+    (1/0) and the procedure's columns. Choice and grades are empty (not asked in these tasks)."""
+    from analysis.study import procedure_of, task_of
+    proc, task = procedure_of(study), task_of(study)
+    ref = float(task.get("reference", 1.0))
+    des = design(ranks).set_index("sequence_id")
+    rank_of = ranks.rank_of()
+    t0 = _dt.datetime(2026, 1, 1, 9, 0, tzinfo=_dt.timezone.utc)
+    rows, clock, frames = [], 0.0, 400
+    trials = [("practice", p, None) for p in picks[:practice]] + \
+             [("main", p, r) for p, r in zip(picks, responses)]
+    for n, (phase, p, resp) in enumerate(trials, start=1):
+        ta, tb = des.loc[p["sequence_id"], "team_a"], des.loc[p["sequence_id"], "team_b"]
+        rt = float(rng.lognormal(np.log(1.5), 0.4))
+        dur = (frames - 1) / 20.0 * (2 if task["kind"] == "2ifc" else 1)
+        start, onset = clock, clock + 1.0
+        clock = onset + dur + rt + 0.5
+        main = phase == "main"
+        rows.append({
+            "participant": pid, "session": "1", "trial": n, "phase": phase,
+            "phase_trial": n if not main else n - min(practice, len(picks)),
+            "sequence_id": p["sequence_id"], "condition": p["condition"], "team_a": ta,
+            "team_b": tb, "rank_a": rank_of[ta], "rank_b": rank_of[tb], "choice": "",
+            "grade_a": "", "grade_b": "", "reviews": 0, "rt_choice_s": f"{rt:.4f}",
+            "device_choice": "keys", "clip_onset_s": f"{onset:.4f}",
+            "clip_onset_utc": _utc(t0, onset), "clip_duration_s": f"{dur:.4f}",
+            "frames_expected": frames, "frames_shown": frames, "frames_dropped": 0,
+            "flips": frames, "stimulus_file": f"videos/{p['sequence_id']}_{p['condition']}_"
+                                              f"{proc['axis']}{p['level']:g}.mp4",
+            "trial_start_utc": _utc(t0, start), "trial_end_utc": _utc(t0, clock), "run": 1,
+            "simulated": 1, "speed": 1.0, "interruptions": 0,
+            "procedure": proc["kind"] if main else "", "axis": proc["axis"] if main else "",
+            "intensity": _fmt(p["level"]) if main else "",
+            "distance": _fmt(round(abs(ref - p["level"]), 10)) if main else "",
+            "stair_id": p["stair_id"] if main else "",
+            "test_interval": _fmt(p["test_interval"]) if main else "",
+            "response": str(int(resp)) if main else "", "estimate": _fmt(p["estimate"])
+            if main else ""})
+    return rows
+
+
+def write_task_session(data_dir: str | Path, pid: str, study: dict, rows: list[dict],
+                       meta: dict | None = None) -> Path:
+    """Write ``DATA_DIR/<pid>/trials.csv`` (the session's columns, then the procedure's) and
+    session.json with the study; never over an existing folder."""
+    out = Path(data_dir) / pid
+    if out.exists():
+        raise AnalysisError(f"{out}: already exists; simulate into an empty data directory "
+                            f"(never overwrites)")
+    out.mkdir(parents=True)
+    path = out / defaults.TRIALS_FILE
+    pd.DataFrame(rows, columns=[*defaults.SESSION_TRIAL_COLUMNS, *TASK_COLUMNS]).to_csv(
+        path, index=False)
+    info = {"participant": pid, "status": "complete", "simulated": True, "study": study,
+            **(meta or {})}
+    (out / "session.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+def simulate_task_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks,
+                           study: dict, observers, *, seed: int = defaults.SIM_SEED,
+                           practice: int = 2, prefix: str = "sim") -> list[Path]:
+    """Sessions of a 2ifc / yesno study with the method of constant stimuli, answered by
+    simulated observers (:func:`task_observer`; ``observers``: one spec, or one per
+    participant, cycled). Seeded: the same seed gives the same files. Staircases and QUEST+
+    choose each trial from the answers: `vrc session run --simulate --observer` runs them."""
+    from analysis.study import procedure_of, task_of
+    task, proc = task_of(study)["kind"], procedure_of(study)
+    if task not in ("2ifc", "yesno") or proc is None:
+        raise AnalysisError(f"the study's task is {task!r}: expected 2ifc or yesno with a "
+                            f"[procedure] to simulate its observers")
+    if proc.get("kind") != "constant":
+        raise AnalysisError(f"[procedure] kind = {proc.get('kind')!r}: vrc simulate writes "
+                            f"constant-stimuli sessions; staircases and QUEST+ choose trials "
+                            f"from the answers: run them with vrc session run --simulate "
+                            f"--observer")
+    if n_participants < 1:
+        raise AnalysisError(f"--participants {n_participants}: expected at least 1")
+    specs = [observers] if isinstance(observers, str) else list(observers)
+    ref = float(task_of(study).get("reference", 1.0))
+    seqs = design(ranks)["sequence_id"].tolist()
+    rng = np.random.default_rng(seed)
+    paths = []
+    for i in range(n_participants):
+        pid, spec = f"{prefix}{i + 1:02d}", specs[i % len(specs)]
+        obs = task_observer(spec, task)
+        picks = constant_picks(study, seqs, rng)
+        dist = np.array([abs(ref - p["level"]) for p in picks])
+        resp = obs.respond(dist, rng).astype(int)
+        rows = task_rows(pid, study, picks, resp, ranks, rng, practice)
+        paths.append(write_task_session(data_dir, pid, study, rows, {
+            "seed": int(seed), "observer": spec, "observer_model": asdict(obs),
+            "ranks_source": ranks.source}))
+    return paths

@@ -4,7 +4,8 @@ from __future__ import annotations
 from pathlib import Path
 
 NAME = "analyze"
-HELP = "statistics report (ANOVA, post-hoc tests, skill correlations, figures) of session data"
+HELP = ("statistics report of session data (rating: ANOVA, post-hoc tests, skill correlations; "
+        "2ifc/yesno: signal detection, psychometric fits)")
 DESCRIPTION = """\
 Reads DATA_DIR/<participant>/trials.csv of every participant (practice trials dropped), checks the
 data, and writes OUT/results.json, OUT/report.md, OUT/report.html, tidy CSV tables and figures
@@ -14,6 +15,10 @@ or more factors (the paper's running x kicking) the factorial ANOVA with an inte
 post-hoc tests, the correlation of grades with the teams' objective skill (also as a
 repeated-measures correlation) and the share of trials in which the higher-ranked team got the
 higher grade, beside the paper's published values.
+A study with [task] kind = "2ifc" or "yesno" (docs/study.md) gets its own analysis instead:
+signal detection (hits, false alarms, d', c; yesno), psignifit 4 psychometric fits per
+participant and condition (threshold, 95 % CI, slope, lapse; 2ifc and yesno with several
+levels), the staircases' reversals and QUEST+'s estimate, and a figure of the fits.
 The teams' ranks come from --teams teams.csv (columns team, rank; 1 = best) or from a stimulus
 set (--stimuli DIR, its manifest.json). Participants with missing trials are named and left out
 of the ANOVA. With --stimuli, each session's recorded stimulus set (session.json) must be that
@@ -62,6 +67,8 @@ def run(args) -> int:
     ranks = read_ranks(teams=args.teams, stimuli=args.stimuli)
     res = analyze(args.data_dir, ranks, args.out, exclude=args.exclude,
                   exclude_late=args.exclude_late_trials, allow_other_sets=args.allow_other_sets)
+    if "task" in res:                            # a 2ifc / yesno study: no ANOVA
+        return _print_task(res, args.out)
     a = res["anova"]
     print(f"N = {res['n_participants']} (of {res['n_participants_total']}); animation level: {apa_anova(a)}")
     print(factorial_summary(res))
@@ -79,6 +86,23 @@ def run(args) -> int:
           f"{_num(res['higher_ranked_higher_grade'], 100, '.1f')} % "
           f"(ties {_num(res['ties'], 100, '.1f')} %)")
     print(f"report: {args.out}/report.html, {args.out}/report.md, {args.out}/results.json")
+    return 0
+
+
+def _print_task(res: dict, out) -> int:
+    """The terminal summary of a 2ifc / yesno study (analysis.tasks)."""
+    from analysis.report import _mean_words
+    print(f"N = {res['n_participants']}; task {res['task']['kind']}, procedure "
+          f"{(res.get('procedure') or {}).get('kind', 'none')}; {res['n_main_trials']} main trials")
+    for c, g in (res.get("sdt_group") or {}).items():
+        print(f"condition {c}: mean d' = {_mean_words(g['d_prime'])}; mean c = "
+              f"{_mean_words(g['c'])}")
+    for c, g in (res.get("psychometric_group") or {}).items():
+        print(f"condition {c}: mean threshold = {_mean_words(g)} (distance from the reference)")
+    for note in res.get("notes", []):
+        if note.startswith("no psychometric fit"):
+            print(note)
+    print(f"report: {out}/report.html, {out}/report.md, {out}/results.json")
     return 0
 
 
