@@ -417,6 +417,7 @@ def _check_task_rows(path: Path, df: pd.DataFrame, task: str) -> pd.DataFrame:
                             f"trials.csv has the procedure's columns {', '.join(TASK_COLUMNS)} "
                             f"(docs/trials.md)")
     main = (df["phase"] == "main").to_numpy()
+    raw = df[list(TASK_COLUMNS)].copy()          # the cells as written, for the messages
     for col in ("procedure", "axis", "stair_id"):
         df[col] = df[col].astype(str).str.strip()
     for col in ("intensity", "distance", "test_interval", "response", "estimate"):
@@ -436,7 +437,7 @@ def _check_task_rows(path: Path, df: pd.DataFrame, task: str) -> pd.DataFrame:
         rows = np.flatnonzero(bad.to_numpy() & main)
         if len(rows):
             i = rows[0]
-            raise AnalysisError(f"{path}, line {_line(i)}: {col} = {df[col].iloc[i]!r}; "
+            raise AnalysisError(f"{path}, line {_line(i)}: {col} = {raw[col].iloc[i]!r}; "
                                 f"expected {expected}")
     return df
 

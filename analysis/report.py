@@ -907,7 +907,7 @@ def sdt_sentence(res: dict, participant: str, condition: str) -> str:
             f"({bias}).")
 
 
-def _mean_words(m: dict) -> str:
+def mean_ci_words(m: dict) -> str:
     ci = "" if m["ci_low"] is None else f" (95 % CI {_ci(m['ci_low'], m['ci_high'])})"
     return f"{fmt(m['mean'])}{ci}, N = {m['n']}"
 
@@ -947,8 +947,8 @@ def _sdt_blocks(res: dict) -> list[tuple]:
     rows = [[p, c, f"{s['n_hits']}/{s['n_signal']}", f"{s['n_false_alarms']}/{s['n_noise']}",
              fmt(s["d_prime"]), fmt(s["c"])] for p, cells in res["sdt"].items()
             for c, s in cells.items()]
-    group = [f"Condition {c}: mean d′ = {_mean_words(g['d_prime'])}; mean c = "
-             f"{_mean_words(g['c'])}; hits {pct(g['hits']['mean'])} %, false alarms "
+    group = [f"Condition {c}: mean d′ = {mean_ci_words(g['d_prime'])}; mean c = "
+             f"{mean_ci_words(g['c'])}; hits {pct(g['hits']['mean'])} %, false alarms "
              f"{pct(g['false_alarms']['mean'])} %." for c, g in res["sdt_group"].items()]
     return [("h2", "Signal detection: did the observers see the reduced detail?"),
             ("p", "A reduced clip (any level below the reference) is a signal trial, the answer "

@@ -325,7 +325,13 @@ def constant_picks(study: dict, sequences: list[str], rng: np.random.Generator) 
 
 
 def _fmt(v) -> str:
-    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:g}"
+    """A number as the procedures write it: '' for none, whole numbers as such, else the
+    shortest round-trip text (experiment.procedures' cells)."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(int(v))
+    return repr(float(v))
 
 
 def task_rows(pid: str, study: dict, picks: list[dict], responses, ranks: Ranks,

@@ -91,14 +91,14 @@ def run(args) -> int:
 
 def _print_task(res: dict, out) -> int:
     """The terminal summary of a 2ifc / yesno study (analysis.tasks)."""
-    from analysis.report import _mean_words
+    from analysis.report import mean_ci_words
     print(f"N = {res['n_participants']}; task {res['task']['kind']}, procedure "
           f"{(res.get('procedure') or {}).get('kind', 'none')}; {res['n_main_trials']} main trials")
     for c, g in (res.get("sdt_group") or {}).items():
-        print(f"condition {c}: mean d' = {_mean_words(g['d_prime'])}; mean c = "
-              f"{_mean_words(g['c'])}")
+        print(f"condition {c}: mean d' = {mean_ci_words(g['d_prime'])}; mean c = "
+              f"{mean_ci_words(g['c'])}")
     for c, g in (res.get("psychometric_group") or {}).items():
-        print(f"condition {c}: mean threshold = {_mean_words(g)} (distance from the reference)")
+        print(f"condition {c}: mean threshold = {mean_ci_words(g)} (distance from the reference)")
     for note in res.get("notes", []):
         if note.startswith("no psychometric fit"):
             print(note)

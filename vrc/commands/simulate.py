@@ -14,7 +14,12 @@ grade = 6 + observer offset + skill slope x centred team skill + E x condition p
 the forced choice names the team with the higher grade. E = the difference both - none in grade
 points; 'paper' (default) = the effect that reproduces the paper's F(3, 21) = 3.28 on average.
 Sequences come from the stimulus set (--stimuli DIR: team A = defender, team B = attacker) or are
-the 12 ordered pairs of the teams in --teams teams.csv."""
+the 12 ordered pairs of the teams in --teams teams.csv.
+--observer "weibull:threshold=T,slope=B,lapse=L" (one, or one per participant, cycled) simulates
+a 2ifc or yesno study instead (its [task] and [procedure] from --study FILE or the --stimuli set;
+the method of constant stimuli): 2ifc P(correct) of the distance |reference - level|, yesno
+P("reduced") with guess= the false-alarm rate (default 0.1); analysis/simulate.py. Staircases
+and QUEST+ choose trials from the answers: run them with vrc session run --simulate --observer."""
 
 
 def add_arguments(parser) -> None:
@@ -28,6 +33,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: fixed)")
     parser.add_argument("--practice", type=int, default=None, help="practice trials per session (default 10)")
     parser.add_argument("--prefix", default="sim", help="participant ID prefix (default 'sim': sim01, ...)")
+    parser.add_argument("--observer", nargs="+", default=None, metavar="SPEC",
+                        help='a 2ifc/yesno study\'s observers: "weibull:threshold=T,slope=B,'
+                             'lapse=L[,guess=G]", one or one per participant')
+    parser.add_argument("--study", default=None, metavar="FILE",
+                        help="with --observer: the study file (default: the --stimuli set's)")
 
 
 def run(args) -> int:
@@ -37,9 +47,37 @@ def run(args) -> int:
 
     ranks = read_ranks(teams=args.teams, stimuli=args.stimuli)
     seed = defaults.SIM_SEED if args.seed is None else args.seed
+    if args.observer is not None or args.study is not None:
+        return _run_task(args, ranks, seed)
     practice = defaults.SIM_PRACTICE_TRIALS if args.practice is None else args.practice
     paths = simulate_sessions(args.data_dir, args.participants, ranks, effect=args.effect, seed=seed,
                               practice=practice, prefix=args.prefix)
     print(f"wrote {len(paths)} simulated session(s) to {args.data_dir} (seed {seed}, effect both - none "
           f"= {resolve_effect(args.effect):.3f} grade points)")
+    return 0
+
+
+def _run_task(args, ranks, seed: int) -> int:
+    """--observer: sessions of a 2ifc / yesno study (analysis.simulate.simulate_task_sessions)."""
+    from analysis.errors import AnalysisError
+    from analysis.simulate import simulate_task_sessions
+    from analysis.study import study_of_manifest
+
+    if args.observer is None:
+        raise AnalysisError("--study: give the observers with --observer \"weibull:threshold=T,"
+                            "slope=B,lapse=L\" (a 2ifc or yesno study)")
+    if args.study is not None:
+        from stimuli.stimset.study import load_study
+        study = load_study(args.study).to_dict()
+    else:
+        study = study_of_manifest(ranks.source)[0] if ranks.source.endswith("manifest.json") \
+            else None
+        if study is None:
+            raise AnalysisError("--observer: no study; give --study FILE or a --stimuli set "
+                                "built from a 2ifc or yesno study")
+    practice = 2 if args.practice is None else args.practice
+    paths = simulate_task_sessions(args.data_dir, args.participants, ranks, study, args.observer,
+                                   seed=seed, practice=practice, prefix=args.prefix)
+    print(f"wrote {len(paths)} simulated {study['task']['kind']} session(s) to {args.data_dir} "
+          f"(seed {seed}, observer(s) {', '.join(args.observer)})")
     return 0
