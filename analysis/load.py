@@ -383,6 +383,8 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
             fail(i, f"{col} = {df[col].iloc[i]!r}; expected a whole number from "
                     f"{grades[0]:g} to {grades[1]:g} (the scale has no steps between)")
         df[col] = num.astype(float)
+    if task != "rating":                         # a detection task may offer no review
+        df["reviews"] = df["reviews"].replace("", "0")
     for col, lo in (("trial", 0), ("reviews", 0)):
         num = pd.to_numeric(df[col], errors="coerce")
         for i in np.flatnonzero((num.isna() | (num < lo) | (num != np.round(num))).to_numpy())[:1]:
