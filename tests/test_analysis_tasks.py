@@ -219,3 +219,20 @@ def test_a_bad_response_is_one_line_naming_file_and_line(tmp_path):
     t.drop(columns=["response"]).to_csv(p, index=False)
     with pytest.raises(AnalysisError, match="missing column.*response"):
         analyze(tmp_path / "data", ranks, tmp_path / "out")
+
+
+def test_simulate_refuses_an_adaptive_study_and_analyze_a_mix_of_tasks(tmp_path, capsys):
+    teams = _teams(tmp_path)
+    assert main(["simulate", str(tmp_path / "q"), "-n", "1", "--teams", str(teams), "--study",
+                 str(STUDIES / "detail_threshold_2ifc.toml"), "--observer",
+                 OBSERVERS[0]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "quest_plus" in err and "vrc session run --simulate --observer" in err
+    assert "\n" not in err and not (tmp_path / "q").exists()
+    ranks = read_ranks(teams=teams)
+    _hand_sessions(tmp_path / "data", ranks)
+    assert main(["simulate", str(tmp_path / "data"), "-n", "1", "--teams", str(teams),
+                 "--prefix", "rate"]) == 0
+    with pytest.raises(AnalysisError, match="a yesno study, but .* was a rating study|a rating "
+                                            "study, but .* was a yesno study"):
+        analyze(tmp_path / "data", ranks, tmp_path / "out")
