@@ -261,9 +261,10 @@ def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict
     notes = list(data.notes)
     if data.excluded:
         notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))
-    failed = task_res.get("psychometric_failed") or {}
-    notes += [f"no psychometric fit for {p}, condition {c}: {why}"
-              for p, cells in failed.items() for c, why in cells.items()]
+    for key, what in (("sdt_failed", "no signal detection"),
+                      ("psychometric_failed", "no psychometric fit")):
+        notes += [f"{what} for {p}, condition {c}: {why}"
+                  for p, cells in (task_res.get(key) or {}).items() for c, why in cells.items()]
     results = {
         "format": RESULTS_FORMAT, "format_version": RESULTS_VERSION,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -930,7 +931,7 @@ def task_blocks(res: dict) -> list[tuple]:
     B += [("h2", "Sample and data checks"), ("ul", lines)]
     if res.get("presentation"):
         B.extend(presentation_blocks(res["presentation"]))
-    if "sdt" in res:
+    if res.get("sdt"):
         B.extend(_sdt_blocks(res))
     if res.get("psychometric"):
         B.extend(_psychometric_blocks(res))
@@ -988,7 +989,7 @@ def _staircase_blocks(res: dict) -> list[tuple]:
         for sid, s in stairs.items():
             mean = "no reversal yet" if s["reversal_mean"] is None else \
                 f"the mean of the last {s['n_used']} of {s['n_reversals']} reversals was " \
-                f"{_in_units(res, s['reversal_mean'])}"
+                f"{_in_units(res, s['reversal_mean'])} below the reference"
             rec = "" if s["estimate_recorded"] is None else \
                 f"; the session's running estimate {fmt(s['estimate_recorded'])}"
             lines.append(f"{p}, staircase {sid} ({s['n_trials']} trials): {mean}{rec}.")

@@ -99,23 +99,36 @@ def psychometric_group(fits: dict) -> dict:
     return {c: mean_ci(v) for c, v in sorted(by.items())}
 
 
+def _sdt(tt: pd.DataFrame, tables: dict) -> dict:
+    """The yes/no keys: signal detection of every participant-condition cell that has both
+    reduced and complete clips (an adaptive procedure may never show the reference: such a
+    cell is named in ``sdt_failed``)."""
+    both = tt.groupby(["participant", "condition"])["signal"].transform(
+        lambda s: bool(s.any() and not s.all()))
+    failed: dict = {}
+    for (p, c), g in tt[~both].groupby(["participant", "condition"], sort=True):
+        failed.setdefault(str(p), {})[str(c)] = (
+            f"{int(g['signal'].sum())} reduced and {int((~g['signal']).sum())} complete clips "
+            f"(the reference); signal detection needs both")
+    out = {"sdt_failed": failed,
+           "sdt_method": "signal = a reduced clip (distance > 0, all reduced levels pooled), "
+                         "yes = the answer 'reduced'; log-linear correction (Hautus 1995): "
+                         "(count + 0.5) / (trials + 1) in every cell; group means with "
+                         "t-based 95 % CIs"}
+    if both.any():
+        table = sdt_table(tt[both], signal="signal", response="response")
+        tables["sdt"] = table
+        out.update(sdt=sdt_results(table), sdt_group=sdt_group(table))
+    return out
+
+
 def task_results(tt: pd.DataFrame, task: dict, procedure: dict | None) -> tuple[dict, dict]:
     """The task's keys of results.json and its tables (``task_trials``, ``sdt``)."""
     kind = task["kind"]
     res: dict = {"task": task, "procedure": procedure}
     tables: dict = {"task_trials": tt}
     if kind == "yesno":
-        if tt["signal"].all() or not tt["signal"].any():
-            raise AnalysisError("yes/no trials: every clip was reduced or every clip complete; "
-                                "signal detection needs both (the reference among the levels)")
-        table = sdt_table(tt, signal="signal", response="response")
-        tables["sdt"] = table
-        res["sdt"] = sdt_results(table)
-        res["sdt_group"] = sdt_group(table)
-        res["sdt_method"] = ("signal = a reduced clip (distance > 0, all reduced levels pooled), "
-                             "yes = the answer 'reduced'; log-linear correction (Hautus 1995): "
-                             "(count + 0.5) / (trials + 1) in every cell; group means with "
-                             "t-based 95 % CIs")
+        res.update(_sdt(tt, tables))
     if kind == "2ifc" or tt.loc[tt["signal"], "distance"].round(9).nunique() >= 2:
         fits, failed = psychometric_fits(tt, kind)
         res["psychometric"] = fits

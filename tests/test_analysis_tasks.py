@@ -198,6 +198,20 @@ def test_staircase_reversals_and_quest_plus_estimate(tmp_path):
     assert r["psychometric"][qp["participant"]]["corner"]["n_trials"] == 60
 
 
+def test_adaptive_yesno_without_reference_trials_names_the_missing_sdt(tmp_path):
+    """QUEST+ on yes/no may never show the reference: no d' there (named), fits still."""
+    ranks = read_ranks(teams=_teams(tmp_path))
+    h = _history_session(tmp_path / "d", "quest_plus_yesno", ranks)
+    r = analyze(tmp_path / "d", ranks, tmp_path / "out")
+    pid = h["participant"]
+    assert "sdt" not in r and set(r["sdt_failed"][pid]) == {"corner", "top"}
+    assert "signal detection needs both" in r["sdt_failed"][pid]["top"]
+    assert any(n.startswith(f"no signal detection for {pid}, condition corner") for n in r["notes"])
+    assert set(r["psychometric"][pid]) == {"corner", "top"}
+    assert r["quest_plus"][pid]["top"]["estimate"] == pytest.approx(
+        [t for t in h["trials"] if t["stair_id"] == "top"][-1]["estimate"])
+
+
 def test_reversals_of_a_hand_sequence():
     #           down down  up   up  flat down  up
     seq = [0.8, 0.6, 0.4, 0.5, 0.6, 0.6, 0.5, 0.6]

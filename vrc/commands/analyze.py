@@ -100,7 +100,7 @@ def _print_task(res: dict, out) -> int:
     for c, g in (res.get("psychometric_group") or {}).items():
         print(f"condition {c}: mean threshold = {mean_ci_words(g)} (distance from the reference)")
     for note in res.get("notes", []):
-        if note.startswith("no psychometric fit"):
+        if note.startswith(("no psychometric fit", "no signal detection")):
             print(note)
     print(f"report: {out}/report.html, {out}/report.md, {out}/results.json")
     return 0
