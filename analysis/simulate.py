@@ -427,7 +427,9 @@ def simulate_task_sessions(data_dir: str | Path, n_participants: int, ranks: Ran
         dist = np.array([abs(ref - p["level"]) for p in picks])
         resp = obs.respond(dist, rng).astype(int)
         rows = task_rows(pid, study, picks, resp, ranks, rng, practice)
-        paths.append(write_task_session(data_dir, pid, study, rows, {
-            "seed": int(seed), "observer": spec, "observer_model": asdict(obs),
-            "ranks_source": ranks.source}))
+        meta = {"seed": int(seed), "observer": spec, "observer_model": asdict(obs),
+                "ranks_source": ranks.source}
+        if ranks.manifest_sha256 is not None:       # the set, as a lab session records it
+            meta["stimuli"] = _stimuli_record(ranks)
+        paths.append(write_task_session(data_dir, pid, study, rows, meta))
     return paths

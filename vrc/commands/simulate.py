@@ -31,7 +31,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--effect", default="paper", metavar="E",
                         help="both - none in grade points, or 'paper' (default)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: fixed)")
-    parser.add_argument("--practice", type=int, default=None, help="practice trials per session (default 10)")
+    parser.add_argument("--practice", type=int, default=None, help="practice trials per session (default 10; 2 with --observer)")
     parser.add_argument("--prefix", default="sim", help="participant ID prefix (default 'sim': sim01, ...)")
     parser.add_argument("--observer", nargs="+", default=None, metavar="SPEC",
                         help='a 2ifc/yesno study\'s observers: "weibull:threshold=T,slope=B,'
