@@ -46,6 +46,19 @@ def test_logs_table_csv(data_logs, tmp_path):
     assert [l.split(",")[1] for l in lines[1:]] == ["HELIOS_base", "Passer", "Zoner", "Chaser"]
 
 
+def test_logs_table_of_a_one_team_log_is_a_user_error(shared_logs, data_logs):
+    """Issue 27: exit 2 (a user error) with one line saying why, not exit 1."""
+    one_team = next((shared_logs / "hitsz-robocup2d").glob("*-vs-null.rcg.gz"))
+    r = _vrc("logs", "table", str(one_team))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith(f"vrc: error: {one_team}: the log names only one team (HELIOS_base;")
+    assert "nothing to rank" in r.stderr and r.stdout == ""
+    # with a good log beside it the one-team log is left out with a note, as before
+    good = sorted(data_logs.glob("*.rcg.gz"))[0]
+    r = _vrc("logs", "table", "--csv", str(one_team), str(good))
+    assert r.returncode == 0 and f"note: {one_team}: the log names only one team" in r.stderr
+
+
 def test_bad_file_is_one_clean_line(tmp_path):
     p = tmp_path / "x.rcg"
     p.write_bytes(b"\x00garbage")

@@ -1,6 +1,7 @@
 """``vrc logs table FILE...``: the standings of a set of games (the paper's Table 1)."""
 import sys
 
+from stimuli.errors import StimuliError
 from stimuli.rcg import read_games
 from stimuli.standings import standings, unranked_reason
 
@@ -24,13 +25,13 @@ def run(args) -> int:
     table = standings(games)
     for dup, first in table.attrs.get("duplicates", []):
         print(f"note: {dup}: the same game as {first}; counted once", file=sys.stderr)
-    for g in games:
-        why = unranked_reason(g)
-        if why:
-            print(f"note: {g.path}: {why}; left out", file=sys.stderr)
-    if table.empty:
-        print("vrc: no game in these logs has two named teams; nothing to rank", file=sys.stderr)
-        return 1
+    unranked = [(g.path, why) for g in games if (why := unranked_reason(g))]
+    if table.empty:        # a user error (exit 2), in one line: why, for one log
+        if len(unranked) == 1 and len(games) == 1:
+            raise StimuliError(f"{unranked[0][0]}: {unranked[0][1]}; nothing to rank")
+        raise StimuliError("no game in these logs has two named teams; nothing to rank")
+    for path, why in unranked:
+        print(f"note: {path}: {why}; left out", file=sys.stderr)
     if args.out:
         table.to_csv(args.out, index=False)
     if args.csv:
