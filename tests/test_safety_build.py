@@ -1,13 +1,19 @@
 """Data safety of `vrc stimuli build` (issue 15): render workers killed for real during a build
 (the build recovers; only a clip that keeps killing its worker stops it, with one line), the
 manifest kept while inputs are checked, no empty videos/ after a failed build, `vrc stimuli
-verify` refusing extra clips and paths outside the set, a log given as a directory."""
+verify` refusing extra clips and paths outside the set, a log given as a directory.
+
+Issue 27: a rebuild killed at several moments leaves the old set whole (it verifies and a
+session runs on it), two builds into one folder (the second is refused, naming the first), no
+process left after kill -9 of a build, a participant's data folder refused as --out."""
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -15,6 +21,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from stimuli.digest import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 LOGS = ROOT / "data" / "logs"
@@ -152,7 +160,7 @@ def test_rebuild_after_a_failed_build_gives_the_same_manifest(built, tmp_path):
     killer.start()
     _, err = proc.communicate(timeout=900)
     assert proc.returncode == 2 and "s01_run" in err, err[-3000:]
-    assert not (out / "manifest.json").exists()            # it could claim a missing clip
+    assert (out / "manifest.json").read_bytes() == before   # a failed build keeps the old one
     res = subprocess.run(_build_cmd(out), cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     assert (out / "manifest.json").read_bytes() == before   # `created` kept: sessions resume
@@ -200,3 +208,165 @@ def test_verify_refuses_extra_clips_outside_paths_and_bad_numbers(built, tmp_pat
     (out / "manifest.json").write_text(json.dumps(bad))
     with pytest.raises(SessionError, match="leads outside the set's folder"):
         load_stimulus_set(out)
+
+
+def _wait_for(cond, proc, what: str, timeout: float = 600.0) -> None:
+    """Poll ``cond`` until it holds while ``proc`` runs (fails if the process ends first)."""
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert proc.poll() is None, (f"the build ended before {what}: "
+                                     f"{proc.stderr.read()[-2000:] if proc.stderr else ''}")
+        assert time.monotonic() < deadline, f"no {what} after {timeout:.0f} s"
+        time.sleep(0.05)
+
+
+def _old_set_is_whole(out: Path, before: bytes) -> None:
+    """The old manifest, byte for byte, every file it names intact, `vrc stimuli verify` and
+    the session's start-up check (every clip's sha256) pass."""
+    from experiment.stimset import load_stimulus_set
+    assert (out / "manifest.json").read_bytes() == before
+    for c in json.loads(before)["clips"]:
+        assert sha256_file(out / c["file"]) == c["sha256"], c["file"]
+    res = _verify(out)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert len(load_stimulus_set(out).clips) == 8
+
+
+@pytest.mark.xvfb
+def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
+    out = tmp_path / "set"
+    shutil.copytree(built, out)
+    before = (out / "manifest.json").read_bytes()
+    cmd = _build_cmd(out) + ["--cycles", "24"]            # other settings: every clip changes
+    state = out / ".build"
+    moments = (("the rebuild's plan", lambda: (state / "pending.json").is_file()),
+               ("its first new clip", lambda: len(list(state.glob("*-2.json"))) >= 1),
+               ("its sixth new clip", lambda: len(list(state.glob("*-2.json"))) >= 6))
+    for i, (what, ready) in enumerate(moments):
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        try:
+            _wait_for(ready, proc, what)
+            if i < 2:       # while the rebuild goes on (the last moment: too close to its end)
+                _old_set_is_whole(out, before)
+                assert proc.poll() is None
+        finally:
+            proc.kill()
+            proc.communicate()
+        _old_set_is_whole(out, before)
+    # a real session runs on the old set (one trial, then Esc), after the killed rebuilds
+    res = _vrc("session", "run", "--stimuli", out, "--participant", "P1", "--data",
+               tmp_path / "data", "--windowed", "--window-size", "480x270", "--simulate",
+               "--speed", "20", "--practice", "0", "--simulate-abort-at", "2")
+    assert res.returncode == 3 and "1 of 8 trials done" in res.stdout, res.stderr[-3000:]
+    trial = json.loads((tmp_path / "data" / "P1" / "session.json").read_text())
+    assert trial["stimuli"]["manifest_sha256"] == hashlib.sha256(before).hexdigest()
+    # resumed, the rebuild ends with the new set only: the old clips are gone after the swap
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["settings"]["cycles"] == 24 and len(man["clips"]) == 8
+    named = {c["file"] for c in man["clips"]}
+    assert {f"videos/{p.name}" for p in (out / "videos").iterdir()} == named
+    assert not (state / "pending.json").exists()
+    assert _verify(out).returncode == 0
+    after = (out / "manifest.json").read_bytes()
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0 and (out / "manifest.json").read_bytes() == after
+
+
+def test_two_builds_into_one_folder_the_second_is_refused(tmp_path):
+    out = tmp_path / "set"
+    lock = out / ".build" / "build.lock"
+    first = subprocess.Popen(_build_cmd(out), cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: lock.is_file() and lock.stat().st_size > 0, first, "its lock")
+        res = subprocess.run(_build_cmd(out), cwd=ROOT, capture_output=True, text=True,
+                             timeout=600)
+        assert first.poll() is None, "the first build ended before the second started"
+    except BaseException:
+        first.kill()
+        raise
+    _, err = first.communicate(timeout=900)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-3000:]
+    assert (f"vrc: error: {out}: in use by another run of `vrc stimuli build` (host "
+            f"{socket.gethostname()}, PID {first.pid}, started 20") in res.stderr
+    assert first.returncode == 0, err[-3000:]
+    assert _verify(out).returncode == 0
+
+
+def _descendants(root: int) -> dict[int, str]:
+    """PID -> start time (/proc/PID/stat field 22) of every live descendant of ``root``."""
+    kids: dict[int, list[int]] = {}
+    start: dict[int, str] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            kids.setdefault(int(f[1]), []).append(int(d.name))
+            start[int(d.name)] = f[19]
+    out, todo = {}, [root]
+    while todo:
+        for k in kids.get(todo.pop(), []):
+            out[k] = start[k]
+            todo.append(k)
+    return out
+
+
+def _alive(pid: int, started: str) -> bool:
+    try:
+        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return f[19] == started and f[0] != "Z"        # the same process, not a zombie
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find workers")
+def test_kill_9_of_a_build_leaves_no_process(tmp_path):
+    out = tmp_path / "set"
+    # no pipes: an orphan holding their ends would block reading them
+    proc = subprocess.Popen(_build_cmd(out), cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:   # both workers rendering: each with its encoder (ffmpeg) beside it
+        _wait_for(lambda: sum(any("ffmpeg" in _cmdline(k) for k in _descendants(w))
+                              for w in _workers(proc.pid)) == 2, proc, "two workers encoding")
+        procs = _descendants(proc.pid)
+        names = {pid: _cmdline(pid) for pid in procs}
+    finally:
+        proc.kill()
+        proc.wait()
+    assert any("resource_tracker" in c for c in names.values()), names
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(p, t) for p, t in procs.items()):
+        time.sleep(0.1)
+    left = {p: names[p][:100] for p, t in procs.items() if _alive(p, t)}
+    assert not left, f"alive 20 s after kill -9 of the build: {left}"
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+@pytest.mark.xvfb
+def test_a_participant_data_folder_is_refused_as_out(built, tmp_path, xdisplay):
+    data = tmp_path / "data"
+    res = _vrc("session", "run", "--stimuli", built, "--participant", "P1", "--data", data,
+               "--windowed", "--window-size", "480x270", "--simulate", "--speed", "20",
+               "--practice", "0", "--simulate-abort-at", "2")
+    assert res.returncode == 3, res.stderr[-3000:]
+    digest = {p: p.read_bytes() for p in data.rglob("*") if p.is_file()}
+    for target, why in ((data / "P1", "is a participant's data folder (it holds session.json)"),
+                        (data, "holds participant data (P1/session.json)"),
+                        (data / "P1" / "stim", "is inside")):
+        res = subprocess.run(_build_cmd(target), cwd=ROOT, capture_output=True, text=True,
+                             timeout=600)
+        assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-3000:]
+        assert f"vrc: error: {target}: {why}" in res.stderr and "choose another --out" in res.stderr
+    assert {p: p.read_bytes() for p in data.rglob("*") if p.is_file()} == digest
+    assert not (data / "P1" / "stim").exists()

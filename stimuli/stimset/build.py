@@ -11,10 +11,20 @@
     manifest.json    everything a session and a reader need (docs/manifest.md); written LAST
     .build/          per-clip records (hashes, the settings they were made with) and thumbnails
 
-Resuming: a build on an existing DIR first removes its manifest (so an interrupted build never
-leaves one that claims missing clips), then keeps every clip whose record matches the current
-settings and whose file still has the recorded hash; only the rest is rendered. Clips are
-encoded to ``*.part`` files and renamed when complete.
+A rebuild replaces a set whole or not at all: the old manifest.json and every file it names
+stay byte for byte as they are (sessions can run on the old set) until the new manifest
+replaces it in one atomic rename, last. A clip that must be made again while the old set names
+a good file under its name is written under another (``<name>-2.mp4``); the files a build is
+writing are listed in ``.build/pending.json`` first (`vrc stimuli verify` does not count them as
+extra files). Only after the swap are the old set's files that the new one does not name
+removed.
+
+Resuming: a build on an existing DIR keeps every clip whose record (``.build/<file>.json``)
+matches the current settings and whose file still has the recorded hash; only the rest is
+rendered. Clips are encoded to ``*.part`` files and renamed when complete.
+
+One build at a time: a build holds an exclusive ``flock`` on ``.build/build.lock`` for its whole
+run (the kernel drops it when the process dies); a second one is refused, naming the first.
 
 Executors (:mod:`stimuli.stimset.executors`): in this process (``jobs=1``), a local process
 pool (``jobs=N``), or a Dask distributed cluster (``executor="dask://HOST:PORT"``).
@@ -30,7 +40,7 @@ from pathlib import Path
 
 from stimuli.digest import sha256_file
 from stimuli.errors import StimuliError
-from stimuli.files import writable_error
+from stimuli.files import FolderLock, participant_data_error, writable_error
 from stimuli.attacks.windows import check_cycles
 from stimuli.stimset import manifest as M
 from stimuli.stimset.clip import ClipJob
@@ -68,30 +78,115 @@ def _make_folders(out: Path) -> None:
                            f"({exc.strerror or exc})") from exc
 
 
-def _load_record(out: Path, job: ClipJob, key: str) -> dict | None:
-    """The record of a finished clip that is still valid, else None."""
-    path = out / M.STATE_DIR / f"{job.name}.json"
-    try:
-        rec = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if rec.get("key") != key:
-        return None
-    files = [(rec.get("file"), rec.get("sha256"))]
+#: File names a clip may take (``<name>.mp4``, ``<name>-2.mp4``, ...): one the live set names
+#: stays untouched while a rebuild writes the other.
+SLOTS = 4
+PENDING = "pending.json"
+LOCK = "build.lock"
+
+
+def slot_stems(name: str) -> list[str]:
+    return [name] + [f"{name}-{k}" for k in range(2, SLOTS + 1)]
+
+
+def _files_of(c: dict) -> list[tuple[str, str | None]]:
+    """(file, sha256) of a clip entry or record: the video, its WAV and its muxed copy."""
+    out = [(c.get("file"), c.get("sha256"))]
+    snd = c.get("sound") or {}
+    if snd.get("file"):
+        out.append((snd.get("file"), snd.get("sha256")))
+    if snd.get("video"):
+        out.append((snd.get("video"), snd.get("video_sha256")))
+    return [(str(f), sha) for f, sha in out if f]
+
+
+def _record_ok(out: Path, job: ClipJob, key: str, rec) -> bool:
+    if not isinstance(rec, dict) or rec.get("key") != key:
+        return False
     snd = rec.get("sound") or {}
-    if job.sound and not snd:
-        return None
-    if job.mux_sound and "video" not in snd:
-        return None
-    if snd:
-        files.append((snd.get("file"), snd.get("sha256")))
-        if "video" in snd:
-            files.append((snd.get("video"), snd.get("video_sha256")))
-    for f, sha in files:
-        p = out / str(f)
-        if not f or not p.is_file() or sha256_file(p) != sha:
-            return None
-    return rec
+    if (job.sound and not snd) or (job.mux_sound and "video" not in snd):
+        return False
+    files = _files_of(rec)
+    return bool(files) and files[0][0] == rec.get("file") and all(
+        (out / f).is_file() and sha256_file(out / f) == sha for f, sha in files)
+
+
+def _load_record(out: Path, job: ClipJob, key: str) -> dict | None:
+    """The record of a finished clip that is still valid (in any of its slots), else None."""
+    for stem in slot_stems(job.name):
+        try:
+            rec = json.loads((out / M.STATE_DIR / f"{stem}.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if _record_ok(out, job, key, rec):
+            return rec
+    return None
+
+
+class _LiveSet:
+    """The files of the set's current manifest that are still intact: a rebuild never writes
+    over them (hashes computed only for the names a rebuild would write)."""
+
+    def __init__(self, out: Path, manifest_bytes: bytes | None):
+        self.out, self.sha, self._ok = out, {}, {}
+        try:
+            m = json.loads(manifest_bytes) if manifest_bytes else {}
+        except ValueError:
+            m = {}
+        clips = m.get("clips") if isinstance(m, dict) else None
+        for c in clips if isinstance(clips, list) else []:
+            if isinstance(c, dict):
+                self.sha.update(_files_of(c))
+
+    def intact(self, rel: str) -> bool:
+        if rel not in self._ok:
+            p = self.out / rel
+            self._ok[rel] = rel in self.sha and p.is_file() and sha256_file(p) == self.sha[rel]
+        return self._ok[rel]
+
+    def free_stem(self, name: str) -> str:
+        for stem in slot_stems(name):
+            if not any(self.intact(f"videos/{stem}{end}")
+                       for end in (".mp4", ".wav", "_sound.mp4")):
+                return stem
+        raise StimuliError(f"{self.out / M.MANIFEST}: names every file a new clip {name} could "
+                           f"take ({', '.join(slot_stems(name))}); remove the set's folder or "
+                           f"build into a new one")
+
+
+def _write_pending(out: Path, jobs) -> set[str]:
+    """List the files this build will write (with those an interrupted one listed) in
+    ``.build/pending.json`` before it writes any: a check of the old set knows them."""
+    path = out / M.STATE_DIR / PENDING
+    try:
+        files = set(json.loads(path.read_text()).get("files", []))
+    except (OSError, ValueError, AttributeError, TypeError):
+        files = set()
+    for job in jobs:
+        stem = job.file[:-len(".mp4")]
+        files.update({job.file, f"{stem}.wav", f"{stem}_sound.mp4"})
+    M.atomic_write(path, M.dumps({"files": sorted(files)}, indent=1))
+    return files
+
+
+def _remove_replaced(out: Path, live: _LiveSet, pending: set[str], manifest: dict) -> None:
+    """After the swap: remove the old set's files and the unfinished ones that the new
+    manifest does not name (with their records and thumbnails), then the pending list."""
+    keep = {f for c in manifest["clips"] for f, _ in _files_of(c)}
+    for rel in sorted((set(live.sha) | pending) - keep):
+        gone = [out / rel]
+        if rel.endswith(".mp4") and not rel.endswith("_sound.mp4"):
+            stem = Path(rel).stem
+            gone += [out / M.STATE_DIR / f"{stem}.json", out / M.STATE_DIR / "thumbs" / f"{stem}.png"]
+        for p in gone:
+            try:
+                p.unlink()
+            except OSError:
+                pass
+    try:
+        (out / M.STATE_DIR / PENDING).unlink()
+    except OSError:
+        pass
 
 
 def _check_player_cameras(st: Study, table, games: dict, cycles: int) -> None:
@@ -182,14 +277,9 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
     sound : also write a kick-sound WAV per clip; ``mux_sound``: and a video copy with it.
     conditions : names of the study's conditions to build (default all).
     """
-    from stimuli.attacks import select_sequences
-
     st = resolve_study(study, cycles=cycles, resolution=resolution, camera=camera, fps=fps,
                        antialias=antialias, preset=preset, crf=crf, sound=sound,
                        mux_sound=mux_sound, conditions=conditions)
-    cycles, (width, height), camera = st.cycles, st.resolution, st.camera
-    antialias, preset, crf, sound, mux_sound = (st.antialias, st.preset, st.crf, st.sound,
-                                                st.mux_sound)
     jobs = default_jobs() if jobs is None else int(jobs)
     if jobs < 1:
         raise StimuliError(f"--jobs {jobs}: expected at least 1")
@@ -205,9 +295,28 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise StimuliError(f"{out}: exists and is not a folder")
+    why = participant_data_error(out)
+    if why:
+        raise StimuliError(f"{out}: {why}; a stimulus set needs a folder of its own "
+                           f"(choose another --out; nothing was changed)")
     _check_writable(out)
+    lock = FolderLock(out, f"{M.STATE_DIR}/{LOCK}", "`vrc stimuli build`")
+    lock.acquire()
+    try:
+        manifest = _build_locked(st, logs, out, jobs, progress, executor)
+    except BaseException:
+        lock.release(tidy=True)       # a fresh folder that failed: nothing left behind
+        raise
+    lock.release()
+    return manifest
 
+
+def _build_locked(st: Study, logs: list[Path], out: Path, jobs: int, progress: bool,
+                  executor: str | None) -> dict:
+    """The build proper, with ``out`` locked: select, plan, render, then swap the manifest."""
+    from stimuli.attacks import select_sequences
     from stimuli.rcg import read_game
+    cycles = st.cycles
     games = {p.name: read_game(p) for p in logs}
     selection = select_sequences(list(games.values()), cycles=cycles, per_pair=st.per_pair)
     if selection.warnings:
@@ -219,9 +328,8 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
     _check_player_cameras(st, table, games, cycles)
     del games
 
-    # The inputs are checked: only now may the old manifest go (so that it never claims clips
-    # this build may not finish). A copy in .build/ keeps its `created` time for a rebuild
-    # that ends up with the same set, even after a failed build in between.
+    # The inputs are checked. The old manifest stays until the new one replaces it; a copy in
+    # .build/ keeps its `created` time for a rebuild that ends up with the same set.
     _make_folders(out)
     manifest_path = out / M.MANIFEST
     previous = out / M.STATE_DIR / "manifest.previous.json"
@@ -230,29 +338,11 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
         M.atomic_write(previous, old_manifest)
     elif previous.is_file():
         old_manifest = previous.read_bytes()
-    if manifest_path.exists():
-        try:
-            manifest_path.unlink()
-        except OSError as exc:
-            raise StimuliError(f"{manifest_path}: cannot remove the old manifest ({exc.strerror})") from exc
+    live = _LiveSet(out, manifest_path.read_bytes() if manifest_path.is_file() else None)
 
     software = software_versions()
-    by_name = {p.name: p for p in logs}
     log_sha = {p.name: sha256_file(p) for p in logs}
-    threads = max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
-    all_jobs = []
-    for row in table.itertuples(index=False):
-        defender_side = "l" if row.attacker_side == "r" else "r"
-        for cond in st.conditions:
-            all_jobs.append(ClipJob(
-                log_path=str(by_name[row.log]), log=row.log, sequence_id=row.sequence_id,
-                condition=cond.name, start_cycle=int(row.start_cycle), cycles=int(cycles),
-                defender_side=defender_side, width=width, height=height,
-                camera=st.camera_of(cond), antialias=antialias, preset=preset, crf=int(crf),
-                sound=sound, mux_sound=mux_sound, threads=threads, fps=st.fps_of(cond),
-                view_span=st.view_span_of(cond), animation=animation_of(cond)))
-
-    state = out / M.STATE_DIR
+    all_jobs = _clip_jobs(st, table, logs, jobs)
     records: dict[str, dict] = {}
     todo = []
     for job in all_jobs:
@@ -260,21 +350,61 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
         rec = _load_record(out, job, key)
         if rec is not None:
             records[job.name] = rec
-        else:
-            todo.append((job, key))
+        else:           # never over a file of the live set: that one stays whole
+            todo.append((replace(job, file_stem=live.free_stem(job.name)), key))
+    pending = _write_pending(out, [j for j, _ in todo]) if todo else set()
+    _render(todo, out, records, len(all_jobs), jobs, progress, executor)
+
+    clips = [records[j.name] for j in all_jobs]
+    for c in clips:       # the keys docs/manifest.md promises (experiment/ and analysis/ read them)
+        missing = [k for k in M.CLIP_KEYS if k not in c]
+        if missing:
+            raise StimuliError(f"{out / M.STATE_DIR / Path(c.get('file', '?')).stem}.json: "
+                               f"the clip record lacks {', '.join(missing)}")
+    manifest = _swap(out, st, selection, software, logs, log_sha, clips, old_manifest)
+    _remove_replaced(out, live, pending, manifest)
+    return manifest
+
+
+def _clip_jobs(st: Study, table, logs: list[Path], jobs: int) -> list[ClipJob]:
+    """One job per sequence and condition, in the manifest's order."""
+    by_name = {p.name: p for p in logs}
+    threads = max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
+    (width, height) = st.resolution
+    out = []
+    for row in table.itertuples(index=False):
+        defender_side = "l" if row.attacker_side == "r" else "r"
+        for cond in st.conditions:
+            out.append(ClipJob(
+                log_path=str(by_name[row.log]), log=row.log, sequence_id=row.sequence_id,
+                condition=cond.name, start_cycle=int(row.start_cycle), cycles=int(st.cycles),
+                defender_side=defender_side, width=width, height=height,
+                camera=st.camera_of(cond), antialias=st.antialias, preset=st.preset,
+                crf=int(st.crf), sound=st.sound, mux_sound=st.mux_sound, threads=threads,
+                fps=st.fps_of(cond), view_span=st.view_span_of(cond),
+                animation=animation_of(cond)))
+    return out
+
+
+def _render(todo, out: Path, records: dict, total: int, jobs: int, progress: bool,
+            executor: str | None) -> None:
+    """Render the clips of ``todo``; each finished one's record (and thumbnail) is written
+    to .build/ at once, so an interrupted build resumes from there."""
+    state = out / M.STATE_DIR
 
     def finished(job: ClipJob, key: str, rec: dict) -> None:
+        stem = Path(rec["file"]).stem
         thumb = rec.pop("_thumb", None)
         if thumb:
-            M.atomic_write(state / "thumbs" / f"{job.name}.png", thumb)
+            M.atomic_write(state / "thumbs" / f"{stem}.png", thumb)
         rec["key"] = key
-        M.atomic_write(state / f"{job.name}.json", M.dumps(rec, indent=1))
+        M.atomic_write(state / f"{stem}.json", M.dumps(rec, indent=1))
         records[job.name] = rec
 
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(all_jobs), initial=len(all_jobs) - len(todo), unit="clip",
+        bar = tqdm(total=total, initial=total - len(todo), unit="clip",
                    desc="rendering clips", dynamic_ncols=True)
     try:
         if todo and executor:
@@ -297,19 +427,13 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
             except OSError:
                 pass
 
-    clips = [records[j.name] for j in all_jobs]
-    for c in clips:       # the keys docs/manifest.md promises (experiment/ and analysis/ read them)
-        missing = [k for k in M.CLIP_KEYS if k not in c]
-        if missing:
-            raise StimuliError(f"{out / M.STATE_DIR / Path(c.get('file', '?')).stem}.json: "
-                               f"the clip record lacks {', '.join(missing)}")
-    # the shared files, then the manifest - last, atomically
+
+def _swap(out: Path, st: Study, selection, software: dict, logs: list[Path], log_sha: dict,
+          clips: list[dict], old_manifest: bytes | None) -> dict:
+    """Write the shared files, then the manifest: last, in one atomic rename (the swap)."""
     teams = selection.standings.copy()
     cols = ["team", "rank"] + [c for c in teams.columns if c not in ("team", "rank")]
     teams = teams[cols].sort_values(["rank", "team"], kind="mergesort")
-    M.atomic_write(out / "teams.csv", teams.to_csv(index=False).encode())
-    M.atomic_write(out / "selection.csv", table.to_csv(index=False).encode())
-    sheet = contact_sheet(out, clips)
     manifest = {
         "format": M.FORMAT, "format_version": M.FORMAT_VERSION,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -317,11 +441,14 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
         "settings": M.settings(st, selection, gl=(clips[0].get("gl") if clips else {}) or {}),
         "logs": [{"file": p.name, "sha256": log_sha[p.name]} for p in logs],
         "teams": M.records(teams, M.TEAM_KEYS),
-        "sequences": M.sequences(table),
+        "sequences": M.sequences(selection.table),
         "clips": [{k: v for k, v in c.items() if k not in ("key", "gl")} for c in clips],
-        "contact_sheet": sheet,
+        "contact_sheet": "contact_sheet.png",
     }
     manifest = M.keep_creation_time(old_manifest, manifest)
+    M.atomic_write(out / "teams.csv", teams.to_csv(index=False).encode())
+    M.atomic_write(out / "selection.csv", selection.table.to_csv(index=False).encode())
+    manifest["contact_sheet"] = contact_sheet(out, clips)
     # the study as a file beside the manifest (what `vrc study init` writes; reads back equal)
     M.atomic_write(out / STUDY_FILE, study_toml(st).encode())
     M.write_manifest(out, manifest)

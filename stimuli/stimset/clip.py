@@ -41,6 +41,9 @@ class ClipJob:
     fps: int = D.FPS                  # clip frames per second (the motion sampled at k / fps)
     view_span: float | None = None    # corner/broadcast zoom: metres across (None: default)
     animation: str | None = None      # the engine's condition (none/run/kick/both); None: condition
+    # the clip's file name without .mp4 (None: its name); a rebuild writes a clip of the live
+    # set's under another (<name>-2): the old set stays whole until the manifest is swapped
+    file_stem: str | None = None
 
     @property
     def name(self) -> str:
@@ -48,13 +51,14 @@ class ClipJob:
 
     @property
     def file(self) -> str:
-        return f"videos/{self.name}.mp4"
+        return f"videos/{self.file_stem or self.name}.mp4"
 
     def key(self, log_sha256: str, software: dict) -> str:
         """Hash of everything that determines the clip's frames and file."""
         d = asdict(self)
         d.pop("log_path")
         d.pop("threads")
+        d.pop("file_stem")          # where it is written does not change its bytes
         d["log_sha256"] = log_sha256
         d["software"] = software
         d["colours"] = D.TEAM_COLOURS
@@ -164,7 +168,7 @@ def render_motion_clip(job: ClipJob, motion, goal_width: float, out_dir: Path) -
         rec["sound"] = {"file": f"videos/{wav.name}", "sha256": sha256_file(wav),
                         "kick_times_s": times}
         if job.mux_sound:
-            muxed = final.with_name(f"{job.name}_sound.mp4")
+            muxed = final.with_name(f"{final.stem}_sound.mp4")
             tmp = muxed.with_name(muxed.name + ".part")
             mux_audio(final, wav, tmp)
             os.replace(tmp, muxed)

@@ -50,12 +50,32 @@ def _say(bar, msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
 
+PR_SET_PDEATHSIG = 1          # <linux/prctl.h>
+
+
+def worker_init(parent: int) -> None:
+    """Initializer of every local render worker: it dies with the build process, however that
+    dies (SIGKILL from the kernel when its parent ends: ``prctl(PR_SET_PDEATHSIG)``; an orphan
+    would block writing to a pipe nobody reads), and a crash in native code prints the
+    worker's Python stacks (faulthandler)."""
+    import faulthandler
+    import signal
+    faulthandler.enable()
+    if sys.platform.startswith("linux"):
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:     # the build died before the prctl took effect
+        os._exit(1)
+
+
 def _pool_round(pending, out: Path, finished, jobs: int, bar) -> list:
     """Run ``pending`` in one pool; return the jobs left unfinished when a worker died
     (empty when all finished). Finished clips are handed to ``finished`` as they complete."""
     import multiprocessing as mp
     left = list(pending)
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                               initializer=worker_init, initargs=(os.getpid(),))
     futs: dict = {}
     try:
         for job, key in pending:

@@ -7,7 +7,7 @@ from pathlib import Path
 from stimuli.digest import sha256_file
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
-from stimuli.stimset.manifest import FORMAT, FORMAT_VERSION, MANIFEST
+from stimuli.stimset.manifest import FORMAT, FORMAT_VERSION, MANIFEST, STATE_DIR
 from stimuli.stimset.study import CONDITIONS, clip_frames
 
 
@@ -23,7 +23,8 @@ def verify_stimulus_set(out_dir, *, check_hashes: bool = True) -> list[str]:
     is H.264 yuv420p with the recorded frame count (cycles x fps / 10: 2 per cycle at 20
     frames/s), frame rate (the clip's ``fps``, which must be its condition's in
     ``settings.study``), size and duration; and that teams.csv, selection.csv and the contact
-    sheet exist.
+    sheet exist. Files in videos/ that the manifest does not list are extra, except a
+    rebuild's unfinished ones (``.build/pending.json``) and ``*.part`` files.
     """
     from stimuli.video import probe
 
@@ -134,11 +135,22 @@ def verify_stimulus_set(out_dir, *, check_hashes: bool = True) -> list[str]:
                     problems.append(f"{snd[key]}: SHA-256 does not match the manifest")
     videos = out / "videos"
     if videos.is_dir():
+        listed |= _pending(out)
         for f in sorted(videos.iterdir()):
             if f.resolve() not in listed and not f.name.endswith(".part"):
                 problems.append(f"{f.relative_to(out)}: an extra file, not in the manifest "
                                 f"(remove it, or rebuild the set)")
     return problems
+
+
+def _pending(out: Path) -> set[Path]:
+    """The files a rebuild in progress (or an interrupted one) is writing, listed by it in
+    ``.build/pending.json`` before it wrote any: its unfinished work, not extra files."""
+    try:
+        files = json.loads((out / STATE_DIR / "pending.json").read_text()).get("files", [])
+        return {(out / str(f)).resolve() for f in files if str(f).startswith("videos/")}
+    except (OSError, ValueError, AttributeError, TypeError):
+        return set()
 
 
 def _bad_fields(c) -> str | None:
