@@ -239,12 +239,15 @@ def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
     before = (out / "manifest.json").read_bytes()
     cmd = _build_cmd(out) + ["--cycles", "24"]            # other settings: every clip changes
     state = out / ".build"
-    moments = (("the rebuild's plan", lambda: (state / "pending.json").is_file()),
+    # (the plan: a build that rewrote the old clips in place would show its first .part)
+    moments = (("the rebuild's plan", lambda: (state / "pending.json").is_file()
+                or any((out / "videos").glob("*.part"))),
                ("its first new clip", lambda: len(list(state.glob("*-2.json"))) >= 1),
                ("its sixth new clip", lambda: len(list(state.glob("*-2.json"))) >= 6))
     for i, (what, ready) in enumerate(moments):
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+        # no pipes: a worker that outlived the build would keep them open
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
         try:
             _wait_for(ready, proc, what)
             if i < 2:       # while the rebuild goes on (the last moment: too close to its end)
@@ -252,7 +255,7 @@ def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
                 assert proc.poll() is None
         finally:
             proc.kill()
-            proc.communicate()
+            proc.wait()
         _old_set_is_whole(out, before)
     # a real session runs on the old set (one trial, then Esc), after the killed rebuilds
     res = _vrc("session", "run", "--stimuli", out, "--participant", "P1", "--data",
@@ -278,8 +281,9 @@ def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
 def test_two_builds_into_one_folder_the_second_is_refused(tmp_path):
     out = tmp_path / "set"
     lock = out / ".build" / "build.lock"
-    first = subprocess.Popen(_build_cmd(out), cwd=ROOT, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+    err_file = tmp_path / "first.err"
+    with open(err_file, "w") as fh:
+        first = subprocess.Popen(_build_cmd(out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=fh)
     try:
         _wait_for(lambda: lock.is_file() and lock.stat().st_size > 0, first, "its lock")
         res = subprocess.run(_build_cmd(out), cwd=ROOT, capture_output=True, text=True,
@@ -287,8 +291,10 @@ def test_two_builds_into_one_folder_the_second_is_refused(tmp_path):
         assert first.poll() is None, "the first build ended before the second started"
     except BaseException:
         first.kill()
+        first.wait()
         raise
-    _, err = first.communicate(timeout=900)
+    first.wait(timeout=900)
+    err = err_file.read_text()
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-3000:]
     assert (f"vrc: error: {out}: in use by another run of `vrc stimuli build` (host "
             f"{socket.gethostname()}, PID {first.pid}, started 20") in res.stderr
