@@ -17,8 +17,11 @@ Options given here replace the study's settings (--camera and --fps its [render]
 condition with its own camera or fps keeps it).
 
 Run it again on the same OUT to resume: finished clips whose hashes and settings still match
-are kept, only the rest is rendered. The manifest is written last; an interrupted or failed
-build leaves none.
+are kept, only the rest is rendered. A rebuild replaces the set whole or not at all: the old
+manifest and its clips stay untouched (sessions can run on them) until the new manifest
+replaces the old one, last; an interrupted or failed build leaves the old set as it was (a new
+folder gets no manifest). One build per OUT at a time (a second is refused); a participant's
+data folder is refused as OUT.
 
 examples:
   vrc stimuli build data/logs/*.rcg.gz --out stimuli-set
