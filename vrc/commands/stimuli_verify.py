@@ -8,9 +8,11 @@ DESCRIPTION = """\
 Reads DIR/manifest.json and checks that every sequence has a clip in every condition, that
 every clip (and sound file) exists with the recorded SHA-256, and that each video is H.264
 yuv420p with the recorded frame count (cycles x fps / 10: 2 per cycle at 20 frames/s), its
-condition's frame rate, size and duration and no audio track; a file in videos/ that the manifest does not list, a clip entry outside the
-sequences x conditions, a path leading outside the set or a field of the wrong type is a problem
-too. Prints one line per problem; exits 1 if there is any, 0 if the set is complete."""
+condition's frame rate, size and duration and no audio track; a file in videos/ that the
+manifest does not list (other than a rebuild's unfinished ones, listed in .build/pending.json),
+a clip entry outside the sequences x conditions, a path leading outside the set or a field of
+the wrong type is a problem too. Prints one line per problem; exits 1 if there is any, 0 if the
+set is complete. It can run while a rebuild of the set goes on: the old set is checked."""
 
 
 def add_arguments(parser) -> None:
