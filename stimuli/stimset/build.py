@@ -145,9 +145,10 @@ class _LiveSet:
         return self._ok[rel]
 
     def free_stem(self, name: str) -> str:
+        """The first file name of the clip whose video the live set does not use intact (a
+        damaged old clip is already lost: its name, sound files included, may be reused)."""
         for stem in slot_stems(name):
-            if not any(self.intact(f"videos/{stem}{end}")
-                       for end in (".mp4", ".wav", "_sound.mp4")):
+            if not self.intact(f"videos/{stem}.mp4"):
                 return stem
         raise StimuliError(f"{self.out / M.MANIFEST}: names every file a new clip {name} could "
                            f"take ({', '.join(slot_stems(name))}); remove the set's folder or "
