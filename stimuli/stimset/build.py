@@ -353,7 +353,7 @@ def _build_locked(st: Study, logs: list[Path], out: Path, jobs: int, progress: b
             records[job.name] = rec
         else:           # never over a file of the live set: that one stays whole
             todo.append((replace(job, file_stem=live.free_stem(job.name)), key))
-    pending = _write_pending(out, [j for j, _ in todo]) if todo else set()
+    pending = _write_pending(out, [j for j, _ in todo])   # with an interrupted build's
     _render(todo, out, records, len(all_jobs), jobs, progress, executor)
 
     clips = [records[j.name] for j in all_jobs]
