@@ -286,3 +286,20 @@ def test_figures_follow_the_studys_grade_scale(tmp_path):
     assert "mean grade (1-7), ± SEM" in team and "0-12" not in team
     skill = (figs / "grade_vs_skill.svg").read_text()
     assert "grade (1-7)" in skill and "<!-- 12 -->" not in skill and "<!-- 7 -->" in skill
+
+
+def test_cli_prints_the_reviewer_analyses(tmp_path, capsys):
+    """`vrc analyze` says in the terminal what the report adds for a reviewer: a Bayes factor
+    per effect, the equivalence tests and the mixed model's condition test."""
+    (tmp_path / "teams.csv").write_text(TEAMS)
+    assert main(["simulate", str(tmp_path / "d"), "-n", "4", "--teams", str(tmp_path / "teams.csv"),
+                 "--seed", "2"]) == 0
+    capsys.readouterr()
+    assert main(["analyze", str(tmp_path / "d"), "--teams", str(tmp_path / "teams.csv"), "--out",
+                 str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    r = json.loads((tmp_path / "o" / "results.json").read_text())
+    line = next(x for x in out.splitlines() if x.startswith("Bayes factors: "))
+    assert all(f"{e}: " in line for e in r["bayes"]) and ("BF10 = " in line or "BF01 = " in line)
+    assert f"of {len(r['equivalence']['contrasts'])} contrasts shown equivalent" in out
+    assert "mixed model" in out

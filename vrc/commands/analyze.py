@@ -85,8 +85,31 @@ def run(args) -> int:
           f"{_num(res['rm_corr']['r'])}; higher-ranked team higher grade "
           f"{_num(res['higher_ranked_higher_grade'], 100, '.1f')} % "
           f"(ties {_num(res['ties'], 100, '.1f')} %)")
+    _print_reviewer(res)
     print(f"report: {args.out}/report.html, {args.out}/report.md, {args.out}/results.json")
     return 0
+
+
+def _print_reviewer(res: dict) -> None:
+    """One line each for the Bayes factors, the equivalence tests and the mixed model."""
+    from analysis.bayes import bayes_sentence
+
+    if res.get("bayes"):
+        print("Bayes factors: " + "; ".join(f"{e}: {bayes_sentence(e, b)}"
+                                            for e, b in res["bayes"].items()))
+    eq = res.get("equivalence")
+    if eq and eq.get("contrasts"):
+        n_eq = sum(bool(r.get("equivalent")) for r in eq["contrasts"])
+        print(f"equivalence (TOST, bound ±{eq['bound']:g} {eq['unit']}): {n_eq} of "
+              f"{len(eq['contrasts'])} contrasts shown equivalent")
+    m = res.get("mixed")
+    if m:
+        if m.get("fitted"):
+            lrt = m["lrt"]
+            print(f"mixed model (participant and sequence random): condition chi2({lrt['df']}) = "
+                  f"{lrt['chi2']:.2f}, p = {lrt['p']:.3g}")
+        else:
+            print(f"mixed model: not fitted ({m['reason']})")
 
 
 def _print_task(res: dict, out) -> int:
