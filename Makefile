@@ -10,8 +10,10 @@ setup:
 demo: setup
 	$(VENV)/bin/vrc demo
 
+# One pytest-xdist worker per core; worksteal: each worker starts on its own half of the tests
+# (so module fixtures run once) and takes tests from the other when its half is done.
 test: setup
-	$(VENV)/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q -n auto --dist worksteal
 
 bench: setup
 	$(VENV)/bin/vrc bench all

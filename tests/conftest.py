@@ -1,7 +1,13 @@
-"""Shared fixtures: where the real logs are, and a real X display (Xvfb) for window tests."""
+"""Shared fixtures: where the real logs are, a real X display (Xvfb) for window tests, and one
+folder per test run where the stimulus sets that many tests use are built once.
+
+Safe under pytest-xdist (``make test`` runs one worker per core): every worker is its own
+process with its own Xvfb, whose display number Xvfb itself chooses.
+"""
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,6 +17,26 @@ DATA_LOGS = ROOT / "data" / "logs"
 # ../shared beside the clone (CI lays it there); read-only.
 SHARED = Path(os.environ.get("VRC_SHARED", ROOT.parent / "shared"))
 SHARED_LOGS = SHARED / "logs"
+
+
+def shared_run_folder(tmp_path_factory) -> Path:
+    """A folder that every process of this test run sees and no other run does.
+
+    Under xdist each worker's base temp is ``<run>/popen-gwN``, so the run's folder is its
+    parent; without xdist it is the base temp itself (its parent holds the other runs).
+    """
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _stimulus_set_cache(tmp_path_factory):
+    """Real stimulus sets (tests/stimset_fixture.py) are built once per run, not per worker."""
+    import stimset_fixture
+
+    stimset_fixture.use_shared_cache(shared_run_folder(tmp_path_factory) / "stimsets")
 
 
 @pytest.fixture(scope="session")
@@ -32,3 +58,18 @@ def xdisplay():
 
     with x_display(1280, 720) as disp:
         yield disp
+
+
+_EGL_SEEN: list[str] = []
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item):
+    """No offscreen (EGL) context in pytest's process: it once broke the PsychoPy (GLX) windows
+    of later tests, and under xdist which tests share a worker changes from run to run. Render
+    in a child process (spawned pool, subprocess) instead."""
+    gl = sys.modules.get("stimuli.render.gl")
+    if gl is not None and getattr(gl, "_CTX", None) is not None and not _EGL_SEEN:
+        _EGL_SEEN.append(item.nodeid)       # reported once, at the test that made it
+        pytest.fail(f"{item.nodeid} made an EGL context in the test process (render in a child "
+                    "process)", pytrace=False)

@@ -2,8 +2,12 @@
 
 :func:`make_stimulus_set` builds a real set with the rendering engineer's builder
 (``stimuli.stimset.build_stimulus_set`` on the bundled logs data/logs, 320x180, ``frames`` frames
-per clip = 2 x cycles, at least 40) once per test process and copies it where a test wants it
-(optionally only the first ``n_sequences`` sequences, with the manifest cut to match).
+per clip = 2 x cycles, at least 40) once per test run and copies it where a test wants it
+(optionally only the first ``n_sequences`` sequences, with the manifest cut to match). Under
+pytest-xdist the workers share the built set: conftest.py names a folder of this run
+(:func:`use_shared_cache`); the first worker that needs a set builds it there under a file lock,
+the others wait for it and copy it. The cached set is never handed out itself: a test gets its
+own copy, which it may change.
 :func:`make_synthetic_set` writes a set without the renderer (real H.264 MP4 files of drifting
 dots + a manifest.json in the agreed format): the unit tests of experiment.stimset/design use it so
 that they test only the session code.
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -25,6 +30,7 @@ from pathlib import Path
 
 import av
 import numpy as np
+from filelock import FileLock
 
 TEAMS = ("Sopra1", "Sopra3", "Sopra4", "Krislet")   # rank 1..4, as in the paper's Table 1
 CONDITIONS = ("none", "run", "kick", "both")
@@ -106,6 +112,43 @@ def make_synthetic_set(out_dir: Path | str, *, frames: int = 20,
 
 ROOT = Path(__file__).resolve().parents[1]
 _BUILT: dict[tuple, Path] = {}
+_CACHE: list[Path] = []          # the folder of built sets that this run's processes share
+
+
+def use_shared_cache(folder: Path | str) -> None:
+    """Build sets in ``folder`` (shared by the xdist workers of one run) instead of per process."""
+    _CACHE[:] = [Path(folder)]
+
+
+def _build(dest: Path, cycles: int, resolution: tuple[int, int]) -> None:
+    # In a child process: the renderer's OpenGL (EGL) context must not share a process with
+    # the PsychoPy windows of the tests (GLX), or those fail to set up.
+    code = ("import sys; from pathlib import Path; from stimuli.stimset import build_stimulus_set; "
+            "build_stimulus_set(sorted(Path('data/logs').glob('*.rcg.gz')), sys.argv[1], "
+            f"cycles={cycles}, resolution={tuple(resolution)!r}, jobs=2, progress=False)")
+    res = subprocess.run([sys.executable, "-c", code, str(dest)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=900)
+    if res.returncode:     # say why: the child's stderr, not only its exit status
+        raise RuntimeError(f"building the test stimulus set failed (exit {res.returncode}):"
+                           f"\n{res.stderr[-4000:]}")
+
+
+def _built_set(cycles: int, resolution: tuple[int, int]) -> Path:
+    """The folder of the built set: built by this call, or earlier by any process of the run."""
+    if not _CACHE:
+        src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / "set"
+        _build(src, cycles, resolution)
+        return src
+    name = f"set-c{cycles}-{resolution[0]}x{resolution[1]}"
+    src = _CACHE[0] / name
+    _CACHE[0].mkdir(parents=True, exist_ok=True)
+    with FileLock(str(_CACHE[0] / f"{name}.lock")):
+        if not src.is_dir():          # renamed into place only once complete
+            part = _CACHE[0] / f"{name}.part-{os.getpid()}"
+            shutil.rmtree(part, ignore_errors=True)
+            _build(part, cycles, resolution)
+            part.rename(src)
+    return src
 
 
 def make_stimulus_set(out_dir: Path | str, *, frames: int = 40,
@@ -113,18 +156,7 @@ def make_stimulus_set(out_dir: Path | str, *, frames: int = 40,
     """A real stimulus set from ``vrc stimuli build``'s library function, copied to ``out_dir``."""
     key = (max(frames, 40) // 2, tuple(resolution))
     if key not in _BUILT:
-        src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / "set"
-        # In a child process: the renderer's OpenGL (EGL) context must not share a process with
-        # the PsychoPy windows of the tests (GLX), or those fail to set up.
-        code = ("import sys; from pathlib import Path; from stimuli.stimset import build_stimulus_set; "
-                "build_stimulus_set(sorted(Path('data/logs').glob('*.rcg.gz')), sys.argv[1], "
-                f"cycles={key[0]}, resolution={tuple(resolution)!r}, jobs=2, progress=False)")
-        res = subprocess.run([sys.executable, "-c", code, str(src)], cwd=ROOT,
-                             capture_output=True, text=True, timeout=900)
-        if res.returncode:     # say why: the child's stderr, not only its exit status
-            raise RuntimeError(f"building the test stimulus set failed (exit {res.returncode}):"
-                               f"\n{res.stderr[-4000:]}")
-        _BUILT[key] = src
+        _BUILT[key] = _built_set(*key)
     out = Path(out_dir)
     shutil.copytree(_BUILT[key], out)
     if n_sequences < 12:
