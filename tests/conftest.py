@@ -19,6 +19,21 @@ SHARED = Path(os.environ.get("VRC_SHARED", ROOT.parent / "shared"))
 SHARED_LOGS = SHARED / "logs"
 
 
+# Modules with tests of a minute or more (sessions in real windows, browsers, mutation sweeps),
+# longest first: under xdist they start at once, and the run ends on short tests instead of one
+# worker finishing a long session alone.
+SLOW_MODULES = ("test_session.py", "test_online_browser.py", "test_safety_session.py",
+                "test_rcg_mutation.py", "test_study.py", "test_rcg_safety.py", "test_player.py",
+                "test_rcg.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under xdist, the slow modules first (a stable sort: each module stays in one piece)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        rank = {name: i for i, name in enumerate(SLOW_MODULES)}
+        items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 def shared_run_folder(tmp_path_factory) -> Path:
     """A folder that every process of this test run sees and no other run does.
 
