@@ -30,13 +30,16 @@ def test_clip_frames_shown_and_replay(window, clip40):
     from experiment.screens import Display, load_texts
     disp = Display(window, load_texts("en"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"})
     disp.load_clip(clip40, fps=20, frames=40)
-    per = flips_per_frame(0, disp.refresh.hz, 20)
+    hz = disp.refresh.hz
+    per = flips_per_frame(0, hz, 20)
     for viewing in (0, 1, 2):                   # first viewing, then two reviews
         log = disp.play_clip(None, viewing)
         frames = [f.frame for f in log]
         assert frames[0] == 0 and sorted(set(frames)) == list(range(40)) and frames == sorted(frames)
-        assert all(frames.count(i) == per + sum(f.late for f in log if f.frame == i)
-                   for i in range(40))         # every frame its flips (plus any held late)
+        # every frame its flips of the schedule (3 each at 60 Hz; 6 or 7 where a busy machine's
+        # steady flips were taken for vsync at 125 Hz), plus any held late
+        assert all(frames.count(i) == flips_per_frame(i, hz, 20)
+                   + sum(f.late for f in log if f.frame == i) for i in range(40)), (hz, frames)
     disp.unload_clip()
     disp2 = Display(window, load_texts("de"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"},
                     speed=4.0)
