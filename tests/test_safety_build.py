@@ -237,22 +237,24 @@ def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
     out = tmp_path / "set"
     shutil.copytree(built, out)
     before = (out / "manifest.json").read_bytes()
-    cmd = _build_cmd(out) + ["--cycles", "24"]            # other settings: every clip changes
+    # other settings: every clip changes; long enough clips that the second sequence is still
+    # being rendered while the old set is checked (the clips of a sequence are made together;
+    # one worker: the sequences one after the other)
+    cmd = _build_cmd(out) + ["--cycles", "100", "--jobs", "1"]
     state = out / ".build"
     # (the plan: a build that rewrote the old clips in place would show its first .part)
     moments = (("the rebuild's plan", lambda: (state / "pending.json").is_file()
                 or any((out / "videos").glob("*.part"))),
-               ("its first new clip", lambda: len(list(state.glob("*-2.json"))) >= 1),
-               ("its sixth new clip", lambda: len(list(state.glob("*-2.json"))) >= 6))
-    for i, (what, ready) in enumerate(moments):
+               ("its first new frames", lambda: any((out / "videos").glob("*-2.mp4.part"))),
+               ("its first sequence's new clips", lambda: len(list(state.glob("*-2.json"))) >= 4))
+    for what, ready in moments:
         # no pipes: a worker that outlived the build would keep them open
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
         try:
             _wait_for(ready, proc, what)
-            if i < 2:       # while the rebuild goes on (the last moment: too close to its end)
-                _old_set_is_whole(out, before)
-                assert proc.poll() is None
+            _old_set_is_whole(out, before)          # while the rebuild goes on
+            assert proc.poll() is None, f"the rebuild ended before it was killed ({what})"
         finally:
             proc.kill()
             proc.wait()
@@ -268,7 +270,7 @@ def test_killed_rebuild_keeps_the_old_set_whole(built, tmp_path, xdisplay):
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     man = json.loads((out / "manifest.json").read_text())
-    assert man["settings"]["cycles"] == 24 and len(man["clips"]) == 8
+    assert man["settings"]["cycles"] == 100 and len(man["clips"]) == 8
     named = {c["file"] for c in man["clips"]}
     assert {f"videos/{p.name}" for p in (out / "videos").iterdir()} == named
     assert not (state / "pending.json").exists()
