@@ -12,6 +12,11 @@ Its answers (the model of ``experiment.defaults``)::
                   get the effect of the paper's condition with the same animation features)
     skill = n_teams + 1 - rank,  choice = the team with the higher grade (a tie: either, at random)
 
+In a 2ifc or yesno study (``observer``: a psychometric function of the distance from the
+reference, experiment.procedures.Weibull) it answers "correct" (2ifc: the reference clip) or
+"reduced" (yesno) with the function's probability, drawn from (simulate seed, trial number):
+:meth:`SimulatedParticipant.task_answer`.
+
 The observer offset comes from the simulate seed; each trial's noise, reviews, devices and response
 times from (simulate seed, trial number), so a resumed session gets the same answers.
 """
@@ -80,8 +85,9 @@ class SimulatedParticipant:
 
     def __init__(self, seed: int, n_teams: int, speed: float = 1.0,
                  model: SimulatedModel | None = None, abort_at: int | None = None,
-                 cancel_at: int | None = None):
+                 cancel_at: int | None = None, observer=None):
         self.seed = int(seed)
+        self.observer = observer            # a Weibull (2ifc, yesno studies) or None
         self.n_teams = int(n_teams)
         self.speed = float(speed)
         self.model = model or SimulatedModel()
@@ -118,6 +124,20 @@ class SimulatedParticipant:
             reviews += 1
         dev = lambda: "mouse" if rng.random() < m.mouse_p else "keys"  # noqa: E731
         return TrialAnswers(ga, gb, choice, reviews, dev(), (dev(), dev()))
+
+    def task_answer(self, trial, task: str, distance: float, test_interval,
+                    points: int = 0) -> tuple[str, str, int | None]:
+        """(answer as on screen, device, confidence) for a 2ifc or yesno trial: deterministic in
+        (simulate seed, trial number), so a resumed session gets the same answers."""
+        rng = np.random.default_rng([self.seed, 3, int(trial.trial)])
+        yes = bool(rng.random() < self.observer.p(distance))
+        if task == "2ifc":      # yes = correct: the reference clip, the one that is not the test
+            answer = str(3 - int(test_interval)) if yes else str(int(test_interval))
+        else:
+            answer = "reduced" if yes else "complete"
+        device = "mouse" if rng.random() < self.model.mouse_p else "keys"
+        confidence = int(rng.integers(1, points + 1)) if points else None
+        return answer, device, confidence
 
     def _rt(self) -> float:
         m = self.model
@@ -214,6 +234,17 @@ class SimulatedParticipant:
                 step = "right" if value > mid else "left"
                 acts += [("key", step, short)] * abs(value - mid)
             return acts + [("key", "return", short)]
+        if kind in ("answer", "confidence"):
+            answer, device, conf = self.task_answer(trial, info.get("task", "2ifc"),
+                                                    info.get("distance", 0.0),
+                                                    info.get("test_interval"),
+                                                    info.get("points", 0))
+            value = answer if kind == "answer" else str(conf)
+            if device == "keys":      # a digit is pyglet's _1 ... _9 (PsychoPy reads '1' ...)
+                k = info["keys"][value]
+                return [("key", f"_{k}" if k.isdigit() else k, short)]
+            return [("move", info["buttons"][value], short), ("press", None, short),
+                    ("release", None, short)]
         if kind in ("debrief_1", "debrief_2"):
             answer = defaults.SIM_DEBRIEF[0 if kind == "debrief_1" else 1]
             chunks = [answer[i:i + 8] for i in range(0, len(answer), 8)]

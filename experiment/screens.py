@@ -27,6 +27,10 @@ from experiment.errors import SessionError  # noqa: E402
 
 TEXTS_DIR = Path(__file__).resolve().parent / "texts"
 YES_KEYS = ("y", "j")
+#: ui.json keys of the 2ifc and yesno tasks (docs/session.md)
+TASK_TEXT_KEYS = ("instructions_2ifc", "instructions_yesno", "interval_first", "interval_second",
+                  "answer_hint_2ifc", "answer_complete", "answer_reduced", "answer_hint_yesno",
+                  "confidence", "confidence_hint", "confidence_low", "confidence_high")
 NO_KEYS = ("n",)
 
 _BASIC_COLOURS = {"red": (208, 42, 31), "blue": (31, 95, 208), "yellow": (230, 210, 40),
@@ -68,6 +72,12 @@ def load_texts(lang: str, folder: Path | None = None) -> dict:
     except json.JSONDecodeError as exc:
         raise SessionError(f"{ui}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
     texts["instructions"] = ins.read_text(encoding="utf-8").strip()
+    # texts of the 2ifc and yesno tasks: a --texts folder made before them gets the built-in ones
+    builtin = TEXTS_DIR / (lang if (TEXTS_DIR / lang).is_dir() else "en") / "ui.json"
+    if base != TEXTS_DIR and builtin.is_file():
+        for k, v in json.loads(builtin.read_text(encoding="utf-8")).items():
+            if k in TASK_TEXT_KEYS:
+                texts.setdefault(k, v)
     return texts
 
 
@@ -426,6 +436,76 @@ class Display:
         finally:
             self._text.pos = (0, 0)
             self.win.mouseVisible = False
+
+    # --- 2ifc and yesno (docs/session.md) ----------------------------------------------------
+    def blank(self, ms: float, trial=None, during=None) -> None:
+        """The empty screen between the two clips of a 2ifc trial (``ms``, scaled by --speed);
+        ``during()`` runs after its first flip (the next clip is loaded while the screen is
+        blank), so the blank is ``ms`` long unless loading takes longer."""
+        self.begin("blank", trial=trial)
+        while True:
+            t = self.frame()
+            if during is not None:
+                during()
+                during = None
+                t = core.getTime()
+            if t - self.screen.onset >= self.wait_s(ms / 1000.0):
+                return
+
+    def _choose(self, kind: str, trial, question: str, hint: str, options: list[tuple],
+                **info) -> tuple[str, float, str]:
+        """Buttons in a row, each with its keys: (the option's value, rt s, device)."""
+        n = len(options)
+        width = min(0.4, 1.5 / n - 0.04)
+        grey = (-0.2, -0.2, -0.2)
+        buttons = {value: Button(self.win, label, (((k - (n - 1) / 2) * (width + 0.04)), -0.08),
+                                 (width, 0.14 if n <= 3 else 0.1), grey, defaults.TEXT_HEIGHT)
+                   for k, (value, label, _keys) in enumerate(options)}
+        keymap = {key: value for value, _label, keys in options for key in keys}
+        self.begin(kind, trial=trial, buttons={v: b.pos for v, b in buttons.items()},
+                   keys={v: keys[0] for v, _l, keys in options}, **info)
+        self._text.text = question
+        self._text.pos = (0, 0.22)
+        self._hint.text = hint
+        self.win.mouseVisible = True
+        clicks = Clicks(self.mouse, buttons)
+        try:
+            while True:
+                t = self.frame(self._text, self._hint, *buttons.values())
+                for k, kt in self.keys:
+                    if k in keymap:
+                        return keymap[k], kt - self.screen.onset, "keys"
+                hit = clicks.update()
+                if hit is not None:
+                    return hit, t - self.screen.onset, "mouse"
+        finally:
+            self._text.pos = (0, 0)
+            self.win.mouseVisible = False
+
+    def ask_answer(self, trial, task: str, question: str, **info) -> tuple[str, float, str]:
+        """The 2ifc answer ("1" or "2": keys 1/2 or left/right, or a click) or the yesno one
+        ("complete" or "reduced": keys C/R or left/right, or a click): (answer, rt s, device)."""
+        tx = self.texts
+        if task == "2ifc":
+            options = [("1", tx["interval_first"], ("1", "left", "num_1")),
+                       ("2", tx["interval_second"], ("2", "right", "num_2"))]
+            hint = tx["answer_hint_2ifc"]
+        else:
+            options = [("complete", tx["answer_complete"], ("c", "left")),
+                       ("reduced", tx["answer_reduced"], ("r", "right"))]
+            hint = tx["answer_hint_yesno"]
+        return self._choose("answer", trial, question, hint, options, task=task, **info)
+
+    def ask_confidence(self, trial, points: int, **info) -> tuple[int, float, str]:
+        """A confidence rating 1 (guessing) ... ``points`` (sure): keys 1..N or a click."""
+        tx = self.texts
+        labels = {1: tx["confidence_low"], points: tx["confidence_high"]}
+        options = [(str(k), f"{k}\n{labels.get(k, '')}".strip(), (str(k % 10), f"num_{k % 10}"))
+                   for k in range(1, points + 1)]
+        hint = tx["confidence_hint"].format(n=points)
+        value, rt, device = self._choose("confidence", trial, tx["confidence"], hint, options,
+                                         points=points, **info)
+        return int(value), rt, device
 
     def ask_text(self, kind: str, question: str) -> tuple[str, float]:
         """Free text answer in an editable box; Return finishes. (text, rt s)."""

@@ -61,6 +61,7 @@ class SessionConfig:
     speed: float = 1.0
     refresh_hz: float = defaults.REFRESH_HZ          # nominal rate where no vsync paces flips
     late_policy: str = defaults.LATE_POLICY
+    observer: str | None = None     # --observer "weibull:..." (simulated 2ifc/yesno sessions)
 
 
 @dataclass
@@ -95,6 +96,8 @@ def _check_config(cfg: SessionConfig) -> None:
         raise SessionError(f"--speed must be > 0, got {cfg.speed}")
     if cfg.break_every is not None and cfg.break_every < 0:
         raise SessionError(f"--break-every must be 0 (no breaks) or more, got {cfg.break_every}")
+    if cfg.observer is not None and not cfg.simulate:
+        raise SessionError("--observer is for simulated sessions only (add --simulate)")
     if cfg.speed != 1.0 and not cfg.simulate:
         raise SessionError("--speed is for simulated sessions only (a participant must see the "
                            "clips at their own frame rate)")
@@ -115,8 +118,8 @@ def _check_id(cfg: SessionConfig) -> None:
         raise SessionError(problem)
 
 
-def _open_store(cfg: SessionConfig,
-                sset: StimulusSet) -> tuple[SessionStore, dict, list[Trial], list[str]]:
+def _open_store(cfg: SessionConfig, sset: StimulusSet, plan: "TaskPlan | None" = None
+                ) -> tuple[SessionStore, dict, list[Trial], list[str]]:
     """The participant folder and its session.json (new, or the one to resume).
 
     A new folder is checked here but only created by the caller (once the window is open), so
@@ -129,7 +132,14 @@ def _open_store(cfg: SessionConfig,
             raise SessionError(
                 f"{store.folder}: participant {cfg.participant} already has data; nothing was "
                 f"changed. Continue that session with --resume, or choose another participant ID")
-        trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
+        if plan is None:
+            trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
+            order = [t.to_dict() for t in trials]
+        else:       # 2ifc, yesno: the practice here; the procedure chooses the main trials
+            from experiment.design import participant_seed
+            pseed = participant_seed(cfg.seed, cfg.participant)
+            order = _task_practice(plan, sset, pseed, cfg.practice)
+            trials = [Trial.from_dict(t) for t in order]
         info = {
             "format": "vrc-session", "format_version": 1,
             "participant": cfg.participant, "session": cfg.session, "task": defaults.TASK,
@@ -152,9 +162,19 @@ def _open_store(cfg: SessionConfig,
             "n_trials": len(trials),
             "n_practice": sum(t.phase == "practice" for t in trials),
             "n_main": sum(t.phase == "main" for t in trials),
-            "trial_order": [t.to_dict() for t in trials],
+            "trial_order": order,
             "runs": [],
         }
+        if plan is not None:
+            handler = _task_handler(plan, info, None)
+            info["n_main"] = int(handler.planned[1])
+            info["n_trials"] = len(trials) + info["n_main"]
+            info["procedure"] = {"kind": plan.proc["kind"], "axis": plan.proc["axis"],
+                                 "planned_main": [int(x) for x in handler.planned],
+                                 "conditions": plan.clips.groups,
+                                 "practice_rule": "default_rng([participant_seed, 1]): per "
+                                 "trial condition, sequence (integers), 2ifc interval "
+                                 "(random() < 0.5: first); level: the easiest"}
         return store, info, trials, notes
     if not store.exists():
         raise SessionError(f"{store.folder}: no data for participant {cfg.participant} to resume "
@@ -183,7 +203,15 @@ def _open_store(cfg: SessionConfig,
         repaired = store.repair()
         if repaired:
             notes.append(repaired)
-        store.check_rows(info["trial_order"])     # a repeated or foreign row: refused
+        order = info["trial_order"]
+        if plan is not None:    # the main rows: as the procedure chose them (rebuild checks)
+            n_prac = len(order)
+            order = order + [{"trial": int(r["trial"]), "phase": "main",
+                              "sequence_id": r["sequence_id"], "condition": r["condition"]}
+                             for r in store.read_trials()
+                             if r.get("phase") == "main" and str(r.get("trial", "")).isdigit()
+                             and int(r["trial"]) > n_prac]
+        store.check_rows(order)     # a repeated or foreign row: refused
         trials = [Trial.from_dict(t) for t in info["trial_order"]]
         return store, info, trials, notes
     except BaseException:
@@ -310,6 +338,208 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     }
 
 
+# ---------------------------------------------------------------------------------------
+# 2ifc and yesno studies: the procedure chooses the main trials (docs/session.md)
+# ---------------------------------------------------------------------------------------
+@dataclass
+class TaskPlan:
+    """A 2ifc or yesno study's task, procedure and the set's clips by level."""
+
+    task: dict
+    proc: dict
+    clips: "LevelClips"
+    study: dict                 # the study with the procedure conditions (LevelClips.procedure_study)
+    observer: object = None     # the simulated participant's Weibull (--simulate)
+    handler: object = None      # experiment.procedures.Procedure, made when the run starts
+
+    @property
+    def sequences(self) -> list[str]:
+        return self.clips.sequences
+
+    @property
+    def max_main(self) -> int:
+        return int(self.handler.planned[1]) if self.handler is not None else 0
+
+
+def _task_plan(sset: StimulusSet, study: dict, cfg: SessionConfig) -> TaskPlan | None:
+    """The plan of a 2ifc or yesno study (None: the rating task); refuses, in one line and
+    before any window or folder, a set that cannot serve the task or lacks a level."""
+    from experiment.procedures import check_levels, parse_observer, procedure_of, task_of
+    from experiment.stimset import LevelClips
+    where = str(sset.folder / "manifest.json")
+    task = task_of(study)
+    if task["kind"] == "rating":
+        if cfg.observer is not None:
+            raise SessionError(f"--observer: {where}: the set's study is the rating task; "
+                               "expected a set built from a 2ifc or yesno study")
+        return None
+    proc = procedure_of(study)
+    if proc is None:
+        raise SessionError(f"{where}: the study's [task] kind = {task['kind']!r} has no "
+                           "[procedure]; expected a set built from a study with one")
+    clips = LevelClips(sset, study, proc["axis"])
+    levels = clips.levels()
+    if task["kind"] == "2ifc":
+        ref = float(task["reference"])
+        for g, have in levels.items():
+            if not any(abs(h - ref) < 1e-9 for h in have):
+                raise SessionError(
+                    f"{where}: the 2ifc task shows a reference clip at {proc['axis']} = {ref:g}, "
+                    f"but condition {g} holds clips at {', '.join(f'{h:g}' for h in have) or 'none'}"
+                    f"; expected a set with the reference level of every sequence")
+    pstudy = clips.procedure_study(study)
+    check_levels(pstudy, levels, where)
+    observer = None
+    if cfg.simulate:
+        spec = cfg.observer or _default_observer(task, proc)
+        observer = parse_observer(spec, task["kind"])
+    return TaskPlan(task=task, proc=proc, clips=clips, study=pstudy, observer=observer)
+
+
+def _default_observer(task: dict, proc: dict) -> str:
+    """Without --observer: a threshold halfway along the levels' distances, slope 3, lapse 0.02."""
+    far = max(abs(float(task["reference"]) - float(x)) for x in proc["levels"])
+    return f"weibull:threshold={far / 2:g},slope=3,lapse=0.02"
+
+
+def _task_practice(plan: TaskPlan, sset: StimulusSet, pseed: int, n: int) -> list[dict]:
+    """The practice trials of a 2ifc or yesno study: each at the easiest level (the farthest
+    from the reference), condition and sequence at random, 2ifc the test interval at random,
+    from ``default_rng([participant seed, 1])`` (the procedure draws from its own generator)."""
+    import numpy as np
+    rng = np.random.default_rng([int(pseed), 1])
+    ref = float(plan.task["reference"])
+    level = max(plan.proc["levels"], key=lambda x: abs(ref - float(x)))
+    groups = list(plan.clips.groups)
+    out = []
+    for k in range(1, n + 1):
+        g = groups[int(rng.integers(len(groups)))]
+        seq = plan.sequences[int(rng.integers(len(plan.sequences)))]
+        interval = (1 if rng.random() < 0.5 else 2) if plan.task["kind"] == "2ifc" else None
+        c = plan.clips.clip(g, seq, level)
+        t = Trial(trial=k, phase="practice", phase_trial=k, sequence_id=seq, condition=g,
+                  file=c.file, sha256=c.sha256, frames=c.frames, team_a=c.team_a,
+                  team_b=c.team_b, rank_a=c.rank_a, rank_b=c.rank_b)
+        out.append({**t.to_dict(), "intensity": float(level), "test_interval": interval})
+    return out
+
+
+def _main_trial(plan: TaskPlan, pick, n_practice: int) -> Trial:
+    c = plan.clips.clip(pick.condition, pick.sequence_id, pick.level)
+    return Trial(trial=n_practice + pick.n, phase="main", phase_trial=pick.n,
+                 sequence_id=pick.sequence_id, condition=pick.condition, file=c.file,
+                 sha256=c.sha256, frames=c.frames, team_a=c.team_a, team_b=c.team_b,
+                 rank_a=c.rank_a, rank_b=c.rank_b)
+
+
+def _task_handler(plan: TaskPlan, info: dict, rows: list[dict] | None):
+    """The procedure of this participant: new, or (``rows``: trials.csv on --resume) rebuilt
+    from the answers written, so the next trial is the one an uninterrupted run would show."""
+    from experiment.procedures import make_procedure, rebuild
+    args = (plan.study, plan.sequences, info["experiment_seed"], info["participant"])
+    return make_procedure(*args) if rows is None else rebuild(*args, rows)
+
+
+def _frame_rows(cfg: SessionConfig, trial: Trial, run: int, viewing: int, log) -> list[dict]:
+    t0 = log[0].t if log else 0.0
+    return [{"participant": cfg.participant, "trial": trial.trial, "run": run,
+             "viewing": viewing, "flip": i, "flip_time_s": f"{f.t - t0:.6f}",
+             "pts_s": f"{f.pts:.6f}", "video_frame": f.frame,
+             "new_frame": int(i == 0 or f.frame != log[i - 1].frame),
+             "scheduled_frame": f.scheduled, "late": f.late} for i, f in enumerate(log)]
+
+
+def _trials_of(remaining: list[Trial], plan: "TaskPlan | None", info: dict):
+    """(trial, (level, test interval, pick)) in the order they are shown: the rating task's
+    planned trials (spec None); a 2ifc or yesno study's practice, then the procedure's picks."""
+    if plan is None:
+        for t in remaining:
+            yield t, None
+        return
+    extra = {int(t["trial"]): t for t in info["trial_order"]}
+    for t in remaining:
+        e = extra[t.trial]
+        yield t, (float(e["intensity"]), e.get("test_interval"), None)
+    n_practice = len(info["trial_order"])
+    while (pick := plan.handler.next_trial()) is not None:
+        yield _main_trial(plan, pick, n_practice), (pick.level, pick.test_interval, pick)
+
+
+def _run_task_trial(display, trial: Trial, level: float, interval, plan: TaskPlan,
+                    cfg: SessionConfig, run: int, n_phase: int, store: SessionStore,
+                    interrupts: "_Interrupts | None" = None) -> tuple[dict, int]:
+    """Show one 2ifc trial (the test and the reference clip in ``interval``'s order, a blank
+    between) or yesno trial (the test clip); return its row (without the procedure's columns)
+    and the response as the procedure takes it (2ifc: 1 = correct, yesno: 1 = "reduced")."""
+    from psychopy import core
+    from experiment.player import summarize
+    from experiment.procedures import question
+    task = plan.task
+    test = plan.clips.clip(trial.condition, trial.sequence_id, level)
+    shown = [test]
+    if task["kind"] == "2ifc":
+        ref = plan.clips.clip(trial.condition, trial.sequence_id, task["reference"])
+        shown = [test, ref] if int(interval) == 1 else [ref, test]
+    start_utc = _utc()
+    display.interruptions = 0
+    data = [read_clip(c) for c in shown]   # read once and hashed: the player shows these bytes
+    display.load_clip(data[0], fps=shown[0].fps, frames=shown[0].frames, name=shown[0].file)
+    display.ready(trial, total=n_phase)
+    stats = first = None
+    for viewing, clip in enumerate(shown):
+        if viewing:
+            display.blank(task.get("blank_ms", 500), trial, during=lambda c=clip, d=data[viewing]:
+                          display.load_clip(d, fps=c.fps, frames=c.frames, name=c.file))
+        log = display.play_clip(trial, viewing)
+        with interrupts.held() if interrupts else contextlib.nullcontext():
+            store.append_frames(_frame_rows(cfg, trial, run, viewing, log))
+        if clip is test:          # the row describes the test clip's presentation
+            first, stats = log, summarize(log, display.last_player)
+    display.unload_clip()
+    distance = abs(float(task["reference"]) - float(level))
+    info = {"distance": distance, "test_interval": interval}
+    answer, rt, device = display.ask_answer(trial, task["kind"], question(task, cfg.lang), **info)
+    conf = rt_conf = None
+    if task.get("confidence"):
+        conf, rt_conf, _ = display.ask_confidence(trial, int(task["confidence_points"]),
+                                                  task=task["kind"], **info)
+    response = int(answer != str(interval)) if task["kind"] == "2ifc" else int(answer == "reduced")
+    frames = stats.frames_shown if first else 0
+    onset = first[0].t if first else float("nan")
+    row = {c: "" for c in TRIAL_COLUMNS}
+    row.update({
+        "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
+        "phase": trial.phase, "phase_trial": trial.phase_trial,
+        "sequence_id": trial.sequence_id, "condition": trial.condition,
+        "team_a": trial.team_a, "team_b": trial.team_b, "rank_a": trial.rank_a,
+        "rank_b": trial.rank_b, "reviews": 0,
+        "clip_onset_s": f"{onset - display.t0:.4f}",
+        "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
+        "clip_duration_s": f"{stats.duration_s if first else 0.0:.4f}",
+        "frames_expected": test.frames, "frames_shown": frames,
+        "frames_dropped": max(test.frames - frames, 0), "flips": len(first or []),
+        "stimulus_file": test.file, "stimulus_sha256": test.sha256,
+        "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
+        "simulated": int(cfg.simulate), "speed": cfg.speed,
+        "interruptions": display.interruptions,
+        "frames_late": stats.frames_late if first else 0,
+        "max_flip_interval_ms": f"{stats.max_flip_interval_ms if first else 0.0:.3f}",
+        "refresh_hz": f"{display.refresh.hz:g}",
+        # practice rows: the level and answer, no procedure (rebuild skips them)
+        "axis": plan.proc["axis"], "intensity": _num(level), "distance": _num(distance),
+        "test_interval": "" if interval is None else int(interval), "response": response,
+        "answer": answer, "rt_answer_s": f"{rt:.4f}", "device_answer": device,
+        "confidence": "" if conf is None else conf,
+        "rt_confidence_s": "" if rt_conf is None else f"{rt_conf:.4f}",
+    })
+    return row, response
+
+
+def _num(v) -> str:
+    from experiment.procedures.base import fmt
+    return fmt(float(v))
+
+
 def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
     """PsychoPy's own ExperimentHandler files (wide csv + pickle) built from trials.csv."""
     from psychopy import data
@@ -404,6 +634,7 @@ _OPTIONS: tuple[tuple[str, str], ...] = (
     ("window_size", "--window-size"), ("screen", "--screen"), ("lang", "--lang"),
     ("texts_dir", "--texts"), ("session", "--session"), ("simulate_seed", "--simulate-seed"),
     ("speed", "--speed"), ("refresh_hz", "--refresh-hz"), ("late_policy", "--late-policy"),
+    ("observer", "--observer"),
 )
 
 
@@ -430,7 +661,7 @@ def continue_command(cfg: SessionConfig) -> str:
     return shlex.join(words + ["--resume"])
 
 
-def _responder(cfg: SessionConfig, sset: StimulusSet, study: dict):
+def _responder(cfg: SessionConfig, sset: StimulusSet, study: dict, plan=None):
     """Who answers: the simulated participant (--simulate) or the person at the computer."""
     if cfg.simulate:
         from experiment.responders import SimulatedModel, SimulatedParticipant
@@ -439,7 +670,8 @@ def _responder(cfg: SessionConfig, sset: StimulusSet, study: dict):
                                grade_min=gmin, grade_max=gmax)
         return SimulatedParticipant(cfg.simulate_seed, sset.n_teams, cfg.speed, model=model,
                                     abort_at=cfg.simulate_abort_at,
-                                    cancel_at=cfg.simulate_cancel_at)
+                                    cancel_at=cfg.simulate_cancel_at,
+                                    observer=plan.observer if plan is not None else None)
     from experiment.responders import HumanResponder
     return HumanResponder()
 
@@ -486,9 +718,15 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         cfg = apply_study(cfg, sset.study)     # practice, breaks: the command line's, else the study's
         from experiment.screens import Abort, Display, colour_name, load_texts
         texts = load_texts(cfg.lang, cfg.texts_dir)
-        store, info, trials, notes = _open_store(cfg, sset)     # on resume: locked
+        plan = _task_plan(sset, sset.study, cfg)     # 2ifc, yesno: the levels are checked here
+        store, info, trials, notes = _open_store(cfg, sset, plan)     # on resume: locked
         try:
             n_left = len(trials) - (len(store.completed_trials()) if cfg.resume else 0)
+            if plan is not None:      # the procedure: rebuilt from the rows on --resume
+                plan.handler = _task_handler(plan, info, store.read_trials() if cfg.resume
+                                             else None)
+                n_left = max(n_left, 0) + (plan.max_main - plan.handler.done) * (
+                    2 if plan.task["kind"] == "2ifc" else 1)
             longest = max(sset.clips, key=lambda c: c.frames / c.fps)
             check_free_space(store.folder if cfg.resume else cfg.data_dir,
                              session_bytes(n_left, longest.frames, longest.fps),
@@ -514,12 +752,18 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             log(f"note: {n}")
         done = store.completed_trials()
         remaining = [t for t in trials if t.trial not in done]
+        if plan is not None:
+            pick = plan.handler.next_trial()
+            upcoming = remaining[0].trial if remaining else (
+                None if pick is None else len(trials) + pick.n)
+        else:
+            upcoming = remaining[0].trial if remaining else None
         run = len(info["runs"]) + 1
         run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
                     "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
                     "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
                     "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
-                    "first_trial": remaining[0].trial if remaining else None,
+                    "first_trial": upcoming, "observer": cfg.observer,
                     "trials_done": 0, "notes": notes, "screen": screen}
         info["runs"].append(run_info)
         info["status"] = "in_progress"
@@ -536,9 +780,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                                f"({exc.strerror or exc}); {kept}. Free some disk space and try "
                                f"again") from None
         study = info.get("study") or sset.study     # the design this session runs (docs/study.md)
-        responder = _responder(cfg, sset, study)
+        responder = _responder(cfg, sset, study, plan)
         log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
-            f"{len(done)} of {len(trials)} trials done before)")
+            f"{len(done)} of {info['n_trials']} trials done before)")
     except KeyboardInterrupt:
         raise _startup_interrupted(cfg, interrupts, win, store) from None
     except BaseException:
@@ -557,16 +801,21 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                           late_policy=cfg.late_policy, grades=grade_range(study),
                           anchors=anchors(study, texts))
         n_main = info["n_main"]
-        if run == 1:
+        if run == 1 and plan is not None:
+            from experiment.procedures import question
+            display.text_screen("instructions", texts[f"instructions_{plan.task['kind']}"].format(
+                question=question(plan.task, cfg.lang), n_practice=info["n_practice"],
+                n_main=n_main), min_s=1.0)
+        elif run == 1:
             display.text_screen("instructions", texts["instructions"].format(
                 colour_a=colour_name(sset.colours["A"], texts),
                 colour_b=colour_name(sset.colours["B"], texts),
                 n_practice=info["n_practice"], n_main=n_main,
                 clip_s=f"{max(c.frames / c.fps for c in sset.clips):.0f}"), min_s=1.0)
-        elif remaining:
-            display.text_screen("resume", texts["resume"].format(next=remaining[0].trial,
-                                                                 total=len(trials)))
-        for k, trial in enumerate(remaining):
+        elif upcoming is not None:
+            display.text_screen("resume", texts["resume"].format(next=upcoming,
+                                                                 total=info["n_trials"]))
+        for k, (trial, spec) in enumerate(_trials_of(remaining, plan, info)):
             if trial.phase == "main" and trial.phase_trial == 1 and info["n_practice"] and k > 0:
                 display.text_screen("practice_done", texts["practice_done"].format(n=n_main))
             elif (trial.phase == "main" and cfg.break_every and k > 0 and trial.phase_trial > 1
@@ -574,11 +823,19 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
                                                                    total=n_main), min_s=2.0)
             n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
-            row = _run_trial(display, trial, sset, cfg, run, n_phase, store, interrupts)
+            if plan is None:
+                row = _run_trial(display, trial, sset, cfg, run, n_phase, store, interrupts)
+            else:
+                level, interval, pick = spec
+                row, response = _run_task_trial(display, trial, level, interval, plan, cfg,
+                                                run, n_phase, store, interrupts)
+                if pick is not None:      # the procedure learns the answer, then its columns
+                    plan.handler.add_response(response)
+                    row.update(plan.handler.row_fields(pick, response))
             with interrupts.held():       # on disk (fsync) before anything else happens
                 store.append_trial(row)
             this_run += 1
-            log(f"  trial {trial.trial}/{len(trials)} saved ({trial.phase}; frames shown "
+            log(f"  trial {trial.trial}/{info['n_trials']} saved ({trial.phase}; frames shown "
                 f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
             short = row["frames_shown"] < defaults.MIN_FRAME_SHARE * row["frames_expected"]
             if short and cfg.speed == 1:
@@ -633,6 +890,10 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                 pass
         n_done = len(store.completed_trials())
         n_rows = len(store.read_trials())
+        if plan is not None and plan.handler is not None:     # the main trials actually run
+            trials = trials + [None] * plan.handler.done
+            if plan.handler.next_trial() is not None:
+                status = "aborted" if status == "complete" else status
         if status == "complete" and (n_done < len(trials) or n_rows != n_done):
             status = "aborted"        # complete = every trial once, never extra rows
         run_info.update(end_utc=_utc(), status=status, trials_done=this_run, error=error)
@@ -657,7 +918,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
         interrupts.restore()
 
     files = [p.name for p in sorted(store.folder.iterdir()) if p.is_file()]
-    lines = [f"session {status}: participant {cfg.participant}, {n_done} of {len(trials)} trials "
+    n_total = len(trials) if status == "complete" else info["n_trials"]
+    lines = [f"session {status}: participant {cfg.participant}, {n_done} of {n_total} trials "
              f"done ({this_run} in this run)",
              f"data: {store.folder}  ({', '.join(files)})"]
     if status != "complete":
@@ -665,8 +927,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     for line in lines:
         log(line)
     if stopped:      # one line for the CLI (exit 2); everything above is saved
-        raise SessionError(f"{stopped}; the session stopped after {n_done} of {len(trials)} "
+        raise SessionError(f"{stopped}; the session stopped after {n_done} of {n_total} "
                            f"trials (status aborted, every finished trial kept); fix that, then "
                            f"continue with --resume")
     return SessionResult(folder=store.folder, status=status, run=run, trials_this_run=this_run,
-                         trials_done=n_done, trials_planned=len(trials), lines=lines)
+                         trials_done=n_done, trials_planned=n_total, lines=lines)

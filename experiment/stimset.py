@@ -44,10 +44,15 @@ class Clip:
     team_b: str         # the attacking team
     rank_a: int
     rank_b: int
+    detail: float = 1.0  # the manifest's clip `detail` (graded animation; 1 = full, older sets)
 
     @property
     def key(self) -> tuple[str, str]:
         return (self.sequence_id, self.condition)
+
+    def level(self, axis: str) -> float:
+        """The clip's level on a procedure's axis (``detail`` or ``fps``)."""
+        return float(self.detail) if axis == "detail" else float(self.fps)
 
 
 @dataclass
@@ -133,10 +138,16 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
         if seq is None:
             problems.append(f"{where}: sequence_id {c['sequence_id']!r} is not in 'sequences'")
             continue
-        if (c["sequence_id"], c["condition"]) in seen:
+        # a set built at several levels of detail or fps holds one clip per level
+        lkey = (c["sequence_id"], c["condition"], c.get("detail", 1.0), c.get("fps"))
+        if lkey in seen:
             problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
             continue
-        seen.add((c["sequence_id"], c["condition"]))
+        seen.add(lkey)
+        det = c.get("detail", 1.0)
+        if isinstance(det, bool) or not isinstance(det, (int, float)) or not 0 <= det <= 1:
+            problems.append(f"{where}: 'detail' is {det!r}, expected a number 0 ... 1")
+            continue
         bad = _bad_numbers(c, seq)
         if bad:
             problems.append(f"{where}: {bad}")
@@ -159,7 +170,8 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
                           file=c["file"], frames=int(c["frames"]), fps=float(c["fps"]),
                           width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
                           team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
-                          rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"])))
+                          rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"]),
+                          detail=float(det)))
     if not man.get("clips"):
         problems.append(f"{mpath}: no clips")
     sset = StimulusSet(folder=folder.resolve(), manifest=man,
@@ -233,3 +245,70 @@ def load_stimulus_set(folder: Path | str, *, check_hashes: bool = True) -> Stimu
         raise SessionError("the stimulus set is not usable: " + "; ".join(problems[:5]) + more)
     assert sset is not None
     return sset
+
+
+# ---------------------------------------------------------------------------------------
+# The levels of a 2ifc or yesno study (docs/session.md, "How a set holds the levels")
+# ---------------------------------------------------------------------------------------
+#: The features of a condition other than the two axes: conditions that agree on all of them
+#: are the levels of one procedure condition.
+_FEATURES = ("run", "kick", "camera", "view_span")
+
+
+def level_groups(study: dict, axis: str) -> dict[str, list[str]]:
+    """{procedure condition: [the study's conditions that are its levels]}.
+
+    A set holds a condition's levels either as several clips of that condition (one per level,
+    the clip records' ``detail`` or ``fps``), or as several ``[[conditions]]`` that differ only
+    on the axis (and, for ``detail``, in nothing else but their ``fps`` neither, and vice
+    versa): those form one procedure condition, named after the first of them.
+    """
+    other = "fps" if axis == "detail" else "detail"
+    groups: dict[tuple, list[str]] = {}
+    for c in study["conditions"]:
+        key = tuple(str(c.get(k)) for k in _FEATURES) + (str(c.get(other, 1.0 if other ==
+                                                                   "detail" else None)),)
+        groups.setdefault(key, []).append(c["name"])
+    return {names[0]: names for names in groups.values()}
+
+
+class LevelClips:
+    """The clips of a set by (procedure condition, sequence, level on the axis)."""
+
+    def __init__(self, sset: StimulusSet, study: dict, axis: str):
+        self.axis = axis
+        self.groups = level_groups(study, axis)
+        member = {n: g for g, names in self.groups.items() for n in names}
+        self.sequences = [q.get("sequence_id") for q in sset.manifest.get("sequences", [])]
+        self._by: dict[tuple[str, str], dict[float, Clip]] = {}
+        for c in sset.clips:
+            g = member.get(c.condition)
+            if g is not None:
+                self._by.setdefault((g, c.sequence_id), {}).setdefault(
+                    round(c.level(axis), 9), c)
+        self.folder = sset.folder
+
+    def levels(self) -> dict[str, list[float]]:
+        """{procedure condition: the levels held for every sequence}."""
+        out = {}
+        for g in self.groups:
+            have = None
+            for q in self.sequences:
+                lv = set(self._by.get((g, q), {}))
+                have = lv if have is None else have & lv
+            out[g] = sorted(have or ())
+        return out
+
+    def clip(self, condition: str, sequence_id: str, level: float) -> Clip:
+        try:
+            return self._by[(condition, sequence_id)][round(float(level), 9)]
+        except KeyError:
+            raise SessionError(f"{self.folder / 'manifest.json'}: no clip of sequence "
+                               f"{sequence_id} in condition {condition} at {self.axis} = "
+                               f"{float(level):g}") from None
+
+    def procedure_study(self, study: dict) -> dict:
+        """``study`` with its conditions replaced by the procedure conditions (for
+        ``experiment.procedures``: one handler per procedure condition)."""
+        by_name = {c["name"]: c for c in study["conditions"]}
+        return {**study, "conditions": [dict(by_name[g]) for g in self.groups]}

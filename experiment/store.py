@@ -41,6 +41,9 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
     "trial_end_utc", "run", "simulated", "speed", "interruptions",
     "frames_late", "max_flip_interval_ms", "refresh_hz",
+    # 2ifc and yesno studies (issue 23): the procedure's columns, then the answer's
+    "procedure", "axis", "intensity", "distance", "stair_id", "test_interval", "response",
+    "estimate", "answer", "rt_answer_s", "device_answer", "confidence", "rt_confidence_s",
 )
 
 #: Columns of frames.csv.
@@ -56,6 +59,7 @@ TEXT_COLUMNS: frozenset[str] = frozenset({
     "participant", "session", "phase", "sequence_id", "condition", "team_a", "team_b", "choice",
     "device_choice", "device_grade_a", "device_grade_b", "clip_onset_utc", "stimulus_file",
     "stimulus_sha256", "trial_start_utc", "trial_end_utc",
+    "procedure", "axis", "stair_id", "answer", "device_answer",
 })
 #: Columns read as they are (statistics, numbers): never unescaped.
 _STAT_COLUMNS: frozenset[str] = frozenset(TRIAL_COLUMNS) - TEXT_COLUMNS
@@ -614,6 +618,38 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
     "refresh_hz": {"Description": "Refresh rate of the frame schedule: the measured rate where "
                                   "vsync paces the flips, else the nominal --refresh-hz.",
                    "Units": "Hz"},
+    "procedure": {"Description": "2ifc and yesno studies: the procedure that chose the trial; "
+                                 "empty for practice trials and in rating studies.",
+                  "Levels": {"constant": "method of constant stimuli",
+                             "staircase": "PsychoPy's StairHandler (MultiStairHandler)",
+                             "quest_plus": "QUEST+ (PsychoPy's QuestPlusHandler)"}},
+    "axis": {"Description": "The axis the procedure varies: detail (share of the full "
+                            "animation, 0 ... 1) or fps (clip frames per second)."},
+    "intensity": {"Description": "The test clip's level on the axis (e.g. detail 0.6)."},
+    "distance": {"Description": "abs(reference - intensity): what the psychometric function is "
+                                "of (0 = the reference itself)."},
+    "stair_id": {"Description": "The handler: the condition, or condition/k for the k-th of "
+                                "several interleaved staircases."},
+    "test_interval": {"Description": "2ifc: which clip was the test clip, 1 (first) or 2 "
+                                     "(second); empty in yesno."},
+    "response": {"Description": "The answer as the procedure took it: 2ifc 1 = correct (the "
+                                "reference clip chosen), 0 = wrong; yesno 1 = reduced, "
+                                "0 = complete."},
+    "estimate": {"Description": "The running threshold estimate after this trial, as a "
+                                "distance: staircase, the mean of the last reversals (empty "
+                                "before the first); QUEST+, the posterior estimate; constant, "
+                                "empty."},
+    "answer": {"Description": "The answer as given on screen: 2ifc 1 or 2 (the clip chosen as "
+                              "the more natural), yesno complete or reduced; empty in rating "
+                              "studies."},
+    "rt_answer_s": {"Description": "Time from the answer screen's onset to the answer.",
+                    "Units": "s"},
+    "device_answer": {"Description": "How the answer was given: keys or mouse (click)."},
+    "confidence": {"Description": "Confidence rating after the answer, 1 (guessing) to the "
+                                  "study's confidence_points (sure); empty without "
+                                  "[task] confidence = true."},
+    "rt_confidence_s": {"Description": "Time from the confidence screen's onset to the rating.",
+                        "Units": "s"},
 }
 
 

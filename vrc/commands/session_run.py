@@ -22,6 +22,11 @@ examples:
   vrc session run --stimuli out/stimuli --participant P01
   vrc session run --stimuli out/stimuli --participant P01 --resume
   vrc session run --stimuli out/stimuli --participant SIM1 --simulate --windowed --speed 8
+  vrc session run --stimuli out/detail --participant SIM2 --simulate --windowed --speed 8 \
+      --observer "weibull:threshold=0.35,slope=3,lapse=0.02"
+
+A set built from a 2ifc or yesno study (docs/study.md, [task] and [procedure]) runs that task:
+the procedure chooses each main trial's level; docs/session.md says how a set holds the levels.
 """
 
 
@@ -65,6 +70,11 @@ def add_arguments(p) -> None:
     p.add_argument("--simulate-cancel-at", type=int, default=None, metavar="TRIAL",
                    help="the simulated participant presses Esc in this trial's choice screen, "
                         "then answers No (goes on)")
+    p.add_argument("--observer", default=None, metavar="SPEC",
+                   help='2ifc and yesno studies, with --simulate: the simulated observer\'s '
+                        'psychometric function of the distance from the reference, '
+                        '"weibull:threshold=T,slope=B,lapse=L[,guess=G]" (default: threshold '
+                        'halfway along the levels, slope 3, lapse 0.02)')
     p.add_argument("--speed", type=float, default=1.0, metavar="F",
                    help="play clips and waits F times faster (simulated sessions only)")
     p.add_argument("--refresh-hz", type=float, default=defaults.REFRESH_HZ, metavar="HZ",
@@ -88,7 +98,8 @@ def run(args) -> int:
                         simulate_seed=args.simulate_seed,
                         simulate_abort_at=args.simulate_abort_at,
                         simulate_cancel_at=args.simulate_cancel_at, speed=args.speed,
-                        refresh_hz=args.refresh_hz, late_policy=args.late_policy)
+                        refresh_hz=args.refresh_hz, late_policy=args.late_policy,
+                        observer=args.observer)
     try:
         result = run_session(cfg)
     except StartupInterrupted as exc:     # SIGTERM/Ctrl+C before the first trial: one line
