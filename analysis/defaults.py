@@ -47,6 +47,8 @@ SESSION_TRIAL_COLUMNS: tuple[str, ...] = (
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
     "trial_end_utc", "run", "simulated", "speed", "interruptions",
     "frames_late", "max_flip_interval_ms", "refresh_hz",
+    "procedure", "axis", "intensity", "distance", "stair_id", "test_interval", "response",
+    "estimate", "answer", "rt_answer_s", "device_answer", "confidence", "rt_confidence_s",
 )
 
 #: Values of the ``phase`` column; only ``main`` trials enter the analysis.

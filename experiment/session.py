@@ -316,6 +316,7 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     shown = stats.frames_shown if first else 0
     onset = first[0].t if first else float("nan")
     return {
+        **{c: "" for c in TRIAL_COLUMNS},      # the 2ifc/yesno columns: empty in the rating task
         "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
         "phase": trial.phase, "phase_trial": trial.phase_trial,
         "sequence_id": trial.sequence_id, "condition": trial.condition,
@@ -910,7 +911,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
             stopped = stopped or f"{store.session_path}: the disk is full ({exc.strerror})"
             log(f"warning: could not write {store.session_path} (disk full)")
         try:
-            store.write_bids(cfg.participant, cfg.session)
+            store.write_bids(cfg.participant, cfg.session,
+                             kind=plan.task["kind"] if plan is not None else "rating")
             _psychopy_output(store, info, run)
         except Exception as exc:  # derived files: never let them hide the real outcome
             log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")

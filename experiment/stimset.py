@@ -117,8 +117,11 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
     if not seqs:
         problems.append(f"{mpath}: no sequences")
     # the conditions come from the set's study (settings.study; an older set: the paper's)
+    levelled = False      # a set of a [procedure] study may hold one clip per level
     try:
-        cond_names = condition_names(study_of(man, str(mpath)))
+        set_study = study_of(man, str(mpath))
+        cond_names = condition_names(set_study)
+        levelled = set_study.get("procedure") is not None
     except SessionError as exc:
         problems.append(str(exc))
         cond_names = list(defaults.CONDITIONS)
@@ -139,7 +142,8 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
             problems.append(f"{where}: sequence_id {c['sequence_id']!r} is not in 'sequences'")
             continue
         # a set built at several levels of detail or fps holds one clip per level
-        lkey = (c["sequence_id"], c["condition"], c.get("detail", 1.0), c.get("fps"))
+        lkey = (c["sequence_id"], c["condition"]) + (
+            (str(c.get("detail", 1.0)), str(c.get("fps"))) if levelled else ())
         if lkey in seen:
             problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
             continue
@@ -260,8 +264,8 @@ def level_groups(study: dict, axis: str) -> dict[str, list[str]]:
 
     A set holds a condition's levels either as several clips of that condition (one per level,
     the clip records' ``detail`` or ``fps``), or as several ``[[conditions]]`` that differ only
-    on the axis (and, for ``detail``, in nothing else but their ``fps`` neither, and vice
-    versa): those form one procedure condition, named after the first of them.
+    on the axis (the same run, kick, camera, view span and other axis): those form one
+    procedure condition, named after the first of them (docs/session.md).
     """
     other = "fps" if axis == "detail" else "detail"
     groups: dict[tuple, list[str]] = {}

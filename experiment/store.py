@@ -543,7 +543,8 @@ class SessionStore:
         write_json_atomic(self.debrief_path, info)
 
     # --- BIDS ------------------------------------------------------------------------------
-    def write_bids(self, participant: str, session: str, task: str = defaults.TASK) -> Path:
+    def write_bids(self, participant: str, session: str, task: str = defaults.TASK,
+                   kind: str = "rating") -> Path:
         """``sub-<ID>_task-<task>_beh.tsv`` (n/a for empty cells) and its JSON sidecar."""
         rows = self.read_trials()
         stem = f"sub-{participant}_task-{task}_beh"
@@ -552,7 +553,7 @@ class SessionStore:
             "\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a") for c in TRIAL_COLUMNS)
             for r in map(escape_row, rows)]
         write_text_atomic(tsv, "\n".join(lines) + "\n")
-        write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task))
+        write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task, kind))
         return tsv
 
 
@@ -653,9 +654,21 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
 }
 
 
-def bids_sidecar(session: str, task: str = defaults.TASK) -> dict:
+#: The BIDS TaskDescription of the 2ifc and yesno tasks (docs/session.md).
+TASK_DESCRIPTIONS = {
+    "2ifc": "Watch two clips of the same scene of simulated soccer, one after the other (one at "
+            "the reference level of animation, one at the test level, in random order), then "
+            "say in which the players moved more naturally.",
+    "yesno": "Watch one clip of simulated soccer, then say whether its animation was complete "
+             "or reduced.",
+}
+
+
+def bids_sidecar(session: str, task: str = defaults.TASK, kind: str = "rating") -> dict:
+    """The BIDS sidecar; ``kind``: the study's task (rating, 2ifc, yesno)."""
     side = {"TaskName": task,
-            "TaskDescription": "Watch a 20 s clip of simulated soccer (team A defends, team B "
+            "TaskDescription": TASK_DESCRIPTIONS.get(kind) or
+                               "Watch a 20 s clip of simulated soccer (team A defends, team B "
                                "attacks), optionally watch again, choose the more apt and "
                                "skilful team, grade both teams 0-12.",
             "Session": session}

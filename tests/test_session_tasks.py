@@ -203,3 +203,31 @@ def test_refuses_a_task_the_set_cannot_serve(set_2ifc, tmp_path, xdisplay):
     # an observer that is not a psychometric function
     res = _run(stim, tmp_path / "data", "X3", "--observer", "weibull:threshold=0,slope=1")
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_levels_as_clips_of_one_condition(set_2ifc, tmp_path):
+    """The form of a set built at every level (issue 23 item 4): one condition, one clip per
+    level (the clip records' detail); the loader takes it, the levels are found by `detail`."""
+    import json
+    import shutil
+
+    from experiment.stimset import LevelClips, load_stimulus_set
+    dst = tmp_path / "one"
+    shutil.copytree(set_2ifc, dst)
+    man = json.loads((dst / "manifest.json").read_text())
+    for c in man["clips"]:
+        c["condition"] = "d0"
+    st = man["settings"]["study"]
+    st["conditions"] = [c for c in st["conditions"] if c["name"] == "d0"]
+    man["settings"]["conditions"] = ["d0"]
+    (dst / "manifest.json").write_text(json.dumps(man, indent=1))
+    sset = load_stimulus_set(dst, check_hashes=False)
+    lc = LevelClips(sset, sset.study, "detail")
+    assert lc.groups == {"d0": ["d0"]}
+    assert lc.levels() == {"d0": [0.0, 0.5, 1.0]}
+    assert lc.clip("d0", "s03", 0.5).file == "videos/s03_d50.mp4"
+    # a rating set keeps refusing a second clip of one sequence and condition
+    del st["task"], st["procedure"]
+    (dst / "manifest.json").write_text(json.dumps(man, indent=1))
+    with pytest.raises(Exception, match="a second clip for s01/d0"):
+        load_stimulus_set(dst, check_hashes=False)
