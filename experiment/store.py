@@ -41,6 +41,9 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
     "trial_end_utc", "run", "simulated", "speed", "interruptions",
     "frames_late", "max_flip_interval_ms", "refresh_hz",
+    # 2ifc and yesno studies (issue 23): the procedure's columns, then the answer's
+    "procedure", "axis", "intensity", "distance", "stair_id", "test_interval", "response",
+    "estimate", "answer", "rt_answer_s", "device_answer", "confidence", "rt_confidence_s",
 )
 
 #: Columns of frames.csv.
@@ -56,6 +59,7 @@ TEXT_COLUMNS: frozenset[str] = frozenset({
     "participant", "session", "phase", "sequence_id", "condition", "team_a", "team_b", "choice",
     "device_choice", "device_grade_a", "device_grade_b", "clip_onset_utc", "stimulus_file",
     "stimulus_sha256", "trial_start_utc", "trial_end_utc",
+    "procedure", "axis", "stair_id", "answer", "device_answer",
 })
 #: Columns read as they are (statistics, numbers): never unescaped.
 _STAT_COLUMNS: frozenset[str] = frozenset(TRIAL_COLUMNS) - TEXT_COLUMNS
@@ -553,7 +557,8 @@ class SessionStore:
         write_json_atomic(self.debrief_path, info)
 
     # --- BIDS ------------------------------------------------------------------------------
-    def write_bids(self, participant: str, session: str, task: str = defaults.TASK) -> Path:
+    def write_bids(self, participant: str, session: str, task: str = defaults.TASK,
+                   kind: str = "rating") -> Path:
         """``sub-<ID>_task-<task>_beh.tsv`` (n/a for empty cells) and its JSON sidecar."""
         rows = self.read_trials()
         stem = f"sub-{participant}_task-{task}_beh"
@@ -562,7 +567,7 @@ class SessionStore:
             "\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a") for c in TRIAL_COLUMNS)
             for r in map(escape_row, rows)]
         write_text_atomic(tsv, "\n".join(lines) + "\n")
-        write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task))
+        write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task, kind))
         return tsv
 
 
@@ -628,12 +633,56 @@ COLUMN_DESCRIPTIONS: dict[str, dict] = {
     "refresh_hz": {"Description": "Refresh rate of the frame schedule: the measured rate where "
                                   "vsync paces the flips, else the nominal --refresh-hz.",
                    "Units": "Hz"},
+    "procedure": {"Description": "2ifc and yesno studies: the procedure that chose the trial; "
+                                 "empty for practice trials and in rating studies.",
+                  "Levels": {"constant": "method of constant stimuli",
+                             "staircase": "PsychoPy's StairHandler (MultiStairHandler)",
+                             "quest_plus": "QUEST+ (PsychoPy's QuestPlusHandler)"}},
+    "axis": {"Description": "The axis the procedure varies: detail (share of the full "
+                            "animation, 0 ... 1) or fps (clip frames per second)."},
+    "intensity": {"Description": "The test clip's level on the axis (e.g. detail 0.6)."},
+    "distance": {"Description": "abs(reference - intensity): what the psychometric function is "
+                                "of (0 = the reference itself)."},
+    "stair_id": {"Description": "The handler: the condition, or condition/k for the k-th of "
+                                "several interleaved staircases."},
+    "test_interval": {"Description": "2ifc: which clip was the test clip, 1 (first) or 2 "
+                                     "(second); empty in yesno."},
+    "response": {"Description": "The answer as the procedure took it: 2ifc 1 = correct (the "
+                                "reference clip chosen), 0 = wrong; yesno 1 = reduced, "
+                                "0 = complete."},
+    "estimate": {"Description": "The running threshold estimate after this trial, as a "
+                                "distance: staircase, the mean of the last reversals (empty "
+                                "before the first); QUEST+, the posterior estimate; constant, "
+                                "empty."},
+    "answer": {"Description": "The answer as given on screen: 2ifc 1 or 2 (the clip chosen as "
+                              "the more natural), yesno complete or reduced; empty in rating "
+                              "studies."},
+    "rt_answer_s": {"Description": "Time from the answer screen's onset to the answer.",
+                    "Units": "s"},
+    "device_answer": {"Description": "How the answer was given: keys or mouse (click)."},
+    "confidence": {"Description": "Confidence rating after the answer, 1 (guessing) to the "
+                                  "study's confidence_points (sure); empty without "
+                                  "[task] confidence = true."},
+    "rt_confidence_s": {"Description": "Time from the confidence screen's onset to the rating.",
+                        "Units": "s"},
 }
 
 
-def bids_sidecar(session: str, task: str = defaults.TASK) -> dict:
+#: The BIDS TaskDescription of the 2ifc and yesno tasks (docs/session.md).
+TASK_DESCRIPTIONS = {
+    "2ifc": "Watch two clips of the same scene of simulated soccer, one after the other (one at "
+            "the reference level of animation, one at the test level, in random order), then "
+            "say in which the players moved more naturally.",
+    "yesno": "Watch one clip of simulated soccer, then say whether its animation was complete "
+             "or reduced.",
+}
+
+
+def bids_sidecar(session: str, task: str = defaults.TASK, kind: str = "rating") -> dict:
+    """The BIDS sidecar; ``kind``: the study's task (rating, 2ifc, yesno)."""
     side = {"TaskName": task,
-            "TaskDescription": "Watch a 20 s clip of simulated soccer (team A defends, team B "
+            "TaskDescription": TASK_DESCRIPTIONS.get(kind) or
+                               "Watch a 20 s clip of simulated soccer (team A defends, team B "
                                "attacks), optionally watch again, choose the more apt and "
                                "skilful team, grade both teams 0-12.",
             "Session": session}
