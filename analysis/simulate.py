@@ -388,8 +388,9 @@ def write_task_session(data_dir: str | Path, pid: str, study: dict, rows: list[d
                             f"(never overwrites)")
     out.mkdir(parents=True)
     path = out / defaults.TRIALS_FILE
-    pd.DataFrame(rows, columns=[*defaults.SESSION_TRIAL_COLUMNS, *TASK_COLUMNS]).to_csv(
-        path, index=False)
+    cols = [*defaults.SESSION_TRIAL_COLUMNS,
+            *(c for c in TASK_COLUMNS if c not in defaults.SESSION_TRIAL_COLUMNS)]
+    pd.DataFrame(rows, columns=cols).to_csv(path, index=False)
     info = {"participant": pid, "status": "complete", "simulated": True, "study": study,
             **(meta or {})}
     (out / "session.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")

@@ -66,17 +66,29 @@ class Refresh:
                 "pacing_reason": self.reason}
 
 
+#: OpenGL renderers that draw in software (Mesa's llvmpipe, softpipe and swrast, Google's
+#: SwiftShader): their flips are never locked to a display's refresh.
+SOFTWARE_RENDERERS: tuple[str, ...] = ("llvmpipe", "softpipe", "swrast", "software rasterizer",
+                                       "swiftshader")
+
+
 def refresh_from_rate(measured: float | None, nominal_hz: float = defaults.REFRESH_HZ,
-                      again: float | None = None) -> Refresh:
+                      again: float | None = None, renderer: str | None = None) -> Refresh:
     """The pacing that follows from a measured frame rate (see :class:`Refresh`).
 
     ``again``: a second measurement; unpaced flips (no vsync) run at whatever rate the machine
     allows at the moment, so two measurements that differ by more than 2 % mean no vsync, even
     inside the plausible range (a busy machine under Xvfb can flip at a steady-looking 150 Hz).
+    ``renderer``: the window's GL_RENDERER; a software renderer has no vsync however steady its
+    flips look (two Xvfb windows side by side once measured 125.04 Hz twice).
     """
     lo, hi = defaults.VSYNC_RANGE_HZ
     if not nominal_hz > 0:
         raise SessionError(f"--refresh-hz must be > 0, got {nominal_hz}")
+    if renderer and any(k in renderer.lower() for k in SOFTWARE_RENDERERS):
+        return Refresh(None if measured is None else float(measured), float(nominal_hz), True,
+                       f"software OpenGL ({renderer}) has no vsync: flips paced by the player to "
+                       f"a nominal {nominal_hz:g} Hz (--refresh-hz)")
     if measured is None or (again is not None and not abs(again - measured) <= 0.02 * measured):
         what = ("no stable refresh rate measured" if measured is None or again is None else
                 f"two measurements differ ({measured:.1f} and {again:.1f} Hz)")
@@ -97,7 +109,18 @@ def measure_refresh(win, nominal_hz: float = defaults.REFRESH_HZ) -> Refresh:
         return win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10,
                                       threshold=1)
     first = rate()
-    return refresh_from_rate(first, nominal_hz, None if first is None else rate())
+    return refresh_from_rate(first, nominal_hz, None if first is None else rate(),
+                             renderer=gl_renderer())
+
+
+def gl_renderer() -> str | None:
+    """The current OpenGL context's GL_RENDERER (None where it cannot be read)."""
+    try:
+        from pyglet import gl
+        name = gl.glGetString(gl.GL_RENDERER)
+        return ctypes.cast(name, ctypes.c_char_p).value.decode("utf-8", "replace") if name else None
+    except Exception:           # no pyglet context: the measurement decides alone
+        return None
 
 
 def check_rate(refresh_hz: float, fps: float, what: str = "the clip") -> None:

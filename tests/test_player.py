@@ -141,6 +141,21 @@ def test_schedule_arithmetic():
     r = refresh_from_rate(150.0, 60, again=171.0)                          # busy, no vsync
     assert r.paced and r.hz == 60 and "differ" in r.reason
     assert refresh_from_rate(None, 72).hz == 72
+    # a software renderer has no vsync, however steady its flips (two Xvfb windows side by side)
+    r = refresh_from_rate(125.04, 60, again=125.1, renderer="llvmpipe (LLVM 15.0.6, 256 bits)")
+    assert r.paced and r.hz == 60 and "software OpenGL (llvmpipe" in r.reason
+    assert not refresh_from_rate(143.9, 60, again=144.1, renderer="NVIDIA GeForce RTX 4070").paced
+
+
+def test_a_software_renderer_is_paced_by_the_player(win):
+    """The window's GL_RENDERER is read; under Xvfb (Mesa's llvmpipe) the flips are never
+    taken for vsync, however steady they are."""
+    from experiment.player import SOFTWARE_RENDERERS, gl_renderer, measure_refresh
+    name = gl_renderer()
+    assert isinstance(name, str) and name
+    r = measure_refresh(win, 60)
+    if any(k in name.lower() for k in SOFTWARE_RENDERERS):
+        assert r.paced and r.hz == 60 and f"software OpenGL ({name})" in r.reason
 
 
 def test_every_frame_for_its_flips_and_replay(win, clips, monkeypatch):
