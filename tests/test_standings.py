@@ -52,5 +52,5 @@ def test_a_log_naming_one_team_says_so(shared_logs):
         "the log names only one team (HELIOS_base;")
     res = subprocess.run([sys.executable, "-m", "vrc", "logs", "table", str(log)],
                          capture_output=True, text=True)
-    assert res.returncode == 1 and "names only one team (HELIOS_base" in res.stderr
+    assert res.returncode == 2 and "names only one team (HELIOS_base" in res.stderr   # a user error
     assert "names no teams" not in res.stderr
