@@ -14,7 +14,7 @@ demo: setup
 # (so module fixtures run once) and takes tests from the other when its half is done.
 test: export VRC_SETUP_TESTS = 1
 test: setup
-	$(VENV)/bin/python -m pytest -q -n auto --dist worksteal
+	$(VENV)/bin/python -m pytest -q -n auto --dist worksteal --durations=25
 
 bench: setup
 	$(VENV)/bin/vrc bench all
