@@ -281,7 +281,6 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     log of every trial with a row is complete even after a kill; the frames of a trial that was
     interrupted (no row in trials.csv for that trial and run) are kept as they are.
     """
-    from psychopy import core
     from experiment.player import summarize
     clip = sset.clip(trial.sequence_id, trial.condition)
     start_utc = _utc()
@@ -295,14 +294,8 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     viewing = 0
     while True:
         log = display.play_clip(trial, viewing)
-        t0 = log[0].t if log else 0.0
         with interrupts.held() if interrupts else contextlib.nullcontext():
-            store.append_frames([
-                {"participant": cfg.participant, "trial": trial.trial, "run": run,
-                 "viewing": viewing, "flip": i, "flip_time_s": f"{f.t - t0:.6f}",
-                 "pts_s": f"{f.pts:.6f}", "video_frame": f.frame,
-                 "new_frame": int(i == 0 or f.frame != log[i - 1].frame),
-                 "scheduled_frame": f.scheduled, "late": f.late} for i, f in enumerate(log)])
+            store.append_frames(_frame_rows(cfg, trial, run, viewing, log))
         if first is None:
             first, stats = log, summarize(log, display.last_player)
         if not display.ask_review(trial, reviews):
@@ -313,30 +306,13 @@ def _run_trial(display, trial: Trial, sset: StimulusSet, cfg: SessionConfig, run
     grade_a, rt_a, dev_a = display.ask_grade(trial, "A")
     grade_b, rt_b, dev_b = display.ask_grade(trial, "B")
     display.unload_clip()
-    shown = stats.frames_shown if first else 0
-    onset = first[0].t if first else float("nan")
-    return {
-        **{c: "" for c in TRIAL_COLUMNS},      # the 2ifc/yesno columns: empty in the rating task
-        "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
-        "phase": trial.phase, "phase_trial": trial.phase_trial,
-        "sequence_id": trial.sequence_id, "condition": trial.condition,
-        "team_a": trial.team_a, "team_b": trial.team_b, "rank_a": trial.rank_a,
-        "rank_b": trial.rank_b, "choice": choice, "grade_a": grade_a, "grade_b": grade_b,
-        "reviews": reviews, "rt_choice_s": f"{rt_choice:.4f}", "rt_grade_a_s": f"{rt_a:.4f}",
+    row = _presented_row(cfg, trial, run, display, clip, first, stats, start_utc)
+    row.update({   # the 2ifc/yesno columns stay empty in the rating task
+        "choice": choice, "grade_a": grade_a, "grade_b": grade_b, "reviews": reviews,
+        "rt_choice_s": f"{rt_choice:.4f}", "rt_grade_a_s": f"{rt_a:.4f}",
         "rt_grade_b_s": f"{rt_b:.4f}", "device_choice": dev_choice, "device_grade_a": dev_a,
-        "device_grade_b": dev_b, "clip_onset_s": f"{onset - display.t0:.4f}",
-        "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
-        "clip_duration_s": f"{stats.duration_s if first else 0.0:.4f}",
-        "frames_expected": clip.frames, "frames_shown": shown,
-        "frames_dropped": max(clip.frames - shown, 0), "flips": len(first or []),
-        "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
-        "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
-        "simulated": int(cfg.simulate), "speed": cfg.speed,
-        "interruptions": display.interruptions,
-        "frames_late": stats.frames_late if first else 0,
-        "max_flip_interval_ms": f"{stats.max_flip_interval_ms if first else 0.0:.3f}",
-        "refresh_hz": f"{display.refresh.hz:g}",
-    }
+        "device_grade_b": dev_b})
+    return row
 
 
 # ---------------------------------------------------------------------------------------
@@ -441,6 +417,36 @@ def _task_handler(plan: TaskPlan, info: dict, rows: list[dict] | None):
     return make_procedure(*args) if rows is None else rebuild(*args, rows)
 
 
+def _presented_row(cfg: SessionConfig, trial: Trial, run: int, display, clip, first, stats,
+                   start_utc: str) -> dict:
+    """A trial row's columns that every task fills alike: the trial, the clip shown (``first``:
+    its first viewing's flips, ``stats`` their summary) and the run; the rest empty."""
+    from psychopy import core
+
+    shown = stats.frames_shown if first else 0
+    onset = first[0].t if first else float("nan")
+    row = {c: "" for c in TRIAL_COLUMNS}
+    row.update({
+        "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
+        "phase": trial.phase, "phase_trial": trial.phase_trial,
+        "sequence_id": trial.sequence_id, "condition": trial.condition,
+        "team_a": trial.team_a, "team_b": trial.team_b, "rank_a": trial.rank_a,
+        "rank_b": trial.rank_b, "clip_onset_s": f"{onset - display.t0:.4f}",
+        "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
+        "clip_duration_s": f"{stats.duration_s if first else 0.0:.4f}",
+        "frames_expected": clip.frames, "frames_shown": shown,
+        "frames_dropped": max(clip.frames - shown, 0), "flips": len(first or []),
+        "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
+        "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
+        "simulated": int(cfg.simulate), "speed": cfg.speed,
+        "interruptions": display.interruptions,
+        "frames_late": stats.frames_late if first else 0,
+        "max_flip_interval_ms": f"{stats.max_flip_interval_ms if first else 0.0:.3f}",
+        "refresh_hz": f"{display.refresh.hz:g}",
+    })
+    return row
+
+
 def _frame_rows(cfg: SessionConfig, trial: Trial, run: int, viewing: int, log) -> list[dict]:
     t0 = log[0].t if log else 0.0
     return [{"participant": cfg.participant, "trial": trial.trial, "run": run,
@@ -472,7 +478,6 @@ def _run_task_trial(display, trial: Trial, level: float, interval, plan: TaskPla
     """Show one 2ifc trial (the test and the reference clip in ``interval``'s order, a blank
     between) or yesno trial (the test clip); return its row (without the procedure's columns)
     and the response as the procedure takes it (2ifc: 1 = correct, yesno: 1 = "reduced")."""
-    from psychopy import core
     from experiment.player import summarize
     from experiment.procedures import question
     task = plan.task
@@ -505,27 +510,9 @@ def _run_task_trial(display, trial: Trial, level: float, interval, plan: TaskPla
         conf, rt_conf, _ = display.ask_confidence(trial, int(task["confidence_points"]),
                                                   task=task["kind"], **info)
     response = int(answer != str(interval)) if task["kind"] == "2ifc" else int(answer == "reduced")
-    frames = stats.frames_shown if first else 0
-    onset = first[0].t if first else float("nan")
-    row = {c: "" for c in TRIAL_COLUMNS}
+    row = _presented_row(cfg, trial, run, display, test, first, stats, start_utc)
     row.update({
-        "participant": cfg.participant, "session": cfg.session, "trial": trial.trial,
-        "phase": trial.phase, "phase_trial": trial.phase_trial,
-        "sequence_id": trial.sequence_id, "condition": trial.condition,
-        "team_a": trial.team_a, "team_b": trial.team_b, "rank_a": trial.rank_a,
-        "rank_b": trial.rank_b, "reviews": 0,
-        "clip_onset_s": f"{onset - display.t0:.4f}",
-        "clip_onset_utc": _utc(time.time() - (core.getTime() - onset)),
-        "clip_duration_s": f"{stats.duration_s if first else 0.0:.4f}",
-        "frames_expected": test.frames, "frames_shown": frames,
-        "frames_dropped": max(test.frames - frames, 0), "flips": len(first or []),
-        "stimulus_file": test.file, "stimulus_sha256": test.sha256,
-        "trial_start_utc": start_utc, "trial_end_utc": _utc(), "run": run,
-        "simulated": int(cfg.simulate), "speed": cfg.speed,
-        "interruptions": display.interruptions,
-        "frames_late": stats.frames_late if first else 0,
-        "max_flip_interval_ms": f"{stats.max_flip_interval_ms if first else 0.0:.3f}",
-        "refresh_hz": f"{display.refresh.hz:g}",
+        "reviews": 0,
         # practice rows: the level and answer, no procedure (rebuild skips them)
         "axis": plan.proc["axis"], "intensity": _num(level), "distance": _num(distance),
         "test_interval": "" if interval is None else int(interval), "response": response,

@@ -13,6 +13,7 @@ uninterrupted session would be, and the online twin (numpy_random.js: PCG64) can
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +57,7 @@ def fmt(v) -> str:
     return repr(float(v))
 
 
-class Procedure:
+class Procedure(ABC):
     """The interface of the three procedures (constant, staircase, quest_plus)."""
 
     kind = ""
@@ -109,9 +110,9 @@ class Procedure:
                 "estimate": fmt(self.estimate(pick.stair_id))}
 
     @property
+    @abstractmethod
     def planned(self) -> tuple[int, int]:
         """(fewest, most) main trials this procedure may run."""
-        raise NotImplementedError
 
     # -- shared helpers ------------------------------------------------------------------
     def distance(self, level):
@@ -123,8 +124,10 @@ class Procedure:
             return None
         return 1 if self.rng.random() < 0.5 else 2
 
+    @abstractmethod
     def _next(self) -> Pick | None:
-        raise NotImplementedError
+        """The next trial's pick (None when the procedure is done)."""
 
+    @abstractmethod
     def _add(self, response: int) -> None:
-        raise NotImplementedError
+        """Take the answer to the last pick."""

@@ -12,6 +12,7 @@ is used up), and for 2ifc the test clip's interval (``rng.random() < 0.5``: firs
 from __future__ import annotations
 
 import contextlib
+from abc import abstractmethod
 import warnings
 
 from experiment.procedures.base import Pick, Procedure
@@ -99,14 +100,18 @@ class Adaptive(Procedure):
         return len(self.stairs) * self._min_trials(), len(self.stairs) * self.cap
 
     # -- per procedure -------------------------------------------------------------------
+    @abstractmethod
     def _stairs(self) -> list[tuple[str, str, dict]]:
-        raise NotImplementedError
+        """(stair id, condition, settings) of each interleaved stair."""
 
+    @abstractmethod
     def _min_trials(self) -> int:
-        raise NotImplementedError
+        """The fewest trials one stair may run."""
 
+    @abstractmethod
     def _cap(self) -> int:
-        raise NotImplementedError
+        """The most trials one stair may run."""
 
+    @abstractmethod
     def level_of(self, value) -> float:
-        raise NotImplementedError
+        """The set's level for a handler's intensity."""
