@@ -779,7 +779,8 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
 
     status, error, this_run, stopped = "aborted", None, 0, None
     # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
-    interrupts = _Interrupts()
+    # The start-up's guard stays installed: a second, uninstalled one would neither hold
+    # signals during a trial's writes nor ignore them while the run is saved.
     debrief_done = store.debrief_path.is_file()
     display = None
     try:
