@@ -23,7 +23,7 @@ from experiment.procedures.spec import procedure_of, question, task_of
 
 __all__ = ["COLUMNS", "Pick", "Procedure", "ConstantStimuli", "Weibull", "WeibullObserver",
            "parse_observer", "procedure_of", "task_of", "question", "make_procedure",
-           "rebuild", "check_levels", "required_levels"]
+           "rebuild", "check_levels", "required_levels", "practice_picks"]
 
 
 def _handler(kind: str):
@@ -91,6 +91,28 @@ def rebuild(study: dict, sequences: list[str], experiment_seed: int, participant
                 from None
         proc.add_response(response)
     return proc
+
+
+def practice_picks(study: dict, groups: list[str], sequences: list[str], participant_seed: int,
+                   n: int) -> list[dict]:
+    """The practice trials of a 2ifc or yesno study as the lab's session draws them (each at
+    the easiest level, the farthest from the reference; condition, sequence and the 2ifc
+    interval from ``default_rng([participant seed, 1])``): ``[{condition, sequence_id, level,
+    test_interval}]``. For the online twin (its server checks the page's practice against it;
+    tests/test_online_procedures.py checks it against the session's own)."""
+    import numpy as np
+    task, proc = task_of(study), procedure_of(study)
+    rng = np.random.default_rng([int(participant_seed), 1])
+    ref = float(task["reference"])
+    level = max(proc["levels"], key=lambda x: abs(ref - float(x)))
+    out = []
+    for _ in range(int(n)):
+        g = groups[int(rng.integers(len(groups)))]
+        seq = sequences[int(rng.integers(len(sequences)))]
+        interval = (1 if rng.random() < 0.5 else 2) if task["kind"] == "2ifc" else None
+        out.append({"condition": g, "sequence_id": seq, "level": float(level),
+                    "test_interval": interval})
+    return out
 
 
 def required_levels(study: dict) -> list:
