@@ -39,9 +39,11 @@ from pathlib import Path
 import orjson
 
 from experiment import defaults as lab
-from experiment.design import make_trials
+from experiment.design import Trial, make_trials, participant_seed
 from experiment.errors import SessionError
 from experiment.online import defaults
+from experiment.online.tasks import ANSWERS, TaskDesign, response_of
+from experiment.procedures import task_of
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
 from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TEXT_COLUMNS, TRIAL_COLUMNS,
@@ -71,6 +73,9 @@ class PostError(Exception):
         self.message = message
         self.reason = reason
 
+
+#: The answer cells of a row: a trial posted again must have the same (else 409).
+ANSWER_KEYS = ("choice", "grade_a", "grade_b", "reviews", "answer", "confidence")
 
 #: How long a post waits for another process's post on the same participant (s).
 LOCK_WAIT_S = 10.0
@@ -249,7 +254,12 @@ class DataSink:
                                f"site was built from; build the site again")
         self.seed = int(self.info["experiment_seed"])
         self.practice = int(self.info["practice"])
-        self.grade_min, self.grade_max = grade_range(self.info.get("study") or self.sset.study)
+        study = self.info.get("study") or self.sset.study
+        self.grade_min, self.grade_max = grade_range(study)
+        # a 2ifc or yesno study: its practice and procedure (None: the rating task)
+        self.design = None if task_of(study)["kind"] == "rating" else TaskDesign(
+            self.sset, study, self.seed, self.practice)
+        self._procs: dict[str, tuple[int, object]] = {}
         self.client_secrets = client_secrets
         self.lock = threading.Lock()               # guards the dicts below
         self._locks: dict[str, threading.Lock] = {}
@@ -258,11 +268,24 @@ class DataSink:
 
     # --- participant folders ------------------------------------------------------------
     def order(self, pid: str):
-        """The lab's trial list of a participant (experiment.design.make_trials)."""
+        """The lab's trial list of a participant (experiment.design.make_trials) and its seed;
+        for a 2ifc or yesno study the practice trials (the procedure picks the main ones)."""
         order = self._orders.get(pid)
         if order is None:
-            order = self._orders[pid] = make_trials(self.sset, pid, self.seed, self.practice)
+            if self.design is None:
+                order = make_trials(self.sset, pid, self.seed, self.practice)
+            else:
+                order = (self.design.practice_trials(pid), participant_seed(self.seed, pid))
+            self._orders[pid] = order
         return order
+
+    def page_order(self, pid: str) -> list[list]:
+        """The order as the page posts it in api/session (``trial_order``)."""
+        trials, _ = self.order(pid)
+        if self.design is None:
+            return [[t.trial, t.phase, t.sequence_id, t.condition] for t in trials]
+        return [[t["trial"], t["phase"], t["sequence_id"], t["condition"], t["intensity"],
+                 t["test_interval"]] for t in trials]
 
     def folder(self, pid: str) -> Path:
         return self.data_dir / pid
@@ -294,7 +317,7 @@ class DataSink:
         return not t.is_file() or t.read_bytes().count(b"\n") <= 1
 
     def _stored_trials(self, pid: str) -> dict[int, tuple]:
-        """trial number -> (choice, grade_a, grade_b, reviews) of the rows in trials.csv."""
+        """trial number -> the answers (:data:`ANSWER_KEYS`) of the rows in trials.csv."""
         path = self.folder(pid) / lab.TRIALS_FILE
         try:
             st = os.stat(path)
@@ -309,10 +332,14 @@ class DataSink:
             sig = (st.st_size, st.st_mtime_ns, st.st_ino)
         data = path.read_bytes() if path.is_file() else b""
         rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"))))
-        stored = {int(r["trial"]): (r["choice"], r["grade_a"], r["grade_b"], r["reviews"])
-                  for r in rows}
-        self._stored[pid] = (sig, stored)
+        stored = {int(r["trial"]): tuple(r.get(k) or "" for k in ANSWER_KEYS) for r in rows}
+        self._stored[pid] = (sig, stored, rows)
         return stored
+
+    def _stored_rows(self, pid: str) -> list[dict]:
+        """The rows of trials.csv (as read for :meth:`_stored_trials`)."""
+        self._stored_trials(pid)
+        return self._stored[pid][2]
 
     def _repair(self, pid: str, info: dict) -> None:
         """Make frames.csv and session.json agree with trials.csv, the commit record.
@@ -420,9 +447,17 @@ class DataSink:
                 self._repair(pid, info)
             except OSError as exc:
                 raise _disk_error(exc, pid) from None
-            return {"participant": pid, "confirmed": sorted(self._stored_trials(pid)),
-                    "debrief": (self.folder(pid) / lab.DEBRIEF_FILE).is_file(),
-                    "status": info.get("status")}
+            out = {"participant": pid, "confirmed": sorted(self._stored_trials(pid)),
+                   "debrief": (self.folder(pid) / lab.DEBRIEF_FILE).is_file(),
+                   "status": info.get("status")}
+            if self.design is not None:     # the page rebuilds its procedure from these
+                out["rows"] = [{"trial": int(r["trial"]), "phase": r["phase"],
+                                "sequence_id": r["sequence_id"], "condition": r["condition"],
+                                "level": float(r["intensity"]), "test_interval":
+                                int(r["test_interval"]) if r.get("test_interval") else None,
+                                "response": int(r["response"])}
+                               for r in self._stored_rows(pid)]
+            return out
 
     def _make_folder(self, pid: str) -> None:
         """DATA/<pid>/, refused where another participant's folder differs only in case (one
@@ -444,8 +479,8 @@ class DataSink:
 
     def _session_run(self, pid: str, body: dict) -> dict:
         """The page's session post checked against the lab's order; its ``runs`` entry."""
-        trials, pseed = self.order(pid)
-        want = [[t.trial, t.phase, t.sequence_id, t.condition] for t in trials]
+        _, pseed = self.order(pid)
+        want = self.page_order(pid)
         got = body.get("trial_order")
         if got != want:
             raise PostError(409, f"the page's trial order for {pid} differs from the lab's "
@@ -469,7 +504,6 @@ class DataSink:
         return run
 
     def _session(self, pid: str, body: dict, secret: str | None, run: dict) -> dict:
-        trials, pseed = self.order(pid)
         info = self._read_session(pid)
         folder = self.folder(pid)
         answer = {}
@@ -486,35 +520,9 @@ class DataSink:
             append_durable(folder / lab.TRIALS_FILE, _csv_line(COLUMNS))
             append_durable(folder / lab.FRAMES_FILE, _csv_line(FRAMES_COLUMNS))
             self._stored.pop(pid, None)
-            sset = self.sset
-            info = {
-                "format": defaults.SESSION_FORMAT, "format_version": 1, "source": "online",
-                "participant": pid, "session": lab.SESSION_LABEL, "task": lab.TASK,
-                "status": "in_progress", "created_utc": _utc(), "end_utc": None,
-                "experiment_seed": self.seed, "participant_seed": int(pseed),
-                "seed_rule": "sha256('<experiment_seed>:<participant>')[:8] big-endian -> numpy "
-                             "default_rng: practice = choice(pool, n, replace=False), main = "
-                             "permutation(pool); pool = clips sorted by (sequence_id, condition) "
-                             "(derived in the browser by a port of experiment.design, checked here "
-                             "against experiment.design.make_trials)",
-                "settings": {"practice": self.practice, "break_every": self.info.get("break_every"),
-                             "lang": self.info.get("lang"), "ready_s": lab.READY_S,
-                             "grade_min": self.grade_min, "grade_max": self.grade_max,
-                             "max_reviews": lab.MAX_REVIEWS},
-                "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
-                            "created": sset.manifest.get("created"),
-                            "settings": sset.manifest.get("settings", {}),
-                            "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
-                "study": self.info.get("study"),
-                "online": {"site": str(self.site.resolve()), "site_id": self.info.get("site_id"),
-                           "libraries": self.info.get("libraries")},
-                "n_trials": len(trials), "n_practice": sum(t.phase == "practice" for t in trials),
-                "n_main": sum(t.phase == "main" for t in trials),
-                "trial_order": [t.to_dict() for t in trials], "runs": [], "trials_done": 0,
-                "frames_bytes": (folder / lab.FRAMES_FILE).stat().st_size,
-            }
+            info = self._new_session(pid)
             answer["secret"] = self._claim(info, secret)
-            self.log(f"{pid}: new online session ({len(trials)} trials)")
+            self.log(f"{pid}: new online session ({info['n_trials']} trials)")
         else:
             self.log(f"{pid}: page loaded again (run {len(info['runs']) + 1}); "
                      f"{len(self._stored_trials(pid))} trials stored")
@@ -526,10 +534,60 @@ class DataSink:
         if info["status"] != "complete":
             info["status"] = "in_progress"
         write_json_atomic(folder / lab.SESSION_FILE, info)
+        out = {"ok": True, "run": run["run"], "confirmed": sorted(self._stored_trials(pid))}
         if not self.client_secrets and answer.get("secret"):
-            return {"ok": True, "run": run["run"], "confirmed": sorted(self._stored_trials(pid)),
-                    "secret": answer["secret"]}
-        return {"ok": True, "run": run["run"], "confirmed": sorted(self._stored_trials(pid))}
+            out["secret"] = answer["secret"]
+        return out
+
+    def _new_session(self, pid: str) -> dict:
+        """A new participant's session.json (the lab's keys; a task study's practice as its
+        ``trial_order`` and its procedure, as the lab's session writes them)."""
+        sset = self.sset
+        trials, pseed = self.order(pid)
+        if self.design is None:
+            order = [t.to_dict() for t in trials]
+            n_practice = sum(t.phase == "practice" for t in trials)
+            n_main = len(trials) - n_practice
+            rule = ("practice = choice(pool, n, replace=False), main = permutation(pool); pool = "
+                    "clips sorted by (sequence_id, condition) (derived in the browser by a port "
+                    "of experiment.design, checked here against experiment.design.make_trials)")
+        else:
+            order, n_practice = trials, len(trials)
+            n_main = int(self.design.procedure(pid, []).planned[1])
+            rule = ("the procedure's draws (experiment.procedures; in the browser "
+                    "web/procedures.js, checked here against the Python procedure)")
+        info = {
+            "format": defaults.SESSION_FORMAT, "format_version": 1, "source": "online",
+            "participant": pid, "session": lab.SESSION_LABEL, "task": lab.TASK,
+            "status": "in_progress", "created_utc": _utc(), "end_utc": None,
+            "experiment_seed": self.seed, "participant_seed": int(pseed),
+            "seed_rule": "sha256('<experiment_seed>:<participant>')[:8] big-endian -> numpy "
+                         "default_rng: " + rule,
+            "settings": {"practice": self.practice, "break_every": self.info.get("break_every"),
+                         "lang": self.info.get("lang"), "ready_s": lab.READY_S,
+                         "grade_min": self.grade_min, "grade_max": self.grade_max,
+                         "max_reviews": lab.MAX_REVIEWS},
+            "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
+                        "created": sset.manifest.get("created"),
+                        "settings": sset.manifest.get("settings", {}),
+                        "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
+            "study": self.info.get("study"),
+            "online": {"site": str(self.site.resolve()), "site_id": self.info.get("site_id"),
+                       "libraries": self.info.get("libraries")},
+            "n_trials": n_practice + n_main, "n_practice": n_practice, "n_main": n_main,
+            "trial_order": order, "runs": [], "trials_done": 0,
+            "frames_bytes": (self.folder(pid) / lab.FRAMES_FILE).stat().st_size,
+        }
+        if self.design is not None:
+            d = self.design
+            planned = d.procedure(pid, []).planned
+            info["procedure"] = {"kind": d.proc["kind"], "axis": d.proc["axis"],
+                                 "planned_main": [int(x) for x in planned],
+                                 "conditions": d.clips.groups,
+                                 "practice_rule": "default_rng([participant_seed, 1]): per "
+                                 "trial condition, sequence (integers), 2ifc interval "
+                                 "(random() < 0.5: first); level: the easiest"}
+        return info
 
     def _claim(self, info: dict, secret: str | None) -> str | None:
         """A new owner: a new secret (>= 128 bits), of which only the sha256 is kept; under
@@ -547,45 +605,69 @@ class DataSink:
 
     def _trial(self, pid: str, body: dict, info: dict) -> dict:
         trials, _ = self.order(pid)
-        n = _int(body, "trial", 1, len(trials))
-        t = trials[n - 1]
-        for key in ("phase", "phase_trial", "sequence_id", "condition"):
-            if body.get(key) != getattr(t, key):
-                raise PostError(409, f"trial {n}: '{key}' is {body.get(key)!r}, the lab's order "
-                                     f"has {getattr(t, key)!r}")
-        answers = (_str(body, "choice", ("A", "B")),
-                   str(_int(body, "grade_a", self.grade_min, self.grade_max)),
-                   str(_int(body, "grade_b", self.grade_min, self.grade_max)),
-                   str(_int(body, "reviews", 0, 10000)))
+        n = _int(body, "trial", 1, max(int(info.get("n_trials") or 0), len(trials)))
+        if self.design is None:
+            t = self._lab_trial(n, trials, body)
+            answers = self._rating_answers(body)
+        else:
+            answers = ("", "", "", "0", _str(body, "answer", ANSWERS[self.design.kind]),
+                       "" if body.get("confidence") is None else str(_int(
+                           body, "confidence", 1, int(self.design.task["confidence_points"]))))
         stored = self._stored_trials(pid)
         if n in stored:
             if stored[n] == answers:
                 return {"ok": True, "trial": n, "duplicate": True}
             raise PostError(409, f"trial {n} of {pid} is already stored with other answers; "
                                  f"nothing was changed")
-        clip = self.sset.clip(t.sequence_id, t.condition)
+        try:
+            if self.design is None:
+                clips, test, done = [self.sset.clip(t.sequence_id, t.condition)], 0, None
+                fields = {"choice": answers[0], "grade_a": answers[1], "grade_b": answers[2],
+                          "reviews": answers[3], **self._rating_times(body)}
+            else:
+                t, clips, test, fields, done = self._task_trial(pid, n, body, trials)
+            row = self._presented_row(pid, n, t, clips[test], body)
+            row.update(fields)
+            frames = self._frame_rows(pid, n, row["run"], clips[test].fps * row["speed"],
+                                      clips[test].fps, body.get("frames"),
+                                      _num(body, "refresh_estimate_hz", 0, 10000, empty=True))
+            row["frames_late"] = sum(r["late"] for r in frames if r["viewing"] == test)
+            self._commit(pid, info, row, frames)
+        except BaseException:
+            self._procs.pop(pid, None)      # it may have taken the answer: rebuilt from the rows
+            raise
+        if done is not None:
+            done()
+        stored[n] = answers
+        self.log(f"{pid}: trial {n}/{info.get('n_trials')} stored (frames shown "
+                 f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
+        return {"ok": True, "trial": n}
+
+    @staticmethod
+    def _lab_trial(n: int, trials, body: dict):
+        """Trial ``n`` of the lab's order, checked against the page's post."""
+        if n > len(trials):
+            raise PostError(400, f"'trial' is {n}, expected a whole number from 1 to {len(trials)}")
+        t = trials[n - 1]
+        for key in ("phase", "phase_trial", "sequence_id", "condition"):
+            if body.get(key) != getattr(t, key):
+                raise PostError(409, f"trial {n}: '{key}' is {body.get(key)!r}, the lab's order "
+                                     f"has {getattr(t, key)!r}")
+        return t
+
+    def _presented_row(self, pid: str, n: int, t, clip, body: dict) -> dict:
+        """A trial row's columns that every task fills alike (the lab's session._presented_row):
+        the trial's identity from the server's copy, the presentation from the page."""
         shown = _int(body, "frames_shown", 0, 10 ** 6)
-        run = _int(body, "run", 1, 10 ** 6)
         latency = _num(body, "clip_start_latency_ms", -1e6, 1e7, empty=True)
         gap = _num(body, "longest_gap_ms", 0, 1e7, empty=True)
         hz = _num(body, "refresh_estimate_hz", 0, 10000, empty=True)
-        speed = _num(body, "speed", 0.01, 16)
-        frames = self._frame_rows(pid, n, run, clip.fps * speed, clip.fps, body.get("frames"),
-                                  _num(body, "refresh_estimate_hz", 0, 10000, empty=True))
         flip_gap = _num(body, "max_flip_interval_ms", 0, 1e7, empty=True)
         row = {c: "" for c in COLUMNS}
         row.update({
             "participant": pid, "session": lab.SESSION_LABEL, "trial": n, "phase": t.phase,
             "phase_trial": t.phase_trial, "sequence_id": t.sequence_id, "condition": t.condition,
             "team_a": t.team_a, "team_b": t.team_b, "rank_a": t.rank_a, "rank_b": t.rank_b,
-            "choice": answers[0], "grade_a": answers[1], "grade_b": answers[2],
-            "reviews": answers[3],
-            "rt_choice_s": f"{_num(body, 'rt_choice_s', 0, 1e6):.4f}",
-            "rt_grade_a_s": f"{_num(body, 'rt_grade_a_s', 0, 1e6):.4f}",
-            "rt_grade_b_s": f"{_num(body, 'rt_grade_b_s', 0, 1e6):.4f}",
-            "device_choice": _str(body, "device_choice", ("keys", "mouse")),
-            "device_grade_a": _str(body, "device_grade_a", ("keys", "mouse")),
-            "device_grade_b": _str(body, "device_grade_b", ("keys", "mouse")),
             "clip_onset_s": _fmt(_num(body, "clip_onset_s", -1e9, 1e9, empty=True)),
             "clip_onset_utc": _str(body, "clip_onset_utc"),
             "clip_duration_s": _fmt(_num(body, "clip_duration_s", 0, 1e6, empty=True)),
@@ -594,11 +676,10 @@ class DataSink:
             "flips": _int(body, "flips", 0, 10 ** 7),
             "stimulus_file": clip.file, "stimulus_sha256": clip.sha256,
             "trial_start_utc": _str(body, "trial_start_utc"),
-            "trial_end_utc": _str(body, "trial_end_utc"), "run": run,
-            "simulated": _int(body, "simulated", 0, 1), "speed": speed,
+            "trial_end_utc": _str(body, "trial_end_utc"), "run": _int(body, "run", 1, 10 ** 6),
+            "simulated": _int(body, "simulated", 0, 1), "speed": _num(body, "speed", 0.01, 16),
             "interruptions": _int(body, "interruptions", 0, 10000),
             # the lab's presentation columns, measured the browser's way (docs/online.md)
-            "frames_late": sum(r["late"] for r in frames if r["viewing"] == 0),
             "max_flip_interval_ms": "" if flip_gap is None else f"{flip_gap:.3f}",
             "refresh_hz": "" if hz is None else f"{hz:g}",
             "source": "online", "user_agent": _str(body, "user_agent"),
@@ -610,11 +691,89 @@ class DataSink:
             "frames_flagged": int(shown < lab.MIN_FRAME_SHARE * clip.frames),
             "video_error": _str(body, "video_error"), "received_utc": _utc(),
         })
-        self._commit(pid, info, row, frames)
-        stored[n] = answers
-        self.log(f"{pid}: trial {n}/{len(trials)} stored (frames shown {shown}/{clip.frames}, "
-                 f"reviews {answers[3]})")
-        return {"ok": True, "trial": n}
+        return row
+
+    # --- 2ifc and yesno trials (experiment/online/tasks.py) ------------------------------
+    def _task_trial(self, pid: str, n: int, body: dict, practice: list[dict]):
+        """(trial, clips shown, index of the test clip, the answer's and the procedure's
+        columns, what to do once committed) of a task trial. Its identity must be the lab's
+        practice trial ``n`` or the trial the Python procedure picks after the stored rows."""
+        d = self.design
+        _num(body, "intensity", -1e9, 1e9)
+        interval = None if d.kind != "2ifc" else _int(body, "test_interval", 1, 2)
+        if n <= len(practice):
+            e = practice[n - 1]
+            want = {"phase": "practice", "phase_trial": n, "sequence_id": e["sequence_id"],
+                    "condition": e["condition"], "intensity": e["intensity"],
+                    "test_interval": e["test_interval"]}
+            pick = done = None
+        else:
+            pick, done = self._task_pick(pid, n, len(practice))
+            want = {"phase": "main", "phase_trial": pick.n, "sequence_id": pick.sequence_id,
+                    "condition": pick.condition, "intensity": pick.level,
+                    "test_interval": pick.test_interval}
+        for key, v in want.items():
+            got = body.get(key)
+            same = abs(float(got) - float(v)) < 1e-9 if key == "intensity" else got == v
+            if not same:
+                raise PostError(409, f"trial {n}: '{key}' is {got!r}, the lab's procedure has "
+                                     f"{v!r}; the site is out of date: build it again")
+        clips = d.shown(want["condition"], want["sequence_id"], want["intensity"], interval)
+        test = 0 if d.kind != "2ifc" or interval == 1 else 1
+        c = clips[test]
+        t = Trial(trial=n, phase=want["phase"], phase_trial=want["phase_trial"],
+                  sequence_id=c.sequence_id, condition=want["condition"], file=c.file,
+                  sha256=c.sha256, frames=c.frames, team_a=c.team_a, team_b=c.team_b,
+                  rank_a=c.rank_a, rank_b=c.rank_b)
+        conf = None if body.get("confidence") is None else int(body["confidence"])
+        fields = d.answer_fields(want["intensity"], interval, body["answer"],
+                                 _num(body, "rt_answer_s", 0, 1e6),
+                                 _str(body, "device_answer", ("keys", "mouse")), conf,
+                                 None if conf is None else _num(body, "rt_confidence_s", 0, 1e6))
+        if pick is not None:               # the procedure learns the answer, then its columns
+            proc = self._procs[pid][1]
+            proc.add_response(fields["response"])
+            fields.update(proc.row_fields(pick, fields["response"]))
+        return t, clips, test, fields, done
+
+    def _task_pick(self, pid: str, n: int, n_practice: int):
+        """The Python procedure's next trial after the stored rows (rebuilt from them where
+        another process wrote since), and what to do once trial ``n`` is committed."""
+        main = [r for r in self._stored_rows(pid) if r.get("procedure")]
+        cached = self._procs.get(pid)
+        if cached is None or cached[0] != len(main):
+            try:
+                proc = self.design.procedure(pid, main)
+            except SessionError as exc:
+                raise PostError(409, f"participant {pid}: {exc}") from None
+            self._procs[pid] = cached = (len(main), proc)
+        proc = cached[1]
+        pick = proc.next_trial()
+        if pick is None:
+            raise PostError(409, f"trial {n}: the procedure of {pid} has ended after "
+                                 f"{n_practice + len(main)} trials; nothing was changed")
+        if n != n_practice + pick.n:
+            raise PostError(409, f"trial {n}: the next trial of {pid}'s procedure is trial "
+                                 f"{n_practice + pick.n}; the page posts its trials in order")
+
+        def done():
+            self._procs[pid] = (len(main) + 1, proc)
+        return pick, done
+
+    def _rating_answers(self, body: dict) -> tuple:
+        return (_str(body, "choice", ("A", "B")),
+                str(_int(body, "grade_a", self.grade_min, self.grade_max)),
+                str(_int(body, "grade_b", self.grade_min, self.grade_max)),
+                str(_int(body, "reviews", 0, 10000)), "", "")
+
+    @staticmethod
+    def _rating_times(body: dict) -> dict:
+        return {"rt_choice_s": f"{_num(body, 'rt_choice_s', 0, 1e6):.4f}",
+                "rt_grade_a_s": f"{_num(body, 'rt_grade_a_s', 0, 1e6):.4f}",
+                "rt_grade_b_s": f"{_num(body, 'rt_grade_b_s', 0, 1e6):.4f}",
+                "device_choice": _str(body, "device_choice", ("keys", "mouse")),
+                "device_grade_a": _str(body, "device_grade_a", ("keys", "mouse")),
+                "device_grade_b": _str(body, "device_grade_b", ("keys", "mouse"))}
 
     def _commit(self, pid: str, info: dict, row: dict, frames: list[dict]) -> None:
         """The trial's frames, then its row (the commit), then session.json; all or nothing.
@@ -709,7 +868,16 @@ class DataSink:
 
     def _finish(self, pid: str, body: dict, info: dict) -> dict:
         done = len(self._stored_trials(pid))
-        complete = done == info["n_trials"] and (self.folder(pid) / lab.DEBRIEF_FILE).is_file()
+        if self.design is None:
+            ended = done == info["n_trials"]
+        else:       # every practice trial, and the procedure has no next trial
+            main = [r for r in self._stored_rows(pid) if r.get("procedure")]
+            try:
+                proc = self.design.procedure(pid, main)
+            except SessionError as exc:
+                raise PostError(409, f"participant {pid}: {exc}") from None
+            ended = done - len(main) == info["n_practice"] and proc.next_trial() is None
+        complete = ended and (self.folder(pid) / lab.DEBRIEF_FILE).is_file()
         info["status"] = "complete" if complete else "in_progress"
         info["end_utc"] = _utc()
         info["trials_done"] = done
