@@ -36,7 +36,8 @@ BASIC_COLOURS = {"red": (208, 42, 31), "blue": (31, 95, 208), "yellow": (230, 21
                  "green": (40, 160, 60), "orange": (240, 140, 20), "purple": (130, 50, 170),
                  "pink": (240, 130, 180), "cyan": (80, 200, 230), "white": (240, 240, 240),
                  "black": (20, 20, 20), "grey": (128, 128, 128), "brown": (120, 70, 30)}
-WEB_FILES = ("app.js", "design.js", "numpy_random.js", "simulate.js", "ziggurat.js", "style.css")
+WEB_FILES = ("app.js", "design.js", "numpy_random.js", "procedures.js", "simulate.js",
+             "tasks.js", "ziggurat.js", "style.css")
 SITE_FILE = "site.json"
 
 
@@ -136,6 +137,7 @@ def site_config(sset: StimulusSet, *, lang: str, study: dict | None, seed: int, 
         colour_a=cname["A"], colour_b=cname["B"], n_practice=practice, n_main=n_main,
         clip_s=f"{max(c.frames / c.fps for c in pool):.0f}")
     manifest_sha = sset.manifest_sha256
+    task = _task_config(sset, study, seed, practice, lang, pool, texts)
     return {
         "format": defaults.SITE_FORMAT, "format_version": defaults.SITE_FORMAT_VERSION,
         "site_id": manifest_sha[:16] + f"-{seed}-{practice}", "mode": mode, "lang": lang,
@@ -155,7 +157,7 @@ def site_config(sset: StimulusSet, *, lang: str, study: dict | None, seed: int, 
         "participant_pattern": defaults.PARTICIPANT_PATTERN,
         "secret_header": defaults.SECRET_HEADER,
         "minimum_width": defaults.MINIMUM_WINDOW[0], "minimum_height": defaults.MINIMUM_WINDOW[1],
-        "completion_url": completion_url, "study": study,
+        "completion_url": completion_url, "study": study, "task": task,
         "sim": {"seed": lab.SIM_SEED, "grade_mean": lab.SIM_GRADE_MEAN,
                 "observer_sd": lab.SIM_OBSERVER_SD, "skill_slope": lab.SIM_SKILL_SLOPE,
                 "condition_effect": simulated_condition_effect(study),
@@ -165,6 +167,24 @@ def site_config(sset: StimulusSet, *, lang: str, study: dict | None, seed: int, 
                 "mouse_p": lab.SIM_MOUSE_P, "rt_median_s": lab.SIM_RT_MEDIAN_S,
                 "rt_log_sd": lab.SIM_RT_LOG_SD, "debrief": list(lab.SIM_DEBRIEF)},
     }
+
+
+def _task_config(sset: StimulusSet, study: dict, seed: int, practice: int, lang: str,
+                 pool: list, texts: dict) -> dict | None:
+    """config.js ``task`` of a 2ifc or yesno study (None: the rating task): the resolved
+    study, clips by level, the question, the instructions (the lab's) and the simulated
+    observer's default (experiment/online/tasks.py)."""
+    from experiment.procedures import task_of
+    if task_of(study)["kind"] == "rating":
+        return None
+    from experiment.online.tasks import TaskDesign
+    design = TaskDesign(sset, study, seed, practice)
+    cfg = design.site_config(pool, lang)
+    cfg["n_main"] = int(design.procedure("x", []).planned[1])      # the most main trials
+    cfg["blank_ms"] = int(design.task.get("blank_ms", 0) or 0)
+    cfg["instructions"] = texts[f"instructions_{design.kind}"].format(
+        question=cfg["question"], n_practice=practice, n_main=cfg["n_main"])
+    return cfg
 
 
 def _index_html(title: str, lang: str, jatos: bool) -> str:

@@ -251,33 +251,35 @@ function freeClip(file) {
   }
 }
 
-function trialBlock(trial, nPhase, nextFile) {
-  const cur = { trial, reviews: 0, viewings: [], start_utc: null, start: 0 };
-  let off = null;                  // the key handler of the screen on show
-  const progress = fmt(T[`progress_${trial.phase}`], { n: trial.phase_trial, total: nPhase });
-  const readyHtml = `<div class="vrc-text">${html(T.ready)}</div><div class="vrc-progress">${html(progress)}</div>`;
-
-  const ready = {
-    // "Get ready ..." for READY_S and until the clip is loaded (the lab loads it before the
-    // ready screen); the next trial's clip is fetched meanwhile
+// "Get ready ..." for READY_S and until the trial's clips are loaded (the lab loads them
+// before the ready screen); the next trial's clip is fetched meanwhile. ``files`` and ``next``
+// are functions (the trial of an adaptive procedure is known only when it starts).
+function readyScreen(cur, readyHtml, files, next) {
+  return {
     type: jsPsychHtmlKeyboardResponse,
     stimulus: readyHtml,
     choices: "NO_KEYS",
     data: { vrc: "ready" },
     on_start: () => { cur.start_utc = utc(); cur.start = performance.now(); },
     on_load: () => {
-      announce("ready", { trial });
+      announce("ready", { trial: cur.trial });
       const shown = performance.now();
-      fetchClip(trial.file).then(() => {
+      Promise.all(files().map(fetchClip)).then(() => {
         const left = 1000 * CFG.ready_s / speed - (performance.now() - shown);
         jsPsych.pluginAPI.setTimeout(() => jsPsych.finishTrial({ vrc: "ready" }), Math.max(0, left));
-        if (nextFile) fetchClip(nextFile);
+        const n = next();
+        if (n) fetchClip(n);
       });
     },
   };
-  const clip = {
+}
+
+// One viewing of a clip, every presented frame logged (requestVideoFrameCallback) and the
+// screen refreshes counted; ``file`` is a function of the viewing.
+function clipScreen(cur, file) {
+  return {
     type: jsPsychVideoKeyboardResponse,
-    stimulus: [trial.file],
+    stimulus: () => [file()],
     choices: "NO_KEYS",
     trial_ends_after_video: true,
     autoplay: true,
@@ -290,7 +292,7 @@ function trialBlock(trial, nPhase, nextFile) {
       const log = { viewing, t_load: performance.now(), frames: [], refreshes: 0, done: false,
                     error: null, lastRefresh: null, maxRefreshGap: 0 };
       cur.viewings.push(log);
-      announce("clip", { trial, viewing });
+      announce("clip", { trial: cur.trial, viewing });
       const video = document.getElementById("jspsych-video-keyboard-response-stimulus");
       video.muted = true;
       video.playsInline = true;
@@ -318,6 +320,15 @@ function trialBlock(trial, nPhase, nextFile) {
     },
     on_finish: () => { cur.viewings[cur.viewings.length - 1].done = true; },
   };
+}
+
+function trialBlock(trial, nPhase, nextFile) {
+  const cur = { trial, reviews: 0, viewings: [], start_utc: null, start: 0 };
+  let off = null;                  // the key handler of the screen on show
+  const progress = fmt(T[`progress_${trial.phase}`], { n: trial.phase_trial, total: nPhase });
+  const readyHtml = `<div class="vrc-text">${html(T.ready)}</div><div class="vrc-progress">${html(progress)}</div>`;
+  const ready = readyScreen(cur, readyHtml, () => [trial.file], () => nextFile);
+  const clip = clipScreen(cur, () => trial.file);
   const review = {
     type: jsPsychHtmlButtonResponse,
     stimulus: () => `<div class="vrc-text">${html(T.review)}</div>`,
@@ -460,8 +471,10 @@ function viewingStats(trial, log) {
   };
 }
 
-function record(trial, cur) {
-  const first = viewingStats(trial, cur.viewings[0]);
+// The presentation fields of a trial's post (``test``: the viewing whose frames the row
+// describes) and the frame log of every viewing.
+function presentation(trial, cur, test) {
+  const first = viewingStats(trial, cur.viewings[test || 0]);
   const frames = [];
   for (const v of cur.viewings) {
     const f = v.frames;
@@ -470,13 +483,10 @@ function record(trial, cur) {
                    +((r[3] - f[0][3]) / 1000).toFixed(6)]);
     });
   }
-  const body = {
+  return {
     participant, run: state.runs, trial: trial.trial, phase: trial.phase, phase_trial: trial.phase_trial,
     sequence_id: trial.sequence_id, condition: trial.condition, stimulus_file: trial.stimulus_file,
     stimulus_sha256: trial.sha256,
-    choice: cur.choice, grade_a: cur.gradeA.value, grade_b: cur.gradeB.value, reviews: cur.reviews,
-    rt_choice_s: secs(cur.rtChoice), rt_grade_a_s: secs(cur.gradeA.rt), rt_grade_b_s: secs(cur.gradeB.rt),
-    device_choice: cur.choiceDevice, device_grade_a: cur.gradeA.device, device_grade_b: cur.gradeB.device,
     clip_onset_s: secs(first.onset - T0), clip_onset_utc: isNaN(first.onset) ? "" : perfToUtc(first.onset),
     clip_duration_s: secs(first.duration), clip_start_latency_ms: isNaN(first.latency) ? "" : first.latency.toFixed(1),
     frames_expected: trial.frames, frames_shown: first.shown, flips: first.refreshes,
@@ -487,10 +497,22 @@ function record(trial, cur) {
     interruptions: 0, user_agent: navigator.userAgent, screen: screenInfo(), window: windowInfo(),
     refresh_estimate_hz: refreshHz, frames,
   };
-  state.pending[trial.trial] = body;              // kept until the server confirms it
+}
+
+function store(body) {
+  state.pending[body.trial] = body;               // kept until the server confirms it
   saveState();
   status(T.online.saving);
   flush();
+}
+
+function record(trial, cur) {
+  store({
+    ...presentation(trial, cur, 0),
+    choice: cur.choice, grade_a: cur.gradeA.value, grade_b: cur.gradeB.value, reviews: cur.reviews,
+    rt_choice_s: secs(cur.rtChoice), rt_grade_a_s: secs(cur.gradeA.rt), rt_grade_b_s: secs(cur.gradeB.rt),
+    device_choice: cur.choiceDevice, device_grade_a: cur.gradeA.device, device_grade_b: cur.gradeB.device,
+  });
 }
 
 // --- the whole session -----------------------------------------------------------------------
@@ -539,17 +561,9 @@ async function holdTab() {
   if (told) document.getElementById("vrc-display").innerHTML = "";
 }
 
-async function main() {
-  if (!participant) {
-    fatal(T.online.no_participant);
-    return;
-  }
-  if (!new RegExp(CFG.participant_pattern).test(participant)) {
-    fatal(fmt(T.online.bad_participant, { id: participant }));
-    return;
-  }
-  const { trials, seed } = window.VRC_DESIGN.makeTrials(CFG.pool, participant, CFG.experiment_seed, CFG.practice);
-  for (const t of trials) t.stimulus_file = CFG.pool_files[t.file];
+// The page's own state and the server's: which trials are done (and, for a 2ifc or yesno
+// study, their answers), this page load counted as a run.
+async function loadAll() {
   state = loadState();
   if (CFG.mode === "jatos" && !state.secret) {
     state.secret = newSecret();
@@ -569,35 +583,38 @@ async function main() {
   }
   state.runs += 1;
   saveState();
-  const done = new Set([...state.confirmed, ...Object.keys(state.pending).map(Number)]);
+  return srv;
+}
+
+// The rating task's trials (the lab's order, design.js) and screens.
+function ratingDesign(done) {
+  const { trials, seed } = window.VRC_DESIGN.makeTrials(CFG.pool, participant, CFG.experiment_seed, CFG.practice);
+  for (const t of trials) t.stimulus_file = CFG.pool_files[t.file];
   const remaining = trials.filter((t) => !done.has(t.trial));
   const nMain = trials.filter((t) => t.phase === "main").length;
   const nPractice = trials.length - nMain;
-
-  jsPsych = initJsPsych({
-    display_element: document.getElementById("vrc-display"),
-    on_finish: () => { finished = true; maybeFinish(); },
-  });
-  const container = jsPsych.getDisplayContainerElement();
-  if (simulate) {
-    const model = new window.VRC_SIM.SimulatedModel(CFG.sim, simSeed, CFG.n_teams, CFG.grade_min, CFG.grade_max);
-    new window.VRC_SIM.PageActor(model, speed, CFG.sim.debrief, container).start();
-  }
-
-  const sessionBody = () => ({
-    participant, participant_source: pidSource, run: state.runs, experiment_seed: CFG.experiment_seed,
-    participant_seed: seed.toString(), practice: CFG.practice, site_id: CFG.site_id,
-    manifest_sha256: CFG.manifest_sha256, lang: CFG.lang, simulated: simulate, speed,
-    simulate_seed: simulate ? simSeed : null, user_agent: navigator.userAgent, screen: screenInfo(),
-    window: windowInfo(), refresh_estimate_hz: refreshHz, start_utc: utc(),
-    first_trial: remaining.length ? remaining[0].trial : null, url_params: Object.fromEntries(params),
-    trial_order: trials.map((t) => [t.trial, t.phase, t.sequence_id, t.condition]),
-    prolific: { PROLIFIC_PID: params.get("PROLIFIC_PID"), STUDY_ID: params.get("STUDY_ID"),
-                SESSION_ID: params.get("SESSION_ID") },
-  });
-
   const timeline = [];
-  timeline.push({
+  if (done.size === 0) {
+    timeline.push(textScreen("instructions", T.instructions, 1.0));
+  } else if (remaining.length) {
+    timeline.push(textScreen("resume", fmt(T.resume, { next: remaining[0].trial, total: trials.length })));
+  }
+  remaining.forEach((trial, k) => {
+    if (trial.phase === "main" && trial.phase_trial === 1 && nPractice && k > 0) {
+      timeline.push(textScreen("practice_done", fmt(T.practice_done, { n: nMain })));
+    } else if (trial.phase === "main" && CFG.break_every && k > 0 && trial.phase_trial > 1
+               && (trial.phase_trial - 1) % CFG.break_every === 0) {
+      timeline.push(textScreen("break", fmt(T.break, { done: trial.phase_trial - 1, total: nMain }), 2.0));
+    }
+    const next = remaining[k + 1];
+    timeline.push(trialBlock(trial, trial.phase === "main" ? nMain : nPractice, next ? next.file : null));
+  });
+  return { seed, timeline, firstTrial: remaining.length ? remaining[0].trial : null,
+           order: trials.map((t) => [t.trial, t.phase, t.sequence_id, t.condition]) };
+}
+
+function browserCheck(sessionBody) {
+  return {
     type: jsPsychBrowserCheck,
     features: ["width", "height", "browser", "browser_version", "mobile", "os", "vsync_rate"],
     minimum_width: CFG.minimum_width,
@@ -622,55 +639,77 @@ async function main() {
       });
       flush();                     // what an earlier page load left unconfirmed
     },
+  };
+}
+
+function debriefScreens() {
+  const out = [textScreen("debrief_intro", T.debrief_intro)];
+  const answers = [];
+  for (const qid of ["debrief_1", "debrief_2"]) {
+    out.push({
+      type: jsPsychSurveyText,
+      questions: [{ prompt: html(T[qid]), name: qid, rows: 1, columns: 60 }],
+      preamble: `<p class="vrc-hint">${html(T.debrief_hint)}</p>`,
+      button_label: T.ok_button,
+      data: { vrc: qid },
+      on_load: () => announce(qid),
+      on_finish: (d) => {
+        answers.push({ id: qid, question: T[qid], answer: String(d.response[qid] || "").trim(),
+                       rt_s: +(d.rt / 1000).toFixed(3) });
+        if (qid === "debrief_2") {
+          state.debrief = { participant, run: state.runs, lang: CFG.lang, time_utc: utc(),
+                            simulated: simulate, answers };
+          saveState();
+          flush();
+        }
+      },
+    });
+  }
+  return out;
+}
+
+async function main() {
+  if (!participant) {
+    fatal(T.online.no_participant);
+    return;
+  }
+  if (!new RegExp(CFG.participant_pattern).test(participant)) {
+    fatal(fmt(T.online.bad_participant, { id: participant }));
+    return;
+  }
+  const srv = await loadAll();
+  const done = new Set([...state.confirmed, ...Object.keys(state.pending).map(Number)]);
+  jsPsych = initJsPsych({
+    display_element: document.getElementById("vrc-display"),
+    on_finish: () => { finished = true; maybeFinish(); },
   });
-  timeline.push({
+  // a 2ifc or yesno study: its practice, then the procedure's trials (tasks.js)
+  const design = CFG.task ? window.VRC_TASKS.design(APP, done, srv) : ratingDesign(done);
+  if (simulate) {
+    const model = new window.VRC_SIM.SimulatedModel(CFG.sim, simSeed, CFG.n_teams, CFG.grade_min, CFG.grade_max);
+    if (CFG.task) model.observe(params.get("observer") || CFG.task.default_observer, CFG.task.kind);
+    new window.VRC_SIM.PageActor(model, speed, CFG.sim.debrief, jsPsych.getDisplayContainerElement()).start();
+  }
+  const sessionBody = () => ({
+    participant, participant_source: pidSource, run: state.runs, experiment_seed: CFG.experiment_seed,
+    participant_seed: design.seed.toString(), practice: CFG.practice, site_id: CFG.site_id,
+    manifest_sha256: CFG.manifest_sha256, lang: CFG.lang, simulated: simulate, speed,
+    simulate_seed: simulate ? simSeed : null, user_agent: navigator.userAgent, screen: screenInfo(),
+    window: windowInfo(), refresh_estimate_hz: refreshHz, start_utc: utc(),
+    first_trial: design.firstTrial, url_params: Object.fromEntries(params),
+    trial_order: design.order,
+    prolific: { PROLIFIC_PID: params.get("PROLIFIC_PID"), STUDY_ID: params.get("STUDY_ID"),
+                SESSION_ID: params.get("SESSION_ID") },
+  });
+  const timeline = [browserCheck(sessionBody), {
     type: jsPsychFullscreen,
     fullscreen_mode: true,
     message: `<div class="vrc-text">${html(T.online.fullscreen)}</div>`,
     button_label: T.online.fullscreen_button,
     data: { vrc: "fullscreen" },
     on_load: () => announce("fullscreen"),
-  });
-  if (done.size === 0) {
-    timeline.push(textScreen("instructions", T.instructions, 1.0));
-  } else if (remaining.length) {
-    timeline.push(textScreen("resume", fmt(T.resume, { next: remaining[0].trial, total: trials.length })));
-  }
-  remaining.forEach((trial, k) => {
-    if (trial.phase === "main" && trial.phase_trial === 1 && nPractice && k > 0) {
-      timeline.push(textScreen("practice_done", fmt(T.practice_done, { n: nMain })));
-    } else if (trial.phase === "main" && CFG.break_every && k > 0 && trial.phase_trial > 1
-               && (trial.phase_trial - 1) % CFG.break_every === 0) {
-      timeline.push(textScreen("break", fmt(T.break, { done: trial.phase_trial - 1, total: nMain }), 2.0));
-    }
-    const next = remaining[k + 1];
-    timeline.push(trialBlock(trial, trial.phase === "main" ? nMain : nPractice, next ? next.file : null));
-  });
-  if (!state.debrief) {
-    timeline.push(textScreen("debrief_intro", T.debrief_intro));
-    const answers = [];
-    for (const qid of ["debrief_1", "debrief_2"]) {
-      let shownAt = 0;
-      timeline.push({
-        type: jsPsychSurveyText,
-        questions: [{ prompt: html(T[qid]), name: qid, rows: 1, columns: 60 }],
-        preamble: `<p class="vrc-hint">${html(T.debrief_hint)}</p>`,
-        button_label: T.ok_button,
-        data: { vrc: qid },
-        on_load: () => { shownAt = performance.now(); announce(qid); },
-        on_finish: (d) => {
-          answers.push({ id: qid, question: T[qid], answer: String(d.response[qid] || "").trim(),
-                         rt_s: +(d.rt / 1000).toFixed(3) });
-          if (qid === "debrief_2") {
-            state.debrief = { participant, run: state.runs, lang: CFG.lang, time_utc: utc(),
-                              simulated: simulate, answers };
-            saveState();
-            flush();
-          }
-        },
-      });
-    }
-  }
+  }, ...design.timeline];
+  if (!state.debrief) timeline.push(...debriefScreens());
   timeline.push(textScreen("end", T.end, 1.0));
   timeline.push({
     type: jsPsychHtmlKeyboardResponse,
@@ -683,6 +722,15 @@ async function main() {
   announce("finished");
   document.getElementById("vrc-display").innerHTML = `<div class="vrc-text">${html(T.online.close_page)}</div>`;
 }
+
+// what tasks.js uses of the page
+const APP = {
+  CFG, T, esc, html, fmt, secs, announce, onKeys, textScreen, readyScreen, clipScreen,
+  presentation, store, freeClip, speed, simulate,
+  get participant() { return participant; },
+  get state() { return state; },
+  get jsPsych() { return jsPsych; },
+};
 
 window.addEventListener("DOMContentLoaded", () => {
   const start = () => main().catch((e) => fatal(`${T.online.internal_error}: ${e && e.message}`));

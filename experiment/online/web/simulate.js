@@ -48,9 +48,61 @@ class SimulatedModel {
     return { grade_a: ga, grade_b: gb, choice, reviews, choice_device: choiceDevice,
              grade_devices: gradeDevices };
   }
+  // A 2ifc or yesno study: the observer of experiment/procedures/observer.py (?observer=).
+  observe(spec, task) {
+    this.observer = parseObserver(spec, task);
+  }
+  // (answer as on screen, device, confidence) of a task trial, deterministic in (seed, trial
+  // number) as the lab's SimulatedParticipant.task_answer
+  taskAnswer(trialNumber, task, distance, testInterval, points) {
+    const rng = NP.defaultRng([this.seed, 3, Number(trialNumber)]);
+    const yes = rng.random() < this.observer.p(distance);
+    let answer;
+    if (task === "2ifc") answer = yes ? String(3 - Number(testInterval)) : String(Number(testInterval));
+    else answer = yes ? "reduced" : "complete";
+    const device = rng.random() < this.m.mouse_p ? "mouse" : "keys";
+    const confidence = points ? rng.bounded(points - 1) + 1 : null;
+    return { answer, device, confidence };
+  }
   rt(speed) {
     return this.m.rt_median_s * Math.exp(this.rtRng.normal(0, this.m.rt_log_sd)) / speed;
   }
+}
+
+// The psychometric function of the lab's simulated observer (experiment/procedures/observer.py):
+// p(d) = guess + (1 - guess - lapse) (1 - exp(-ln 2 (d / threshold)^slope)) of the distance d.
+class Weibull {
+  constructor(threshold, slope, lapse, guess) {
+    Object.assign(this, { threshold, slope, lapse, guess });
+  }
+  p(distance) {
+    const d = Math.max(Number(distance), 0);
+    const f = 1 - Math.exp(-Math.log(2) * (d / this.threshold) ** this.slope);
+    return this.guess + (1 - this.guess - this.lapse) * f;
+  }
+}
+
+// "weibull:threshold=0.35,slope=3,lapse=0.02[,guess=G]" (observer.parse_observer; guess 0.5 in
+// 2ifc, 0 in yesno); an Error naming what was expected otherwise
+function parseObserver(spec, task) {
+  const expected = 'expected "weibull:threshold=T,slope=B,lapse=L" (T > 0, B > 0, 0 <= L < 0.5)';
+  const text = String(spec);
+  const i = text.indexOf(":");
+  const name = i < 0 ? text : text.slice(0, i), rest = i < 0 ? "" : text.slice(i + 1);
+  if (name.trim() !== "weibull" || !rest) throw new Error(`observer ${JSON.stringify(text)}: ${expected}`);
+  const v = { guess: task === "2ifc" ? 0.5 : 0.0, lapse: 0.0 };
+  for (const part of rest.split(",")) {
+    const j = part.indexOf("=");
+    const k = (j < 0 ? part : part.slice(0, j)).trim(), x = j < 0 ? NaN : Number(part.slice(j + 1).trim());
+    if (j < 0 || !["threshold", "slope", "lapse", "guess"].includes(k) || part.slice(j + 1).trim() === "" || Number.isNaN(x)) {
+      throw new Error(`observer ${JSON.stringify(text)}: ${JSON.stringify(part.trim())} is not a setting; ${expected}`);
+    }
+    v[k] = x;
+  }
+  if (!(v.threshold > 0) || !(v.slope > 0) || !(v.lapse >= 0 && v.lapse < 0.5) || !(v.guess >= 0 && v.guess < 1 - v.lapse)) {
+    throw new Error(`observer ${JSON.stringify(text)}: ${expected}`);
+  }
+  return new Weibull(v.threshold, v.slope, v.lapse, v.guess);
 }
 
 // Acts on the page: looks at the screen the app announces (window.VRC_SCREEN) and, when its
@@ -163,6 +215,15 @@ class PageActor {
       acts.push(["key", "Enter", short]);
       return acts;
     }
+    if (kind === "answer" || kind === "confidence") {
+      const a = this.model.taskAnswer(trial.trial, info.task, info.distance, info.test_interval, info.points || 0);
+      const value = kind === "answer" ? a.answer : String(a.confidence);
+      if (a.device === "keys") {
+        const keys = { 1: "1", 2: "2", complete: "c", reduced: "r" };
+        return [["key", kind === "answer" ? keys[value] : String(Number(value) % 10), short]];
+      }
+      return [["click", `#vrc-${kind}-${value}`, short]];
+    }
     if (kind === "debrief_1" || kind === "debrief_2") {
       const answer = this.debrief[kind === "debrief_1" ? 0 : 1];
       const acts = [];
@@ -174,7 +235,7 @@ class PageActor {
   }
 }
 
-const API = { SimulatedModel, PageActor };
+const API = { SimulatedModel, PageActor, Weibull, parseObserver };
 root.VRC_SIM = API;
 if (typeof module !== "undefined" && module.exports) module.exports = API;
 })(typeof window !== "undefined" ? window : globalThis);
