@@ -137,3 +137,54 @@ def test_a_row_the_procedure_would_not_pick_is_refused():
             console.log(JSON.stringify('accepted')); }
       catch (e) { console.log(JSON.stringify(e.message)); }""", {**base, "rows": rows})
     assert out == "main trial 4: not the trial the procedure picks"
+
+
+def test_the_simulated_observer_answers_as_the_labs():
+    """web/simulate.js' observer (?observer=weibull:...) against the lab's
+    SimulatedParticipant.task_answer: answer, device and confidence of every trial."""
+    from types import SimpleNamespace
+
+    from experiment import defaults as lab
+    from experiment.procedures import parse_observer
+    from experiment.responders import SimulatedParticipant
+    spec = "weibull:threshold=0.35,slope=3,lapse=0.02"
+    cases = [(task, n, d, iv, pts) for task in ("2ifc", "yesno") for n in range(1, 41)
+             for d, iv, pts in ((0.0, 1, 4), (0.3, 2, 0), (0.35, 1, 10), (1.0, 2, 4))]
+    got = _node("""
+      const S = require(W + 'simulate.js');
+      const m = {}, out = [];
+      for (const [task, n, d, iv, pts] of input.cases) {
+        const key = task;
+        if (!m[key]) { m[key] = new S.SimulatedModel(input.sim, input.seed, 4, 0, 12); m[key].observe(input.spec, task); }
+        const a = m[key].taskAnswer(n, task, d, task === '2ifc' ? iv : null, pts);
+        out.push([a.answer, a.device, a.confidence]);
+      }
+      console.log(JSON.stringify(out));""", {"cases": cases, "spec": spec, "seed": lab.SIM_SEED,
+                                             "sim": {"mouse_p": lab.SIM_MOUSE_P, "observer_sd": 1.0}})
+    sims = {t: SimulatedParticipant(lab.SIM_SEED, 4, observer=parse_observer(spec, t))
+            for t in ("2ifc", "yesno")}
+    for (task, n, d, iv, pts), js in zip(cases, got):
+        want = sims[task].task_answer(SimpleNamespace(trial=n), task, d,
+                                      iv if task == "2ifc" else None, pts)
+        assert tuple(js) == want, (task, n, d, iv, pts)
+
+
+@pytest.mark.parametrize("spec", ["weibull:threshold=0.35,slope=3,lapse=0.02",
+                                  "weibull:threshold=0.2,slope=1.5,lapse=0,guess=0.1",
+                                  "weibull:threshold=0,slope=3", "weibull:slope=3",
+                                  "logistic:threshold=0.3,slope=3", "weibull:threshold=0.3,slope=3,x=1",
+                                  "weibull:threshold=0.3,slope=3,lapse=0.5", "weibull:"])
+def test_observer_settings_are_read_as_the_lab_reads_them(spec):
+    from experiment.errors import SessionError
+    from experiment.procedures import parse_observer
+    try:
+        want = parse_observer(spec, "yesno")
+        want = [want.threshold, want.slope, want.lapse, want.guess]
+    except SessionError:
+        want = "refused"
+    got = _node("""
+      const S = require(W + 'simulate.js');
+      try { const w = S.parseObserver(input.spec, 'yesno');
+            console.log(JSON.stringify([w.threshold, w.slope, w.lapse, w.guess])); }
+      catch (e) { console.log(JSON.stringify('refused')); }""", {"spec": spec})
+    assert got == want
