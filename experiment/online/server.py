@@ -168,6 +168,37 @@ class _Writers:
         return await anyio.to_thread.run_sync(fn, *args, limiter=self.limiter)
 
 
+async def _json_body(request: Request):
+    """The post's JSON object, or the refusal (a JSONResponse) of a post that is not one: from
+    another origin, without or over the length limit, not JSON, too slow or cut off."""
+    why = _other_origin(request)
+    if why:
+        return _refuse(403, f"{why}; refused", "origin")
+    length = request.headers.get("content-length")
+    if length is None:
+        return _refuse(411, "Content-Length is required")
+    try:
+        n = int(length)
+    except ValueError:
+        n = -1
+    if n < 0 or n > defaults.MAX_POST_BYTES:
+        return _refuse(413 if n > 0 else 400, f"body of {length} bytes; at most "
+                       f"{defaults.MAX_POST_BYTES} bytes are accepted")
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if ctype != "application/json":
+        return _refuse(415, f"Content-Type {ctype or 'missing'}: expected application/json")
+    try:
+        raw = await _read_body(request, n)
+    except (ValueError, ClientDisconnect):
+        return _refuse(400, "the body is longer than its Content-Length or was cut off")
+    if raw is None:
+        return _refuse(408, f"the body did not arrive within {defaults.BODY_TIMEOUT_S:g} s")
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        return _refuse(400, f"not valid JSON ({exc})")
+
+
 def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bool = False,
                sink: DataSink | None = None) -> Starlette:
     """The ASGI app: the site's files and the data endpoint into ``data_dir``."""
@@ -184,32 +215,9 @@ def create_app(site: Path | str, data_dir: Path | str, *, log=print, verbose: bo
 
     async def _post(request: Request):
         kind = request.path_params["kind"]
-        why = _other_origin(request)
-        if why:
-            return _refuse(403, f"{why}; refused", "origin")
-        length = request.headers.get("content-length")
-        if length is None:
-            return _refuse(411, "Content-Length is required")
-        try:
-            n = int(length)
-        except ValueError:
-            n = -1
-        if n < 0 or n > defaults.MAX_POST_BYTES:
-            return _refuse(413 if n > 0 else 400, f"body of {length} bytes; at most "
-                           f"{defaults.MAX_POST_BYTES} bytes are accepted")
-        ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
-        if ctype != "application/json":
-            return _refuse(415, f"Content-Type {ctype or 'missing'}: expected application/json")
-        try:
-            raw = await _read_body(request, n)
-        except (ValueError, ClientDisconnect):
-            return _refuse(400, "the body is longer than its Content-Length or was cut off")
-        if raw is None:
-            return _refuse(408, f"the body did not arrive within {defaults.BODY_TIMEOUT_S:g} s")
-        try:
-            body = orjson.loads(raw)
-        except orjson.JSONDecodeError as exc:
-            return _refuse(400, f"not valid JSON ({exc})")
+        body = await _json_body(request)
+        if isinstance(body, JSONResponse):
+            return body
         secret = request.headers.get(defaults.SECRET_HEADER)
         try:
             return JSONResponse(await writes.run(sink.handle, kind, body, secret))

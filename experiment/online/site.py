@@ -207,6 +207,34 @@ def _check_out(out: Path) -> None:
                            f"new folder (nothing was changed)")
 
 
+def _copy_files(out: Path, sset: StimulusSet, libs: dict, nm: Path) -> None:
+    """lib/ (jsPsych, without the source-map lines that point at a CDN), app/ and the set's
+    files, byte for byte (every clip checked against the manifest's sha256 again)."""
+    for sub in ("lib", "app", "stimuli/videos"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    for pkg, (bundle, _v) in libs.items():
+        files[f"lib/{defaults.JSPSYCH_PACKAGES[pkg]}"] = bundle
+    files["lib/jspsych.css"] = nm / "jspsych" / "css" / "jspsych.css"
+    for name in WEB_FILES:
+        files[f"app/{name}"] = defaults.WEB_DIR / name
+    files["stimuli/manifest.json"] = sset.folder / "manifest.json"
+    for c in sset.clips:
+        files[f"stimuli/{c.file}"] = c.path
+    for rel, src in files.items():
+        dst = out / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if rel.startswith("lib/") and rel.endswith(".js"):
+            # the bundles point their source maps at a CDN: drop that line (nothing remote)
+            text = src.read_text(encoding="utf-8")
+            dst.write_text(re.sub(r"(?m)^//# sourceMappingURL=.*$", "", text), encoding="utf-8")
+        else:
+            shutil.copyfile(src, dst)
+    for c in sset.clips:                       # what is served is what was verified
+        if sha256_file(out / "stimuli" / c.file) != c.sha256:
+            raise SessionError(f"{out / 'stimuli' / c.file}: copy differs from the manifest's sha256")
+
+
 def build_site(stimuli: Path | str, out: Path | str, *, study: Path | str | None = None,
                lang: str = lab.LANG, jatos: bool = False, seed: int = lab.EXPERIMENT_SEED,
                practice: int | None = None, break_every: int | None = None,
@@ -232,30 +260,7 @@ def build_site(stimuli: Path | str, out: Path | str, *, study: Path | str | None
     cfg = site_config(sset, lang=lang, study=st, seed=seed, practice=practice,
                       break_every=break_every, mode="server", completion_url=completion_url)
 
-    for sub in ("lib", "app", "stimuli/videos"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    files: dict[str, Path] = {}
-    for pkg, (bundle, _v) in libs.items():
-        files[f"lib/{defaults.JSPSYCH_PACKAGES[pkg]}"] = bundle
-    nm = Path(node_modules or defaults.NODE_MODULES)
-    files["lib/jspsych.css"] = nm / "jspsych" / "css" / "jspsych.css"
-    for name in WEB_FILES:
-        files[f"app/{name}"] = defaults.WEB_DIR / name
-    files["stimuli/manifest.json"] = sset.folder / "manifest.json"
-    for c in sset.clips:
-        files[f"stimuli/{c.file}"] = c.path
-    for rel, src in files.items():
-        dst = out / rel
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if rel.startswith("lib/") and rel.endswith(".js"):
-            # the bundles point their source maps at a CDN: drop that line (nothing remote)
-            text = src.read_text(encoding="utf-8")
-            dst.write_text(re.sub(r"(?m)^//# sourceMappingURL=.*$", "", text), encoding="utf-8")
-        else:
-            shutil.copyfile(src, dst)
-    for c in sset.clips:                       # what is served is what was verified
-        if sha256_file(out / "stimuli" / c.file) != c.sha256:
-            raise SessionError(f"{out / 'stimuli' / c.file}: copy differs from the manifest's sha256")
+    _copy_files(out, sset, libs, Path(node_modules or defaults.NODE_MODULES))
     title = (st or {}).get("name") or "Virtual RoboCup"
     (out / "index.html").write_text(_index_html(str(title), lang, False), encoding="utf-8")
     (out / "config.js").write_text(_config_js(cfg), encoding="utf-8")
