@@ -119,11 +119,34 @@ function taskBlock(app, get, nPhase, after) {
       answer: a.value, rt_answer_s: app.secs(a.rt), device_answer: a.device,
       confidence: c ? Number(c.value) : null, rt_confidence_s: c ? app.secs(c.rt) : null, response,
     };
+    after(body);                     // kept with the answers, then stored (one saveState)
     app.store(body);
     for (const f of t.shown) app.freeClip(f);
-    after(body);
   };
   return { timeline: [...screens, ...answers], reset, current: () => cur.trial };
+}
+
+// The participant's procedure after the answers stored: the server's rows (api/state) and this
+// browser's own (kept with every answer, also on JATOS), replayed in trial order; ``keep``
+// adds an answer.
+function restore(app, srv) {
+  const { CFG } = app;
+  const task = CFG.task, P = root.VRC_PROCEDURES;
+  const st = app.state;
+  st.task_rows = st.task_rows || {};            // every answered trial, kept for a reload
+  const keep = (body) => {
+    st.task_rows[body.trial] = { trial: body.trial, phase: body.phase, sequence_id: body.sequence_id,
+                                 condition: body.condition, level: body.intensity,
+                                 test_interval: body.test_interval, response: body.response };
+  };
+  for (const r of (srv && srv.rows) || []) st.task_rows[r.trial] = r;
+  for (const b of Object.values(st.pending)) {     // answered, not yet confirmed
+    if (!st.task_rows[b.trial] && b.intensity !== undefined) keep(b);
+  }
+  const proc = P.rebuild(task.study, task.sequences, CFG.experiment_seed, app.participant,
+                         Object.values(st.task_rows).filter((r) => r.phase === "main")
+                           .sort((a, b) => a.trial - b.trial));
+  return { proc, keep };
 }
 
 // The design of this participant: its practice and procedure, their screens, the order the
@@ -135,17 +158,7 @@ function design(app, done, srv) {
   const picks = P.practicePicks(task.study, task.groups, task.sequences, seed, CFG.practice);
   const practice = picks.map((p, i) => trialOf(app, i + 1, "practice", i + 1, p));
   const nP = practice.length, nMain = task.n_main;
-  const st = app.state;
-  st.task_rows = st.task_rows || {};            // every answered trial, kept for a reload
-  for (const r of (srv && srv.rows) || []) st.task_rows[r.trial] = r;
-  const proc = P.rebuild(task.study, task.sequences, CFG.experiment_seed, app.participant,
-                         Object.values(st.task_rows).filter((r) => r.phase === "main")
-                           .sort((a, b) => a.trial - b.trial));
-  const keep = (body) => {
-    st.task_rows[body.trial] = { trial: body.trial, phase: body.phase, sequence_id: body.sequence_id,
-                                 condition: body.condition, level: body.intensity,
-                                 test_interval: body.test_interval, response: body.response };
-  };
+  const { proc, keep } = restore(app, srv);
   let ran = 0;                                  // trials shown in this page load
   const left = practice.filter((t) => !done.has(t.trial));
   const next = proc.nextTrial();
