@@ -164,3 +164,21 @@ def test_yesno_constant_online_gives_signal_detection(built, tmp_path):
     res = _analyze(tmp_path / "data", built / "set", tmp_path / "report")
     sdt = res["sdt"]["SIMY"]["d0"]
     assert {"hits", "false_alarms", "d_prime", "c"} <= set(sdt)
+
+
+def test_2ifc_quest_plus_online_with_a_reload(built, tmp_path):
+    task = ('[task]\nkind = "2ifc"\nreference = 1.0\nblank_ms = 0\n[procedure]\n'
+            'kind = "quest_plus"\naxis = "detail"\nlevels = [0.0, 0.5]\ntrials = 10\n')
+    site = build_site(built / "set", tmp_path / "site", study=_study(tmp_path / "qp.toml", task),
+                      log=lambda m: None)
+    srv = Server(site, tmp_path / "data", _free_port()).start()
+    try:
+        _run_page(srv, "SIMQ", reload_after=4)
+    finally:
+        srv.stop()
+    cfg = json.loads((site / "site.json").read_text())
+    rows = _rows(tmp_path / "data" / "SIMQ" / "trials.csv")
+    want = _lab_rows(load_stimulus_set(built / "set"), cfg["study"], "SIMQ")
+    assert len(want) == 11 and {w["intensity"] for w in want[1:]} == {"0.0", "0.5"}
+    _check_rows(rows, want)
+    assert all(r["estimate"] for r in rows[1:])        # QUEST+'s running estimate, Python's
