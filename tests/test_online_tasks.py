@@ -182,3 +182,20 @@ def test_2ifc_quest_plus_online_with_a_reload(built, tmp_path):
     assert len(want) == 11 and {w["intensity"] for w in want[1:]} == {"0.0", "0.5"}
     _check_rows(rows, want)
     assert all(r["estimate"] for r in rows[1:])        # QUEST+'s running estimate, Python's
+
+
+def test_practice_and_default_observer_are_the_lab_sessions(built):
+    """The server's practice (experiment.procedures.practice_picks) and default observer are
+    what the lab's session (experiment/session.py) draws and uses."""
+    from experiment import session as lab_session
+    sset = load_stimulus_set(built / "set")
+    cfg = lab_session.SessionConfig(stimuli=built / "set", participant="x", simulate=True)
+    plan = lab_session._task_plan(sset, sset.study, cfg)
+    d = TaskDesign(sset, sset.study, lab.EXPERIMENT_SEED, 7)
+    for pid in ("P01", "x", "SIMT", "Z" * 64):
+        lab_trials = lab_session._task_practice(plan, sset, participant_seed(lab.EXPERIMENT_SEED,
+                                                                             pid), 7)
+        assert d.practice_trials(pid) == lab_trials
+    from experiment.online.tasks import default_observer
+    assert default_observer(plan.task, plan.proc) == lab_session._default_observer(plan.task,
+                                                                                    plan.proc)
