@@ -322,14 +322,11 @@ function clipScreen(cur, file) {
   };
 }
 
-function trialBlock(trial, nPhase, nextFile) {
-  const cur = { trial, reviews: 0, viewings: [], start_utc: null, start: 0 };
-  let off = null;                  // the key handler of the screen on show
-  const progress = fmt(T[`progress_${trial.phase}`], { n: trial.phase_trial, total: nPhase });
-  const readyHtml = `<div class="vrc-text">${html(T.ready)}</div><div class="vrc-progress">${html(progress)}</div>`;
-  const ready = readyScreen(cur, readyHtml, () => [trial.file], () => nextFile);
-  const clip = clipScreen(cur, () => trial.file);
-  const review = {
+// "Watch the clip again?" (R / Space or the buttons), up to max_reviews times.
+function reviewScreen(cur) {
+  const trial = cur.trial;
+  let off = null;
+  return {
     type: jsPsychHtmlButtonResponse,
     stimulus: () => `<div class="vrc-text">${html(T.review)}</div>`,
     choices: () => (CFG.max_reviews === null || cur.reviews < CFG.max_reviews
@@ -354,18 +351,17 @@ function trialBlock(trial, nPhase, nextFile) {
       if (again) cur.reviews += 1;
     },
   };
-  const viewingLoop = {
-    timeline: [clip, review],
-    loop_function: (data) => {
-      const last = data.values().filter((d) => d.vrc === "review").pop();
-      return !!(last && last.again);
-    },
-  };
+}
+
+// The forced choice A / B (the keys or a click on the team).
+function teamChoice(cur) {
+  const trial = cur.trial;
+  let off = null;
   const teamButton = (t) => {
     const label = `${T[`team_${t.toLowerCase()}`]}<br><span class="vrc-role">${esc(CFG[`role_${t.toLowerCase()}`])}</span>`;
     return `<button class="jspsych-btn vrc-team" id="vrc-team-${t}" style="background:${CFG.colours[t]}">${label}</button>`;
   };
-  const choice = {
+  return {
     type: jsPsychHtmlButtonResponse,
     stimulus: `<div class="vrc-text">${html(T.choice)}</div>`,
     choices: ["A", "B"],
@@ -389,9 +385,16 @@ function trialBlock(trial, nPhase, nextFile) {
       cur.rtChoice = data.rt;
     },
   };
+}
+
+// A team's grade on the slider (the mouse, or the arrows: the first press puts the marker
+// mid-scale; Return or OK confirms, once a grade is set).
+function gradeScreen(cur, team) {
+  const trial = cur.trial;
+  let off = null;
   const labels = [];
   for (let g = CFG.grade_min; g <= CFG.grade_max; g++) labels.push(String(g));
-  const grade = (team) => ({
+  return {
     type: jsPsychHtmlSliderResponse,
     stimulus: `<div class="vrc-swatch" style="background:${CFG.colours[team]}"></div>` +
               `<div class="vrc-text">${html(CFG[`grade_text_${team.toLowerCase()}`])}</div>`,
@@ -442,9 +445,26 @@ function trialBlock(trial, nPhase, nextFile) {
       g.rt = data.rt;
       g.value = data.response;
     },
-  });
-  const gradeA = grade("A");
-  const gradeB = grade("B");
+  };
+}
+
+function trialBlock(trial, nPhase, nextFile) {
+  const cur = { trial, reviews: 0, viewings: [], start_utc: null, start: 0 };
+  const progress = fmt(T[`progress_${trial.phase}`], { n: trial.phase_trial, total: nPhase });
+  const readyHtml = `<div class="vrc-text">${html(T.ready)}</div><div class="vrc-progress">${html(progress)}</div>`;
+  const ready = readyScreen(cur, readyHtml, () => [trial.file], () => nextFile);
+  const clip = clipScreen(cur, () => trial.file);
+  const review = reviewScreen(cur);
+  const viewingLoop = {
+    timeline: [clip, review],
+    loop_function: (data) => {
+      const last = data.values().filter((d) => d.vrc === "review").pop();
+      return !!(last && last.again);
+    },
+  };
+  const choice = teamChoice(cur);
+  const gradeA = gradeScreen(cur, "A");
+  const gradeB = gradeScreen(cur, "B");
   const oldFinish = gradeB.on_finish;
   gradeB.on_finish = function (data) {
     oldFinish.call(this, data);
