@@ -199,3 +199,67 @@ def test_practice_and_default_observer_are_the_lab_sessions(built):
     from experiment.online.tasks import default_observer
     assert default_observer(plan.task, plan.proc) == lab_session._default_observer(plan.task,
                                                                                     plan.proc)
+
+
+def _post(sink, kind, body, secret=None):
+    from experiment.online.records import PostError
+    try:
+        return sink.handle(kind, body, secret)
+    except PostError as exc:
+        return {"status": exc.status, "error": exc.message}
+
+
+def test_the_server_refuses_a_trial_the_procedure_would_not_pick(built, tmp_path):
+    """DataSink (the server's data layer) on a task study: the page's practice order, the
+    procedure's trial, a post again (same answers: confirmed; others: refused) and a restarted
+    server that goes on with the procedure rebuilt from the rows."""
+    from experiment.online.records import DataSink
+    site = build_site(built / "set", tmp_path / "site", log=lambda m: None)
+    sink = DataSink(site, tmp_path / "data", log=lambda m: None)
+    pid, d = "P7", sink.design
+    base = {"participant": pid, "run": 1, "speed": 1, "start_utc": "", "lang": "en",
+            "participant_seed": str(participant_seed(lab.EXPERIMENT_SEED, pid)),
+            "manifest_sha256": sink.sset.manifest_sha256, "user_agent": "", "screen": "",
+            "window": "", "refresh_estimate_hz": 60, "participant_source": "participant"}
+    bad = _post(sink, "session", {**base, "trial_order": sink.page_order(pid)[::-1] + [[9]]})
+    assert bad["status"] == 409 and "trial order" in bad["error"]
+    secret = _post(sink, "session", {**base, "trial_order": sink.page_order(pid)})["secret"]
+    proc = make_procedure(d.study, d.sequences, lab.EXPERIMENT_SEED, pid)
+
+    def trial(n, phase, k, seq, cond, level, interval, answer):
+        return {**base, "trial": n, "phase": phase, "phase_trial": k, "sequence_id": seq,
+                "condition": cond, "intensity": level, "test_interval": interval,
+                "answer": answer, "rt_answer_s": 0.5, "device_answer": "keys", "confidence": 2,
+                "rt_confidence_s": 0.4, "frames_shown": 40, "flips": 120, "presented_frames": 40,
+                "clip_onset_s": 1, "clip_onset_utc": "", "clip_duration_s": 2, "simulated": 0,
+                "clip_start_latency_ms": 20, "longest_gap_ms": 50, "max_flip_interval_ms": 17,
+                "trial_start_utc": "", "trial_end_utc": "", "interruptions": 0,
+                "video_error": "", "frames": []}
+    p0 = d.practice_trials(pid)[0]
+    body = trial(1, "practice", 1, p0["sequence_id"], p0["condition"], p0["intensity"],
+                 p0["test_interval"], "1")
+    assert _post(sink, "trial", body, secret) == {"ok": True, "trial": 1}
+    assert _post(sink, "trial", body, secret)["duplicate"]
+    assert _post(sink, "trial", {**body, "answer": "2"}, secret)["status"] == 409
+    want = [str(response_of("2ifc", "1", p0["test_interval"]))]
+    estimates = []
+    for k in range(1, 4):
+        if k == 3:              # the server restarts: the procedure is rebuilt from the rows
+            sink = DataSink(site, tmp_path / "data", log=lambda m: None)
+        p = proc.next_trial()
+        body = trial(1 + k, "main", k, p.sequence_id, p.condition, p.level, p.test_interval,
+                     str(3 - p.test_interval) if k != 2 else str(p.test_interval))
+        other = 0.5 if p.level == 0.0 else 0.0
+        wrong = _post(sink, "trial", {**body, "intensity": other}, secret)
+        assert wrong["status"] == 409 and "'intensity'" in wrong["error"]
+        assert _post(sink, "trial", {**body, "confidence": None}, secret)["status"] == 400
+        assert _post(sink, "trial", body, secret) == {"ok": True, "trial": 1 + k}
+        proc.add_response(int(k != 2))
+        want.append(str(int(k != 2)))
+        estimates.append(proc.row_fields(p, int(k != 2))["estimate"])
+    rows = _rows(tmp_path / "data" / pid / "trials.csv")
+    assert [r["response"] for r in rows] == want
+    assert [r["estimate"] for r in rows[1:]] == estimates
+    assert [r["stair_id"] for r in rows] == ["", "d0", "d0", "d0"]
+    state = sink.state(pid, secret)
+    assert [str(r["response"]) for r in state["rows"]] == want

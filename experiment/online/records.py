@@ -610,9 +610,7 @@ class DataSink:
             t = self._lab_trial(n, trials, body)
             answers = self._rating_answers(body)
         else:
-            answers = ("", "", "", "0", _str(body, "answer", ANSWERS[self.design.kind]),
-                       "" if body.get("confidence") is None else str(_int(
-                           body, "confidence", 1, int(self.design.task["confidence_points"]))))
+            answers = self._task_answers(body)
         stored = self._stored_trials(pid)
         if n in stored:
             if stored[n] == answers:
@@ -765,6 +763,18 @@ class DataSink:
                 str(_int(body, "grade_a", self.grade_min, self.grade_max)),
                 str(_int(body, "grade_b", self.grade_min, self.grade_max)),
                 str(_int(body, "reviews", 0, 10000)), "", "")
+
+    def _task_answers(self, body: dict) -> tuple:
+        task = self.design.task
+        if body.get("confidence") is not None and not task.get("confidence"):
+            raise PostError(400, f"'confidence' is {body['confidence']!r}, expected none (the "
+                                 f"study asks no confidence rating)")
+        conf = "" if body.get("confidence") is None else str(
+            _int(body, "confidence", 1, int(task["confidence_points"])))
+        if task.get("confidence") and not conf:
+            raise PostError(400, "'confidence' is missing, expected a whole number from 1 to "
+                                 f"{task['confidence_points']}")
+        return ("", "", "", "0", _str(body, "answer", ANSWERS[self.design.kind]), conf)
 
     @staticmethod
     def _rating_times(body: dict) -> dict:
