@@ -26,8 +26,8 @@ GROUP_HELP = {
 def _user_error_types() -> tuple[type[BaseException], ...]:
     """Exception classes that mean 'bad input', collected from the packages that exist."""
     types: list[type[BaseException]] = [FileNotFoundError, PermissionError, IsADirectoryError]
-    for mod, name in (("stimuli.errors", "StimuliError"), ("experiment.errors", "SessionError"),
-                      ("analysis.errors", "AnalysisError")):
+    for mod, name in (("formats.errors", "FormatError"), ("stimuli.errors", "StimuliError"),
+                      ("experiment.errors", "SessionError"), ("analysis.errors", "AnalysisError")):
         try:
             types.append(getattr(importlib.import_module(mod), name))
         except (ImportError, AttributeError):
