@@ -17,6 +17,8 @@ import pandas as pd
 from analysis import defaults, sets
 from analysis.errors import AnalysisError
 from analysis.study import condition_names, grade_range, procedure_of, study_for_file, task_of
+from formats.cells import FORMULA_START, unescape_cell
+from formats.files import sha256_file
 
 
 @dataclass
@@ -106,11 +108,6 @@ class TrialData:
     procedure: dict | None = None
 
 
-def _sha256(path: Path) -> str:
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
-
-
 def _read_csv(path: Path) -> pd.DataFrame:
     """Read a CSV as strings (we validate types ourselves, to name the bad line)."""
     try:
@@ -145,16 +142,11 @@ def _read_csv(path: Path) -> pd.DataFrame:
     return df
 
 
-#: A cell that begins with one of these after a ``'`` was escaped (OWASP's CSV injection rule,
-#: as ``experiment.store.escape_cell`` writes it).
-_ESCAPED = ("=", "+", "-", "@", "\t", "\r", "'")
-
-
 def escape_text(df: pd.DataFrame) -> pd.DataFrame:
     """``df`` for a CSV file a spreadsheet may open: text cells that begin with ``= + - @``,
     a tab, CR or ``'`` get a leading ``'`` (OWASP); numbers, also ``-0.5`` as text, stay."""
     def esc(v):
-        if not isinstance(v, str) or not v.startswith(_ESCAPED):
+        if not isinstance(v, str) or not v.startswith(FORMULA_START):
             return v
         try:
             float(v)
@@ -166,11 +158,6 @@ def escape_text(df: pd.DataFrame) -> pd.DataFrame:
         if out[col].dtype == object or pd.api.types.is_string_dtype(out[col]):
             out[col] = out[col].map(esc)
     return out
-
-
-def unescape_cell(value: str) -> str:
-    """The text a lab or online session wrote before escaping it (``'=x`` -> ``=x``)."""
-    return value[1:] if value[:1] == "'" and value[1:2] and value[1:2] in _ESCAPED else value
 
 
 # --- ranks --------------------------------------------------------------------------------------
@@ -515,7 +502,7 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
         if checks.get(path) is not None and checks[path].verdict == sets.UNKNOWN \
                 and ranks.manifest is not None:
             checks[path] = sets.compare_clips(df, ranks.manifest)
-        files.append({"participant": pid, "path": str(path), "sha256": _sha256(path), "rows": len(df)})
+        files.append({"participant": pid, "path": str(path), "sha256": sha256_file(path), "rows": len(df)})
         frames.append(df)
     unknown = [e for e in exclude if e not in seen and e not in folders]
     if unknown:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import json
 import math
 import os
 import platform
@@ -31,6 +30,7 @@ from analysis.presentation import presentation_blocks, presentation_quality
 from analysis.skill import correlation, grades_long, rank_agreement, rm_correlation, team_condition_means
 from analysis.stats import (FactorialDesign, condition_features, condition_summary, conditions_of,
                             detect_crossing, factorial_anova, participant_means, posthoc, rm_anova)
+from formats.files import to_json_types, write_json
 
 RESULTS_FORMAT = "vrc-analysis-results"
 RESULTS_VERSION = 1
@@ -82,24 +82,6 @@ def apa_anova(a: dict) -> str:
             f"Greenhouse-Geisser ε = {fmt_unit(a['eps_gg'], 3)}, F({fmt_df(a['ddof1_gg'])}, "
             f"{fmt_df(a['ddof2_gg'])}), {fmt_p(a['p_gg'])}; ηG² = {fmt_unit(a['ges'], 3)}, "
             f"ηp² = {fmt_unit(a['pes'], 3)}")
-
-
-# --- JSON ----------------------------------------------------------------------------------
-
-def _clean(obj):
-    """JSON-safe: numpy scalars to Python, NaN/inf to None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
 
 
 def _versions(psignifit: bool = False) -> dict[str, str]:
@@ -239,7 +221,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
         "ties": agree["ties"],
         "choice_agrees_with_rank": agree["choice_agrees_with_rank"],
         "rank_agreement": agree,
-        "teams": _clean(ranks.table.to_dict(orient="records")),
+        "teams": to_json_types(ranks.table.to_dict(orient="records")),
         "paper": defaults.PAPER,
         "power_paper_effect": _power_note(),
         "presentation": presentation,
@@ -248,7 +230,7 @@ def compute(data_dir: str | Path, ranks: Ranks, exclude=(),
     }
     tables = {"trials": data.trials, "means": all_means, "anova_means": means,
               "team_condition": tc, "long": long, "completeness": comp.table, "ranks": ranks.table}
-    return _clean(results), tables
+    return to_json_types(results), tables
 
 
 def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict, dict]:
@@ -286,7 +268,7 @@ def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict
         "notes": notes,
     }
     tables.update({"trials": data.trials, "ranks": ranks.table})
-    return _clean(results), tables
+    return to_json_types(results), tables
 
 
 def reviewer_analyses(means: pd.DataFrame, design: FactorialDesign | None, trials: pd.DataFrame,
@@ -410,8 +392,7 @@ def write_report(results: dict, tables: dict, out: Path) -> None:
     escape_text(tables["team_condition"]).to_csv(out / "team_condition_means.csv", index=False)
     results["tables"] = ["condition_means.csv", "trials_clean.csv", "posthoc.csv",
                          "team_condition_means.csv"]
-    (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n",
-                                      encoding="utf-8")
+    write_json(out / "results.json", results)
     blocks = build_blocks(results, tables)
     (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
     (out / "report.html").write_text(render_html(blocks, out), encoding="utf-8")
@@ -849,8 +830,7 @@ def write_task_report(results: dict, tables: dict, out: Path) -> None:
                 for p, cells in results["psychometric"].items() for c, f in cells.items()]
         escape_text(pd.DataFrame(rows)).to_csv(out / "psychometric.csv", index=False)
         results["tables"].append("psychometric.csv")
-    (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n",
-                                      encoding="utf-8")
+    write_json(out / "results.json", results)
     blocks = task_blocks(results)
     (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
     (out / "report.html").write_text(render_html(blocks, out), encoding="utf-8")

@@ -28,8 +28,9 @@ from experiment.errors import SessionError
 from experiment.stimset import (ClipChanged, StimulusSet, load_stimulus_set,
                                  manifest_content_sha256, read_clip)
 from experiment.store import (RESERVE_BYTES, TEXT_COLUMNS, TRIAL_COLUMNS, SessionStore,
-                              check_free_space, escape_cell, is_disk_full,
-                              participant_id_problem, session_bytes)
+                              check_free_space, is_disk_full, session_bytes)
+from formats.cells import escape_cell
+from formats.ids import participant_id_problem
 
 
 def _utc(ts: float | None = None) -> str:

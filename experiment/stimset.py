@@ -14,17 +14,12 @@ from pathlib import Path
 from experiment import defaults
 from experiment.errors import SessionError
 from experiment.study import condition_names, study_of
+from formats.files import sha256_file
 
 FORMAT = "vrc-stimulus-set"
 FORMAT_VERSION = 1
 _CLIP_KEYS = ("file", "sequence_id", "condition", "frames", "fps", "width", "height", "sha256")
 _SEQ_KEYS = ("sequence_id", "attacker", "defender", "attacker_rank", "defender_rank")
-
-
-def sha256_file(path: Path) -> str:
-    """Hex sha256 of a file, read in 1 MiB chunks."""
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 @dataclass(frozen=True)

@@ -19,17 +19,17 @@ from __future__ import annotations
 
 import csv
 import errno
-import fcntl
 import io
 import json
 import os
-import socket
-import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 from experiment import defaults
 from experiment.errors import SessionError
+from formats.cells import csv_line, unescape_cell
+from formats.cells import escape_row as _escape_row
+from formats.files import append_synced, fsync_dir, write_atomic, write_json
+from formats.locks import FolderLock
 
 #: Columns of trials.csv, in order (docs/trials.md explains each).
 TRIAL_COLUMNS: tuple[str, ...] = (
@@ -64,90 +64,10 @@ TEXT_COLUMNS: frozenset[str] = frozenset({
 #: Columns read as they are (statistics, numbers): never unescaped.
 _STAT_COLUMNS: frozenset[str] = frozenset(TRIAL_COLUMNS) - TEXT_COLUMNS
 
-#: A text cell that begins with one of these is a formula in a spreadsheet (OWASP, "CSV
-#: Injection"); the quote is here so that an escaped cell reads back unambiguously.
-FORMULA_START: tuple[str, ...] = ("=", "+", "-", "@", "\t", "\r", "'")
-
-
-def escape_cell(value) -> str:
-    """A text cell as OWASP recommends: one ``'`` before a leading ``= + - @``, tab or CR.
-
-    A cell that already begins with ``'`` gets one more, so :func:`unescape_cell` gives back
-    exactly the value. Use it only on text columns: a statistic (``-0.5``) stays a number.
-    """
-    s = "" if value is None else str(value)
-    return "'" + s if s.startswith(FORMULA_START) else s
-
-
-def unescape_cell(value: str) -> str:
-    """The value :func:`escape_cell` escaped; an older, unescaped cell is returned as it is."""
-    return value[1:] if value[:1] == "'" and value[1:2] and value[1:2] in FORMULA_START else value
-
 
 def escape_row(row: dict, text_columns=TEXT_COLUMNS) -> dict:
-    """``row`` with its text cells escaped (:func:`escape_cell`); other cells untouched."""
-    return {k: escape_cell(v) if k in text_columns else v for k, v in row.items()}
-
-
-#: Names Windows reserves for devices, in any case and also with an extension (``nul.txt``):
-#: a folder of that name cannot be made there (Microsoft, "Naming Files, Paths, and Namespaces").
-RESERVED_NAMES: frozenset[str] = frozenset(
-    {"CON", "PRN", "AUX", "NUL"} | {f"{d}{i}" for d in ("COM", "LPT") for i in range(10)})
-
-
-def reserved_name_problem(participant: str) -> str | None:
-    """Why ``participant`` is a name Windows reserves for a device (``CON``, ``nul.txt``,
-    ``COM1``, ...), in one line; None if it is not."""
-    if participant.split(".", 1)[0].rstrip(" ").upper() not in RESERVED_NAMES:
-        return None
-    return (f"participant {participant!r}: a name Windows reserves for a device (CON, PRN, "
-            f"AUX, NUL, COM0-COM9, LPT0-LPT9, in any case); its data folder could not be "
-            f"copied to a Windows computer. Choose another participant ID")
-
-
-def case_twin(data_dir: Path | str, participant: str) -> str | None:
-    """The name of another folder in ``data_dir`` that differs from ``participant`` only in
-    case (``con`` beside ``CON``: one folder on the case-insensitive file systems of macOS and
-    Windows), or None."""
-    folder = Path(data_dir)
-    try:
-        names = [e.name for e in os.scandir(folder)] if folder.is_dir() else []
-    except OSError:
-        names = []
-    key = participant.casefold()
-    return next((n for n in sorted(names) if n != participant and n.casefold() == key), None)
-
-
-def participant_id_problem(data_dir: Path | str, participant: str) -> str | None:
-    """Why ``participant`` cannot name a new folder in ``data_dir``, in one line; None if it can.
-
-    Checks what the ID's syntax (lab or online) does not: a Windows reserved name
-    (:func:`reserved_name_problem`), and another folder in ``data_dir`` whose name differs only
-    in case (:func:`case_twin`). The lab session calls it; the online server calls both parts.
-    """
-    problem = reserved_name_problem(participant)
-    if problem:
-        return problem
-    name = case_twin(data_dir, participant)
-    if name is not None:
-        return (f"participant {participant!r}: {Path(data_dir) / name} already exists; IDs that "
-                f"differ only in case are one folder on macOS and Windows. Use "
-                f"--participant {name} for that participant, or choose another ID")
-    return None
-
-
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _csv_line(values) -> bytes:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(values)
-    return buf.getvalue().encode("utf-8")
+    """``row`` with its text cells escaped (:func:`formats.cells.escape_cell`)."""
+    return _escape_row(row, text_columns)
 
 
 #: errno values that mean "no space left" (a full disk or an exhausted quota).
@@ -162,57 +82,10 @@ def is_disk_full(exc: BaseException) -> bool:
     return isinstance(exc, OSError) and exc.errno in DISK_FULL
 
 
-def append_durable(path: Path, data: bytes) -> None:
-    """Append bytes with one write, then fsync: on disk before this returns.
-
-    If the write fails (a full disk), the file is cut back to its old length, so it never ends
-    in half a row.
-    """
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        size = os.fstat(fd).st_size
-        try:
-            view = memoryview(data)
-            while view:
-                n = os.write(fd, view)
-                view = view[n:]
-            os.fsync(fd)
-        except OSError:
-            try:
-                os.ftruncate(fd, size)
-                os.fsync(fd)
-            except OSError:
-                pass
-            raise
-    finally:
-        os.close(fd)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file, fsync, rename over ``path``, fsync the folder.
-
-    On failure (e.g. a full disk) the temporary file is removed and ``path`` is unchanged.
-    """
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-        raise
-    _fsync_dir(path.parent)
-
-
 def write_json_atomic(path: Path, obj) -> None:
-    """JSON (indented, UTF-8) written with :func:`write_text_atomic`."""
-    write_text_atomic(path, json.dumps(obj, indent=2, ensure_ascii=False, default=str) + "\n")
+    """session.json, debrief.json, the BIDS sidecar: indented UTF-8 JSON (anything else as
+    ``str``), written with :func:`formats.files.write_atomic`."""
+    write_json(path, obj, default=str)
 
 
 def cut_partial_row(path: Path) -> int:
@@ -228,7 +101,7 @@ def cut_partial_row(path: Path) -> int:
     if not data or data.endswith(b"\n"):
         return 0
     cut = data.rfind(b"\n") + 1
-    append_durable(path.with_name(path.name + ".partial"), data[cut:] + b"\n")
+    append_synced(path.with_name(path.name + ".partial"), data[cut:] + b"\n")
     with open(path, "r+b") as fh:
         fh.truncate(cut)
         fh.flush()
@@ -267,58 +140,6 @@ def check_free_space(folder: Path | str, need: int, what: str) -> None:
                            f"with margin); free some space or choose another --data folder")
 
 
-class FolderLock:
-    """An exclusive advisory lock (``flock``) on ``FOLDER/session.lock``, held by this process.
-
-    The kernel releases it when the process ends in any way, so a crash or SIGKILL never leaves
-    a stale lock. The holder writes its host, PID and start time into the file, which a refused
-    run quotes.
-    """
-
-    def __init__(self, folder: Path | str):
-        self.path = Path(folder) / LOCK_FILE
-        self.fd: int | None = None
-
-    def acquire(self, wait_s: float = 0.0) -> None:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)    # not inherited by children
-        deadline = time.monotonic() + wait_s
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    holder = self._holder(fd)
-                    os.close(fd)
-                    raise SessionError(
-                        f"{self.path.parent}: in use by another run of `vrc session run` "
-                        f"({holder}); nothing was changed. Wait until it ends (or end it), "
-                        f"then --resume") from None
-                time.sleep(0.05)
-        owner = {"host": socket.gethostname(), "pid": os.getpid(),
-                 "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-        try:
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
-            os.fsync(fd)
-        except OSError:            # a full disk: the lock holds all the same
-            pass
-        self.fd = fd
-
-    @staticmethod
-    def _holder(fd: int) -> str:
-        try:
-            info = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
-            return f"host {info['host']}, PID {info['pid']}, started {info['start_utc']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            return "host, PID and start time not recorded yet"
-
-    def release(self) -> None:
-        if self.fd is not None:
-            os.close(self.fd)      # closing the only descriptor drops the flock
-            self.fd = None
-
-
 class SessionStore:
     """The files of one participant folder ``DATA_DIR/<participant>/``."""
 
@@ -329,8 +150,12 @@ class SessionStore:
         self.session_path = self.folder / defaults.SESSION_FILE
         self.debrief_path = self.folder / defaults.DEBRIEF_FILE
         self.reserve_path = self.folder / RESERVE_FILE
-        self._lock = FolderLock(self.folder)
+        self._lock = FolderLock(self.folder / LOCK_FILE, self._refusal, error=SessionError)
         self._columns: dict[Path, tuple[str, ...]] = {}   # each file's header, read once
+
+    def _refusal(self, holder: str) -> str:
+        return (f"{self.folder}: in use by another run of `vrc session run` ({holder}); nothing "
+                f"was changed. Wait until it ends (or end it), then --resume")
 
     # --- creating / opening ----------------------------------------------------------------
     def create(self) -> None:
@@ -351,10 +176,10 @@ class SessionStore:
                                f"({exc.strerror})") from None
         try:
             self._lock.acquire(wait_s=2.0)    # a --resume that raced in gives up at once
-            append_durable(self.trials_path, _csv_line(TRIAL_COLUMNS))
-            append_durable(self.frames_path, _csv_line(FRAME_COLUMNS))
-            _fsync_dir(self.folder)
-            _fsync_dir(self.folder.parent)
+            append_synced(self.trials_path, csv_line(TRIAL_COLUMNS))
+            append_synced(self.frames_path, csv_line(FRAME_COLUMNS))
+            fsync_dir(self.folder)
+            fsync_dir(self.folder.parent)
         except OSError as exc:
             self.discard_new()
             raise SessionError(f"{self.folder}: cannot write the participant's files "
@@ -397,7 +222,7 @@ class SessionStore:
     def reserve(self, nbytes: int = RESERVE_BYTES) -> bool:
         """Set ``nbytes`` of disk space aside (a file of zeros); False if there is no room."""
         try:
-            append_durable(self.reserve_path, bytes(nbytes))
+            append_synced(self.reserve_path, bytes(nbytes))
             return True
         except OSError:
             self.free_reserve()
@@ -452,13 +277,13 @@ class SessionStore:
             raise ValueError(f"trial row lacks {missing}")
         cols = self.columns(self.trials_path, TRIAL_COLUMNS)
         row = escape_row(row)
-        append_durable(self.trials_path, _csv_line(row[c] for c in cols))
+        append_synced(self.trials_path, csv_line(row[c] for c in cols))
 
     def append_frames(self, rows: list[dict]) -> None:
         if rows:
             cols = self.columns(self.frames_path, FRAME_COLUMNS)
-            append_durable(self.frames_path,
-                           b"".join(_csv_line(r[c] for c in cols) for r in rows))
+            append_synced(self.frames_path,
+                           b"".join(csv_line(r[c] for c in cols) for r in rows))
 
     def read_trials(self) -> list[dict]:
         """Rows of trials.csv as dicts of strings (complete rows only)."""
@@ -566,7 +391,7 @@ class SessionStore:
         lines = ["\t".join(TRIAL_COLUMNS)] + [
             "\t".join((str(r[c]).replace("\t", " ") if r[c] != "" else "n/a") for c in TRIAL_COLUMNS)
             for r in map(escape_row, rows)]
-        write_text_atomic(tsv, "\n".join(lines) + "\n")
+        write_atomic(tsv, "\n".join(lines) + "\n")
         write_json_atomic(self.folder / f"{stem}.json", bids_sidecar(session, task, kind))
         return tsv
 

@@ -7,13 +7,9 @@ data (:func:`participant_data_error`).
 """
 from __future__ import annotations
 
-import fcntl
-import json
-import os
-import socket
-from datetime import datetime, timezone
 from pathlib import Path
 
+from formats.locks import FolderLock as _FolderLock
 from stimuli.errors import StimuliError
 
 
@@ -84,84 +80,16 @@ def participant_data_error(folder: Path) -> str | None:
     return None
 
 
-class FolderLock:
-    """An exclusive advisory lock (``flock``) on a file in a folder, held by this process.
-
-    The kernel drops it when the process ends in any way (a crash or SIGKILL leaves no stale
-    lock). The holder writes its host, PID and start time into the file; a refused run quotes
-    them. Folders that :meth:`acquire` had to make are removed again by ``release(tidy=True)``
-    when empty (a failed build leaves nothing behind).
-    """
+class FolderLock(_FolderLock):
+    """The build's lock on its folder (:class:`formats.locks.FolderLock`): the lock file
+    ``name`` inside ``folder``, its missing folders made (and removed by ``release(tidy=True)``),
+    a refused run told in one line (StimuliError) who holds it."""
 
     def __init__(self, folder: Path, name: str, what: str):
         self.folder = Path(folder)
-        self.path = self.folder / name
         self.what = what
-        self.fd: int | None = None
-        self.made: list[Path] = []
+        super().__init__(self.folder / name, self._refusal, error=StimuliError, make_folders=True)
 
-    def acquire(self) -> None:
-        p = self.path.parent.absolute()
-        while not p.exists() and p != p.parent:
-            self.made.append(p)
-            p = p.parent
-        try:
-            for d in reversed(self.made):
-                d.mkdir()
-        except OSError as exc:
-            self.release(tidy=True)
-            raise StimuliError(f"{self.path.parent}: cannot create the folder "
-                               f"({exc.strerror or exc})") from exc
-        while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = self._holder(fd)
-                os.close(fd)
-                self.release(tidy=True)
-                raise StimuliError(f"{self.folder}: in use by another run of "
-                                   f"{self.what} ({holder}); nothing was changed. Wait until "
-                                   f"it ends (or end it), then run the command again") from None
-            # a holder that tidied up unlinked the file we opened: lock the new one
-            try:
-                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        owner = {"host": socket.gethostname(), "pid": os.getpid(),
-                 "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-        try:
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
-        except OSError:            # a full disk: the lock holds all the same
-            pass
-        self.fd = fd
-
-    @staticmethod
-    def _holder(fd: int) -> str:
-        try:
-            info = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
-            return f"host {info['host']}, PID {info['pid']}, started {info['start_utc']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            return "host, PID and start time not recorded yet"
-
-    def release(self, tidy: bool = False) -> None:
-        """Drop the lock; with ``tidy``, remove the lock file and the (empty) folders made."""
-        if tidy and self.made:
-            try:
-                self.path.unlink()
-            except OSError:
-                pass
-        if self.fd is not None:
-            os.close(self.fd)      # closing the only descriptor drops the flock
-            self.fd = None
-        if tidy:
-            for d in self.made:
-                try:
-                    d.rmdir()
-                except OSError:
-                    pass
-        self.made = []
+    def _refusal(self, holder: str) -> str:
+        return (f"{self.folder}: in use by another run of {self.what} ({holder}); nothing was "
+                f"changed. Wait until it ends (or end it), then run the command again")

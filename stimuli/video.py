@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stimuli.digest import sha256_file  # noqa: F401  (re-exported; the one helper is stimuli.digest)
+from formats.files import sha256_file  # noqa: F401  (re-exported: the one helper is formats.files)
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from stimuli.digest import sha256_file
+from formats.files import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 LOGS = ROOT / "data" / "logs"

@@ -19,7 +19,6 @@ with other answers is refused (409), a folder of a lab session is never touched.
 from __future__ import annotations
 
 import csv
-import fcntl
 import getpass
 import hashlib
 import hmac
@@ -31,7 +30,6 @@ import re
 import secrets
 import socket
 import threading
-import time
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
@@ -45,8 +43,14 @@ from experiment.online import defaults
 from experiment.stimset import load_stimulus_set
 from experiment.study import grade_range
 from experiment.store import (FRAME_COLUMNS, LOCK_FILE, TEXT_COLUMNS, TRIAL_COLUMNS,
-                              append_durable, case_twin, cut_partial_row, escape_row,
-                              is_disk_full, reserved_name_problem, write_text_atomic)
+                              cut_partial_row, is_disk_full)
+from formats.cells import csv_line as _csv_line
+from formats.cells import csv_lines as _csv_lines
+from formats.cells import escape_row
+from formats.files import append_synced as append_durable
+from formats.files import write_json
+from formats.ids import case_twin, reserved_name_problem
+from formats.locks import flock_wait
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -100,68 +104,27 @@ def participant_lock(folder: Path, wait_s: float = LOCK_WAIT_S):
     """
     fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)    # the folder itself: no file made
     try:
-        deadline = time.monotonic() + wait_s
-        delay = 0.001
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    raise PostError(409, f"{folder}: in use by another process (a lab session "
-                                         f"or another server); nothing was changed") from None
-                time.sleep(delay)
-                delay = min(delay * 2, 0.02)
+        if not flock_wait(fd, wait_s):
+            raise PostError(409, f"{folder}: in use by another process (a lab session or "
+                                 f"another server); nothing was changed")
         yield
     finally:
         os.close(fd)                       # drops the flock
 
 
 def write_json_atomic(path: Path, obj, *, rename_durable: bool = True) -> None:
-    """JSON as :func:`experiment.store.write_json_atomic` writes it (indented, UTF-8, atomic),
-    encoded with orjson: session.json is written after every trial, and the standard library's
-    encoder took most of a post's CPU time.
+    """JSON as :func:`experiment.store.write_json_atomic` writes it (:func:`formats.files.write_json`).
 
     ``rename_durable=False`` (a trial's session.json: only trials_done and frames_bytes change)
     skips the folder's fsync after the rename: the file is complete either way (fsync before
     the rename), and an older one left by a power cut is brought up to date from the rows by
     :meth:`DataSink._repair`. One fsync less per trial post.
     """
-    data = orjson.dumps(obj, default=str, option=orjson.OPT_INDENT_2) + b"\n"
-    if rename_durable:
-        write_text_atomic(path, data.decode("utf-8"))
-        return
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_json(path, obj, default=str, sync_folder=rename_durable)
 
 
 def _utc() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
-
-
-def _csv_line(values) -> bytes:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(values)
-    return buf.getvalue().encode("utf-8")
-
-
-def _csv_lines(rows) -> bytes:
-    """Many CSV rows with one writer (a trial's frame log: hundreds of rows per post)."""
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows(rows)
-    return buf.getvalue().encode("utf-8")
 
 
 def check_participant(pid) -> str:

@@ -19,15 +19,12 @@ otherwise. One server per --data folder (:class:`ServeLock`).
 from __future__ import annotations
 
 import asyncio
-import fcntl
-import json
 import mimetypes
 import os
 import signal
 import socket
 import threading
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -48,6 +45,7 @@ except ImportError:                       # httptools is a dependency; h11 is th
 from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.online.records import DataSink, PostError
+from formats.locks import FolderLock
 
 for _ext, _type in ((".js", "text/javascript"), (".mp4", "video/mp4"), (".json", "application/json"),
                     (".css", "text/css"), (".html", "text/html")):
@@ -265,42 +263,17 @@ def uvicorn_settings() -> dict:
                 date_header=True)
 
 
-class ServeLock:
+class ServeLock(FolderLock):
     """An exclusive ``flock`` on ``DATA/online-serve.lock`` for the server's lifetime: a second
     `vrc online serve` on the same folder is refused in one line naming the first."""
 
     def __init__(self, data_dir: Path):
-        self.path = Path(data_dir) / defaults.SERVE_LOCK_FILE
-        self.fd: int | None = None
+        super().__init__(Path(data_dir) / defaults.SERVE_LOCK_FILE, self._refusal,
+                         error=SessionError, make_folders=True)
 
-    def acquire(self) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            try:
-                h = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
-                holder = f"host {h['host']}, PID {h['pid']}, started {h['start_utc']}"
-            except (OSError, ValueError, KeyError, TypeError):
-                holder = "host, PID and start time not recorded yet"
-            os.close(fd)
-            raise SessionError(f"{self.path.parent}: served by another `vrc online serve` "
-                               f"({holder}); one server per --data folder (use --workers N "
-                               f"for more processes)") from None
-        owner = {"host": socket.gethostname(), "pid": os.getpid(),
-                 "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-        try:
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
-        except OSError:
-            pass
-        self.fd = fd
-
-    def release(self) -> None:
-        if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
+    def _refusal(self, holder: str) -> str:
+        return (f"{self.path.parent}: served by another `vrc online serve` ({holder}); one "
+                f"server per --data folder (use --workers N for more processes)")
 
 
 def _listen(host: str, port: int) -> socket.socket:

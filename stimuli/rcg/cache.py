@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from formats.files import json_default
 from stimuli.game import Game
 
 READER_VERSION = 2  # bump when the Game model or the parsers change what they produce
@@ -69,13 +70,7 @@ def store(path: Path, game: Game) -> None:
         arrays = {k: getattr(game, k) for k in game.array_fields()}
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, _meta=np.array(json.dumps(meta, default=_jsonable)), **arrays)
-        os.replace(tmp, folder / f"{key}.npz")
+            np.savez(fh, _meta=np.array(json.dumps(meta, default=json_default)), **arrays)
+        os.replace(tmp, folder / f"{key}.npz")     # no fsync: a lost entry is only rebuilt
     except OSError:
         pass  # a read-only or full cache folder only costs speed
-
-
-def _jsonable(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o))

@@ -38,7 +38,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from stimuli.digest import sha256_file
+from formats.files import sha256_file
 from stimuli.errors import StimuliError
 from stimuli.files import FolderLock, participant_data_error, writable_error
 from stimuli.attacks.windows import check_cycles

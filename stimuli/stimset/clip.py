@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stimuli.digest import sha256_bytes, sha256_file
+from formats.files import sha256_bytes, sha256_file
 from stimuli.render import defaults as D
 
 

@@ -6,11 +6,11 @@ The manifest is written last and atomically; a rebuild that changed nothing keep
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from formats.files import json_default, write_atomic
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 
@@ -28,34 +28,18 @@ TEAM_KEYS = ["team", "rank", "games", "wins", "draws", "losses", "goals_for", "g
              "points"]
 
 
-def json_default(o):
-    """``json.dumps(default=...)`` for numpy scalars and arrays."""
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o)}")
-
-
 def dumps(obj, indent=2) -> bytes:
+    """JSON of the set's files with the standard library's encoder (NaN stays NaN, as in the
+    sets built before; the resume compares these bytes), numpy values as numbers."""
     return json.dumps(obj, indent=indent, default=json_default).encode()
 
 
 def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a synced temporary file and a rename."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    """Write ``data`` to ``path`` durably (:func:`formats.files.write_atomic`): StimuliError
+    naming the file if it cannot be written."""
     try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        write_atomic(path, data)
     except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
         raise StimuliError(f"{path}: cannot write ({exc.strerror or exc})") from exc
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import platform
 from pathlib import Path
 
-from stimuli.digest import sha256_chunks
+from formats.files import sha256_chunks
 
 STIMULI_ROOT = Path(__file__).resolve().parents[1]
 # every module that shapes a clip: reader, events, animation, motion, renderer, video, the build

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from stimuli.digest import sha256_file
+from formats.files import sha256_file
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 from stimuli.stimset.manifest import FORMAT, FORMAT_VERSION, MANIFEST, STATE_DIR
