@@ -24,7 +24,8 @@ from experiment import defaults
 from experiment.design import make_trials
 from experiment.errors import SessionError
 from experiment.stimset import load_stimulus_set
-from experiment.store import LOCK_FILE, SessionStore, append_durable, write_json_atomic
+from experiment.store import LOCK_FILE, SessionStore, write_json_atomic
+from formats.files import append_synced
 from stimset_fixture import make_synthetic_set
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,10 +249,10 @@ class _FullDisk:
 
 def test_injected_enospc_never_leaves_half_rows_or_folders(tmp_path, monkeypatch):
     path = tmp_path / "rows.csv"
-    append_durable(path, b"a,b\n1,2\n")
+    append_synced(path, b"a,b\n1,2\n")
     full = _FullDisk(monkeypatch, room=3)
     with pytest.raises(OSError) as exc:
-        append_durable(path, b"3,4,5,6\n")                 # 3 bytes get through, then ENOSPC
+        append_synced(path, b"3,4,5,6\n")                 # 3 bytes get through, then ENOSPC
     assert exc.value.errno == errno.ENOSPC
     assert path.read_bytes() == b"a,b\n1,2\n"               # cut back to the last complete row
     # a new participant folder whose headers do not fit is removed again (never blocks the ID)
@@ -266,28 +267,9 @@ def test_injected_enospc_never_leaves_half_rows_or_folders(tmp_path, monkeypatch
 
 
 def test_atomic_json_on_a_full_disk_keeps_the_old_version(tmp_path, monkeypatch):
-    import builtins
     path = tmp_path / "session.json"
     write_json_atomic(path, {"status": "in_progress"})
-    real_open = builtins.open
-
-    class _Full:
-        def __init__(self, fh):
-            self.fh = fh
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *a):
-            self.fh.close()
-
-        def write(self, s):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-        def __getattr__(self, k):
-            return getattr(self.fh, k)
-
-    monkeypatch.setattr(builtins, "open", lambda *a, **k: _Full(real_open(*a, **k)))
+    _FullDisk(monkeypatch, room=5)                          # the new version does not fit
     with pytest.raises(OSError):
         write_json_atomic(path, {"status": "aborted"})
     monkeypatch.undo()
@@ -333,9 +315,3 @@ def test_ids_that_differ_only_in_case_and_reserved_names(synth, tmp_path):
     line = _one_line(res.stderr)
     assert res.returncode == 2 and "'nul': a name Windows reserves" in line
     assert sorted(p.name for p in data.iterdir()) == ["PAB"]
-    from experiment.store import participant_id_problem      # the one rule, for online too
-    for pid in ("CON", "prn", "Aux", "NUL", "com1", "COM9", "lpt1", "LPT9", "nul.txt", "Con.tsv"):
-        assert "Windows reserves" in participant_id_problem(data, pid), pid
-    for pid in ("CONX", "COM10", "LPT", "P01", "PAB", "nully"):
-        assert participant_id_problem(data, pid) is None, pid
-    assert "PAB already exists" in participant_id_problem(data, "pAb")

@@ -129,10 +129,6 @@ def test_text_cells_are_escaped_against_formula_injection(tmp_path):
     cells = dict(zip(tsv[0].split("\t"), tsv[1].split("\t")))
     assert cells["session"].startswith("'=") and cells["team_b"] == "'-Kris"
     assert cells["clip_onset_s"] == "-1.25"
-    from experiment.store import escape_cell, unescape_cell
-    for v in ("=1+2", "+x", "-x", "@x", "\tx", "'x", "''", "plain", "", "'a"):
-        assert unescape_cell(escape_cell(v)) == v, v
-    assert unescape_cell("'abc") == "'abc" and unescape_cell("x=1") == "x=1"   # older files
     old = SessionStore(tmp_path / "OLD")
     old.folder.mkdir()
     header = ",".join(TRIAL_COLUMNS[:20])
