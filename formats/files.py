@@ -120,6 +120,16 @@ def json_default(o):
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
 
 
+def _str_keys(obj):
+    """``obj`` with the dict keys orjson cannot write (numpy scalars, tuples) as ``str(key)``."""
+    if isinstance(obj, dict):
+        return {(k if isinstance(k, (str, int, float, bool)) or k is None else str(k)):
+                _str_keys(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_str_keys(v) for v in obj]
+    return obj
+
+
 def dumps_json(obj, *, indent: bool = True, default=None) -> bytes:
     """``obj`` as UTF-8 JSON (orjson), indented by 2 and ending in a newline by default.
 
@@ -127,10 +137,13 @@ def dumps_json(obj, *, indent: bool = True, default=None) -> bytes:
     infinities ``null``; ``default`` (e.g. ``str``) converts anything else, else TypeError.
     ``indent=False``: one line, no newline.
     """
-    if indent:
-        return orjson.dumps(obj, default=default, option=_OPTIONS | orjson.OPT_INDENT_2
-                            | orjson.OPT_APPEND_NEWLINE)
-    return orjson.dumps(obj, default=default, option=_OPTIONS)
+    option = _OPTIONS | (orjson.OPT_INDENT_2 | orjson.OPT_APPEND_NEWLINE if indent else 0)
+    try:
+        return orjson.dumps(obj, default=default, option=option)
+    except orjson.JSONEncodeError as exc:
+        if "Dict key" not in str(exc):
+            raise
+        return orjson.dumps(_str_keys(obj), default=default, option=option)
 
 
 def write_json(path, obj, *, default=None, sync_folder: bool = True) -> None:
