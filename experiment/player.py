@@ -34,6 +34,7 @@ from typing import Callable, NamedTuple
 
 from experiment import defaults
 from experiment.errors import SessionError
+from formats.options import check_option
 
 _EOF = object()
 
@@ -435,9 +436,8 @@ class ClipPlayer:
     _upload_s: list = field(default_factory=list, init=False, repr=False)
 
     def __post_init__(self):
-        if self.policy not in defaults.LATE_POLICIES:
-            raise SessionError(f"late policy {self.policy!r}; expected one of "
-                               f"{', '.join(defaults.LATE_POLICIES)}")
+        check_option(self.policy, defaults.LATE_POLICIES, "late policy", sep=";",
+                     error=SessionError)
         if isinstance(self.source, (str, Path)) and not Path(self.source).is_file():
             raise SessionError(f"{self.source}: clip file not found")
 

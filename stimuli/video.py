@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from formats.files import sha256_file  # noqa: F401  (re-exported: the one helper is formats.files)
+from formats.options import check_option
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 
@@ -85,8 +86,7 @@ class VideoWriter:
                                "(H.264 yuv420p)")
         self.path = Path(path)
         self.width, self.height, self.fps = int(width), int(height), int(fps)
-        if pix_fmt not in FRAME_BYTES:
-            raise StimuliError(f"pixel format {pix_fmt!r}: expected one of {', '.join(FRAME_BYTES)}")
+        check_option(pix_fmt, FRAME_BYTES, "pixel format", error=StimuliError)
         self.pix_fmt = pix_fmt
         self.bytes_per_frame = int(self.width * self.height * FRAME_BYTES[pix_fmt])
         self.frames = 0

@@ -51,6 +51,7 @@ from formats.files import append_synced as append_durable
 from formats.files import write_json
 from formats.ids import case_twin, reserved_name_problem
 from formats.locks import flock_wait
+from formats.options import option_problem
 
 COLUMNS: tuple[str, ...] = tuple(TRIAL_COLUMNS) + tuple(
     c for c in defaults.ONLINE_COLUMNS if c not in TRIAL_COLUMNS)
@@ -173,8 +174,9 @@ def _str(body: dict, key: str, choices: tuple[str, ...] | None = None, *, empty:
     if not isinstance(v, str) or len(v) > defaults.MAX_TEXT or (not empty and not v):
         raise PostError(400, f"'{key}' is {str(v)[:40]!r}, expected text (at most "
                              f"{defaults.MAX_TEXT} characters)")
-    if choices is not None and v not in choices:
-        raise PostError(400, f"'{key}' is {v!r}, expected one of {', '.join(choices)}")
+    problem = None if choices is None else option_problem(v, choices, f"'{key}' is", sep=",")
+    if problem:
+        raise PostError(400, problem)
     return v.replace("\r", " ").replace("\n", " ")
 
 

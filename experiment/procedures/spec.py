@@ -8,6 +8,7 @@ tests/test_procedures.py checks that the two agree on every example study.
 from __future__ import annotations
 
 from experiment.errors import SessionError
+from formats.options import check_option
 
 TASKS = ("rating", "2ifc", "yesno")
 PROCEDURES = ("constant", "staircase", "quest_plus")
@@ -28,9 +29,7 @@ def task_of(study: dict) -> dict:
     """The study's ``[task]`` resolved; the paper's rating task where it has none."""
     t = dict(study.get("task") or {"kind": "rating"})
     kind = t.setdefault("kind", "rating")
-    if kind not in TASKS:
-        raise SessionError(f"study {study.get('name', '?')}: [task] kind = {kind!r}: expected "
-                           f"one of {', '.join(TASKS)}")
+    check_option(kind, TASKS, f"study {study.get('name', '?')}: [task] kind =", error=SessionError)
     if kind == "rating":
         return t
     proc = study.get("procedure") or {}
@@ -58,8 +57,7 @@ def procedure_of(study: dict) -> dict | None:
         return None
     where = f"study {study.get('name', '?')}: [procedure]"
     p = dict(p)
-    if p.get("kind") not in PROCEDURES:
-        raise SessionError(f"{where} kind = {p.get('kind')!r}: expected one of {', '.join(PROCEDURES)}")
+    check_option(p.get("kind"), PROCEDURES, f"{where} kind =", error=SessionError)
     if p.setdefault("axis", "detail") not in AXES:
         raise SessionError(f"{where} axis = {p['axis']!r}: expected detail or fps")
     levels = p.get("levels")

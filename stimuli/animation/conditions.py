@@ -7,6 +7,7 @@ all four; the body direction too, except while a kick animation turns the body t
 """
 from __future__ import annotations
 
+from formats.options import check_option
 from stimuli.errors import StimuliError
 
 CONDITIONS = ("none", "run", "kick", "both")
@@ -16,8 +17,5 @@ _FLAGS = {"none": (False, False), "run": (True, False), "kick": (False, True),
 
 def condition_flags(condition: str) -> tuple[bool, bool]:
     """(running animation on, kicking animation on) for a condition name."""
-    try:
-        return _FLAGS[condition]
-    except KeyError:
-        raise StimuliError(f"unknown animation condition {condition!r}; expected one of "
-                           f"{', '.join(CONDITIONS)}") from None
+    return _FLAGS[check_option(condition, CONDITIONS, "unknown animation condition", sep=";",
+                               error=StimuliError)]

@@ -26,6 +26,7 @@ from collections import deque
 
 import numpy as np
 
+from formats.options import check_option
 from stimuli.animation import CONDITIONS, animate, body
 from stimuli.animation import defaults as AD
 from stimuli.errors import StimuliError
@@ -120,9 +121,8 @@ class Animator:
         self.radius = 0.085
 
     def set_condition(self, condition: str):
-        if condition not in CONDITIONS:
-            raise StimuliError(f"unknown animation condition {condition!r}; expected one of "
-                               f"{', '.join(CONDITIONS)}")
+        check_option(condition, CONDITIONS, "unknown animation condition", sep=";",
+                     error=StimuliError)
         self.condition = condition
         self.phase = None
 
@@ -367,8 +367,7 @@ class Pipeline:
                  pace: str = "realtime"):
         from stimuli.live.connection import ConnectionState
 
-        if pace not in PACES:
-            raise StimuliError(f"--pace {pace!r}: expected one of {', '.join(PACES)}")
+        check_option(pace, PACES, "--pace", error=StimuliError)
         self.source, self.buffer = source, buffer
         self.lookahead = int(lookahead)
         self.pace = pace

@@ -32,6 +32,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from formats.options import check_option
 from stimuli.animation import CONDITIONS, body
 from stimuli.errors import StimuliError
 from stimuli.game import slot_name
@@ -149,8 +150,7 @@ class Viewer:
                  sound: bool = True, visible: bool = True, antialias: str = RD.ANTIALIAS,
                  stamina: bool = False, notice=None, adaptive: bool = True,
                  connect_timeout: float | None = D.CONNECT_TIMEOUT_S, wait: bool = False):
-        if camera not in CAMERAS:
-            raise StimuliError(f"camera {camera!r}: expected one of {', '.join(CAMERAS)}")
+        check_option(camera, CAMERAS, "camera", error=StimuliError)
         self.spec = dict(spec)
         self.notice = notice or (lambda msg: print(msg, file=sys.stderr))
         self.width, self.height = int(size[0]), int(size[1])

@@ -28,6 +28,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from formats.options import check_option
 from stimuli.errors import StimuliError
 from stimuli.render import camera as cam
 from stimuli.render import defaults as D
@@ -92,8 +93,7 @@ class Renderer:
         if width < 16 or height < 16 or width > 8192 or height > 8192:
             raise StimuliError(f"resolution {width}x{height}: width and height must be "
                                "between 16 and 8192 pixels")
-        if antialias not in ANTIALIAS:
-            raise StimuliError(f"antialias {antialias!r}: expected one of {', '.join(ANTIALIAS)}")
+        check_option(antialias, ANTIALIAS, "antialias", error=StimuliError)
         if output not in ("rgba", "yuv420p"):
             raise StimuliError(f"output {output!r}: expected rgba or yuv420p")
         if output == "yuv420p" and not yuv_ok(width, height):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from formats.options import check_option
 from stimuli.errors import StimuliError
 
 TASKS = ("rating", "2ifc", "yesno")
@@ -64,8 +65,7 @@ def _table(data: dict, name: str, where: str) -> dict | None:
 
 def _unknown(t: dict, keys, at: str, what: str) -> None:
     for k in t:
-        if k not in keys:
-            raise StimuliError(f"{at} unknown key {k!r}{what}; expected one of {', '.join(keys)}")
+        check_option(k, keys, f"{at} unknown key", sep=f"{what};", error=StimuliError)
 
 
 # ---------------------------------------------------------------------------------------
