@@ -31,6 +31,7 @@ from experiment.store import (RESERVE_BYTES, TEXT_COLUMNS, TRIAL_COLUMNS, Sessio
                               check_free_space, is_disk_full, session_bytes)
 from formats.cells import escape_cell
 from formats.ids import participant_id_problem
+from formats.signals import SignalGuard
 
 
 def _utc(ts: float | None = None) -> str:
@@ -552,67 +553,18 @@ def _psychopy_output(store: SessionStore, info: dict, run: int) -> Path:
     return stem
 
 
-class _Interrupts:
+class _Interrupts(SignalGuard):
     """SIGTERM and Ctrl+C end the run as KeyboardInterrupt, but never inside a write.
 
     Inside ``with interrupts.held():`` (a trial's rows going to disk) a signal waits until the
     block ends. Once one interrupt has been raised, later signals are ignored, so that a
     repeated Ctrl+C or ``kill`` cannot cut the ending short (window closed, session.json,
-    the BIDS and PsychoPy copies written). Installed only in the main thread.
+    the BIDS and PsychoPy copies written). Installed only in the main thread
+    (:class:`formats.signals.SignalGuard`).
     """
 
-    SIGNALS = ("SIGTERM", "SIGINT")
-
     def __init__(self):
-        self._old: dict = {}
-        self._depth = 0
-        self._pending = False
-        self._raised = False
-        self.signal_name: str | None = None     # the first signal's name (SIGTERM, SIGINT)
-
-    def install(self) -> None:
-        import signal
-        for name in self.SIGNALS:
-            sig = getattr(signal, name)
-            try:
-                self._old[sig] = signal.signal(sig, self._handle)
-            except ValueError:         # not in the main thread: leave signals alone
-                self._old.clear()
-                return
-
-    def restore(self) -> None:
-        import signal
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old.clear()
-
-    def _handle(self, signum, frame):
-        if self._raised:
-            return
-        if self.signal_name is None:
-            import signal
-            self.signal_name = signal.Signals(signum).name
-        if self._depth:
-            self._pending = True
-            return
-        self._raised = True
-        raise KeyboardInterrupt
-
-    def ending(self) -> None:
-        """From here on (the run's ending), signals are ignored."""
-        self._raised = True
-
-    @contextlib.contextmanager
-    def held(self):
-        self._depth += 1
-        try:
-            yield
-        finally:
-            self._depth -= 1
-            if not self._depth and self._pending and not self._raised:
-                self._pending = False
-                self._raised = True
-                raise KeyboardInterrupt
+        super().__init__(("SIGTERM", "SIGINT"), interrupt=KeyboardInterrupt)
 
 
 #: SessionConfig field -> its `vrc session run` option, for the "to continue" command. The

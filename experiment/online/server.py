@@ -21,7 +21,6 @@ from __future__ import annotations
 import asyncio
 import mimetypes
 import os
-import signal
 import socket
 import threading
 import time
@@ -46,6 +45,7 @@ from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.online.records import DataSink, PostError
 from formats.locks import FolderLock
+from formats.signals import SignalGuard
 
 for _ext, _type in ((".js", "text/javascript"), (".mp4", "video/mp4"), (".json", "application/json"),
                     (".css", "text/css"), (".html", "text/html")):
@@ -348,13 +348,14 @@ def serve(site: Path | str, data_dir: Path | str, *, host: str = defaults.HOST,
     srv = make_server(site, data_dir, host=host, port=port, log=log, verbose=verbose)
     log(f"serving {site} at {srv.url} ; data -> {Path(data_dir).resolve()}")
     log(f"participants open {srv.url}?participant=ID  (Prolific: ?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}})")
-    previous = signal.signal(signal.SIGTERM, lambda s, f: None)   # uvicorn re-raises it at the end
+    absorb = SignalGuard(("SIGTERM",))     # uvicorn re-raises SIGTERM at the end: absorbed here
+    absorb.install()
     try:
         srv.serve_forever()
     except KeyboardInterrupt:
         pass
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        absorb.restore()
         srv.server_close()
         log("server stopped")
 
@@ -379,11 +380,12 @@ def _serve_workers(site: Path, data_dir: Path, host: str, port: int, log, verbos
         config = uvicorn.Config("experiment.online.server:worker_app", factory=True,
                                 workers=workers, **uvicorn_settings())
         from uvicorn.supervisors import Multiprocess
-        previous = signal.signal(signal.SIGTERM, lambda s, f: None)
+        absorb = SignalGuard(("SIGTERM",))     # as in serve(): uvicorn re-raises it at the end
+        absorb.install()
         try:
             Multiprocess(config, sockets=[sock]).run()
         finally:
-            signal.signal(signal.SIGTERM, previous)
+            absorb.restore()
             sock.close()
     finally:
         lock.release()

@@ -27,6 +27,7 @@ from collections import deque
 import numpy as np
 
 from formats.options import check_option
+from formats.signals import SignalGuard
 from stimuli.animation import CONDITIONS, animate, body
 from stimuli.animation import defaults as AD
 from stimuli.errors import StimuliError
@@ -677,12 +678,9 @@ def _watch_signals():
     """In the pipeline process: SIGINT and SIGHUP go to the whole process group (ctrl-c, a
     closed terminal) - the viewer handles them and stops this process; SIGTERM sent to this
     process alone ends it cleanly. Returns the flag list that SIGTERM sets."""
-    import signal
-
     stop = []
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    SignalGuard(("SIGTERM",), on_signal=lambda signum: stop.append(True),
+                ignore=("SIGINT", "SIGHUP")).install()     # for the process's lifetime
     return stop
 
 

@@ -33,6 +33,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from formats.options import check_option
+from formats.signals import SignalGuard
 from stimuli.animation import CONDITIONS, body
 from stimuli.errors import StimuliError
 from stimuli.game import slot_name
@@ -179,7 +180,7 @@ class Viewer:
         self.quality_changes = 0
         self._frame_times: list[float] = []
         self._under_since = None
-        self._old_handlers = {}
+        self._signals = SignalGuard(SIGNALS, on_signal=self._on_signal)
         self._watch_signals()
         # statistics
         self.rendered = 0
@@ -208,15 +209,11 @@ class Viewer:
     # -- signals ------------------------------------------------------------------------------
     def _watch_signals(self):
         """SIGINT, SIGTERM, SIGHUP: in the draw loop they end it (then a clean close);
-        before it, they interrupt the start (:class:`Interrupted`, then a clean close)."""
-        import threading
+        before it, they interrupt the start (:class:`Interrupted`, then a clean close). The
+        shared guard (:class:`formats.signals.SignalGuard`): main thread only."""
+        self._signals.install()
 
-        if threading.current_thread() is not threading.main_thread():
-            return
-        for sig in SIGNALS:
-            self._old_handlers[sig] = signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, frame):
+    def _on_signal(self, signum, frame=None):
         if self.exit_signal is None:
             self.exit_signal = int(signum)
         self.exit_reason = self.exit_reason or "signal"
@@ -225,12 +222,7 @@ class Viewer:
             raise Interrupted(signum)
 
     def _restore_signals(self):
-        for sig, old in self._old_handlers.items():
-            try:
-                signal.signal(sig, old)
-            except (TypeError, ValueError):
-                pass
-        self._old_handlers = {}
+        self._signals.restore()
 
     def _watch_display(self):
         """Losing the X connection makes Xlib call its I/O error handler and then exit(): so

@@ -168,17 +168,12 @@ def _serve(args) -> int:
                        pre_kickoff_s=args.pre_kickoff, no_players_s=args.no_players)
     print(f"vrc view: serving {args.serve_log} on udp://{srv.host}:{srv.port} "
           "(monitor protocol); waiting for a monitor, ctrl-c ends", file=sys.stderr)
-    caught = []
-
-    def stop(signum, frame):
-        caught.append(signum)
-        srv.request_stop()
-
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    from formats.signals import SignalGuard
+    guard = SignalGuard(on_signal=lambda signum: srv.request_stop())   # SIGINT, SIGTERM, SIGHUP
+    guard.install()
     try:
         srv.run(max_seconds=args.seconds)
     finally:
         srv.stop()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return 128 + caught[0] if caught else 0
+        guard.restore()
+    return 128 + guard.signum if guard.signum else 0
