@@ -13,6 +13,8 @@ Layout (one module per file or per helper kind):
 - ``locks``       -- ``FolderLock``: one writer per folder across processes (flock), with
   the holder's host, PID and start time.
 - ``signals``     -- the one guard that holds SIGINT/SIGTERM/SIGHUP during critical writes.
+- ``cells``       -- CSV text cells escaped against spreadsheet formulas, CSV rows as bytes.
+- ``ids``         -- participant IDs that can name a folder on every lab computer.
 - ``conditions``  -- condition names and their features (the paper's none/run/kick/both).
 - ``study``       -- the ``Study`` type, ``paper_study()``, ``Study.from_manifest``,
   reading and checking study.toml, writing it with tomlkit.

@@ -133,7 +133,7 @@ def check_participant(pid) -> str:
     if not isinstance(pid, str) or not _ID.match(pid):
         raise PostError(400, f"participant {pid!r}: use letters, digits, _ and - only "
                              f"(1-64 characters)")
-    problem = reserved_name_problem(pid)                 # the lab's rule (experiment.store)
+    problem = reserved_name_problem(pid)                 # the lab's rule (formats.ids)
     if problem:
         raise PostError(400, problem)
     return pid
@@ -392,7 +392,7 @@ class DataSink:
     def _make_folder(self, pid: str) -> None:
         """DATA/<pid>/, refused where another participant's folder differs only in case (one
         folder on the case-insensitive file systems of macOS and Windows)."""
-        other = case_twin(self.data_dir, pid)               # the lab's rule (experiment.store)
+        other = case_twin(self.data_dir, pid)               # the lab's rule (formats.ids)
         if other is not None:
             raise PostError(409, f"participant {pid}: the data folder already has {other!r}, "
                                  f"which differs only in case (one folder on macOS and Windows); "
