@@ -26,6 +26,8 @@ from collections import deque
 
 import numpy as np
 
+from formats.options import check_option
+from formats.signals import SignalGuard
 from stimuli.animation import CONDITIONS, animate, body
 from stimuli.animation import defaults as AD
 from stimuli.errors import StimuliError
@@ -120,9 +122,8 @@ class Animator:
         self.radius = 0.085
 
     def set_condition(self, condition: str):
-        if condition not in CONDITIONS:
-            raise StimuliError(f"unknown animation condition {condition!r}; expected one of "
-                               f"{', '.join(CONDITIONS)}")
+        check_option(condition, CONDITIONS, "unknown animation condition", sep=";",
+                     error=StimuliError)
         self.condition = condition
         self.phase = None
 
@@ -367,8 +368,7 @@ class Pipeline:
                  pace: str = "realtime"):
         from stimuli.live.connection import ConnectionState
 
-        if pace not in PACES:
-            raise StimuliError(f"--pace {pace!r}: expected one of {', '.join(PACES)}")
+        check_option(pace, PACES, "--pace", error=StimuliError)
         self.source, self.buffer = source, buffer
         self.lookahead = int(lookahead)
         self.pace = pace
@@ -678,12 +678,9 @@ def _watch_signals():
     """In the pipeline process: SIGINT and SIGHUP go to the whole process group (ctrl-c, a
     closed terminal) - the viewer handles them and stops this process; SIGTERM sent to this
     process alone ends it cleanly. Returns the flag list that SIGTERM sets."""
-    import signal
-
     stop = []
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    SignalGuard(("SIGTERM",), on_signal=lambda signum: stop.append(True),
+                ignore=("SIGINT", "SIGHUP")).install()     # for the process's lifetime
     return stop
 
 
