@@ -126,97 +126,126 @@ def _open_store(cfg: SessionConfig, sset: StimulusSet, plan: "TaskPlan | None" =
     a session that cannot open its window leaves nothing behind.
     """
     store = SessionStore(Path(cfg.data_dir) / cfg.participant)
-    notes: list[str] = []
     if not cfg.resume:
         if store.exists():
             raise SessionError(
                 f"{store.folder}: participant {cfg.participant} already has data; nothing was "
                 f"changed. Continue that session with --resume, or choose another participant ID")
-        if plan is None:
-            trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
-            order = [t.to_dict() for t in trials]
-        else:       # 2ifc, yesno: the practice here; the procedure chooses the main trials
-            from experiment.design import participant_seed
-            pseed = participant_seed(cfg.seed, cfg.participant)
-            order = _task_practice(plan, sset, pseed, cfg.practice)
-            trials = [Trial.from_dict(t) for t in order]
-        info = {
-            "format": "vrc-session", "format_version": 1,
-            "participant": cfg.participant, "session": cfg.session, "task": defaults.TASK,
-            "status": "in_progress", "created_utc": _utc(), "end_utc": None,
-            "experiment_seed": int(cfg.seed), "participant_seed": int(pseed),
-            "seed_rule": "sha256('<experiment_seed>:<participant>')[:8] big-endian -> "
-                         "numpy default_rng: practice = choice(pool, n, replace=False), "
-                         "main = permutation(pool); pool = clips sorted by (sequence_id, condition)",
-            "settings": {"practice": cfg.practice, "break_every": cfg.break_every,
-                         "lang": cfg.lang, "ready_s": defaults.READY_S,
-                         "grade_min": grade_range(sset.study)[0],
-                         "grade_max": grade_range(sset.study)[1],
-                         "max_reviews": defaults.MAX_REVIEWS},
-            "study": sset.study,          # the design the analysis reads (docs/study.md)
-            "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
-                        "content_sha256": manifest_content_sha256(sset.manifest),
-                        "created": sset.manifest.get("created"),
-                        "settings": sset.manifest.get("settings", {}),
-                        "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
-            "n_trials": len(trials),
-            "n_practice": sum(t.phase == "practice" for t in trials),
-            "n_main": sum(t.phase == "main" for t in trials),
-            "trial_order": order,
-            "runs": [],
-        }
-        if plan is not None:
-            handler = _task_handler(plan, info, None)
-            info["n_main"] = int(handler.planned[1])
-            info["n_trials"] = len(trials) + info["n_main"]
-            info["procedure"] = {"kind": plan.proc["kind"], "axis": plan.proc["axis"],
-                                 "planned_main": [int(x) for x in handler.planned],
-                                 "conditions": plan.clips.groups,
-                                 "practice_rule": "default_rng([participant_seed, 1]): per "
-                                 "trial condition, sequence (integers), 2ifc interval "
-                                 "(random() < 0.5: first); level: the easiest"}
-        return store, info, trials, notes
+        info, trials = _new_session(cfg, sset, plan)
+        return store, info, trials, []
     if not store.exists():
         raise SessionError(f"{store.folder}: no data for participant {cfg.participant} to resume "
                            f"(leave out --resume to start a new session)")
     store.lock()          # held for the whole run: a second run on this folder is refused
     try:
-        info = store.read_session()
-        if info.get("status") == "complete":
-            raise SessionError(f"{store.session_path}: the session of {cfg.participant} is already "
-                               f"complete; nothing to resume")
-        if not _same_set(info.get("stimuli", {}), sset):
-            raise SessionError(f"{Path(cfg.stimuli) / 'manifest.json'}: not the stimulus set this "
-                               f"session started with ({info.get('stimuli', {}).get('folder')}); "
-                               f"resume with that set")
-        if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
-            notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
-                         f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
-        per_run: dict[str, int] = {}
-        for row in store.read_trials():
-            per_run[str(row.get("run"))] = per_run.get(str(row.get("run")), 0) + 1
-        for r in info.get("runs", []):
-            if r.get("status") == "in_progress":     # that run never closed: crash, kill, power cut
-                r["status"] = "killed"
-                r["trials_done"] = per_run.get(str(r.get("run")), 0)   # its rows in trials.csv
-                notes.append(f"run {r['run']} ended without closing (crash, kill or power cut)")
-        repaired = store.repair()
-        if repaired:
-            notes.append(repaired)
-        order = info["trial_order"]
-        if plan is not None:    # the main rows: as the procedure chose them (rebuild checks)
-            n_prac = len(order)
-            order = order + [{"trial": int(r["trial"]), "phase": "main",
-                              "sequence_id": r["sequence_id"], "condition": r["condition"]}
-                             for r in store.read_trials()
-                             if r.get("phase") == "main" and str(r.get("trial", "")).isdigit()
-                             and int(r["trial"]) > n_prac]
-        store.check_rows(order)     # a repeated or foreign row: refused
-        trials = [Trial.from_dict(t) for t in info["trial_order"]]
+        info, trials, notes = _reopen_session(cfg, sset, plan, store)
         return store, info, trials, notes
     except BaseException:
         store.unlock()
         raise
+
+
+def _new_session(cfg: SessionConfig, sset: StimulusSet, plan: "TaskPlan | None"
+                 ) -> tuple[dict, list[Trial]]:
+    """A new session's session.json (not yet written) and its planned trials: the rating
+    task's whole order; a 2ifc or yesno study's practice (the procedure chooses the rest)."""
+    if plan is None:
+        trials, pseed = make_trials(sset, cfg.participant, cfg.seed, cfg.practice)
+        order = [t.to_dict() for t in trials]
+    else:       # 2ifc, yesno: the practice here; the procedure chooses the main trials
+        from experiment.design import participant_seed
+        pseed = participant_seed(cfg.seed, cfg.participant)
+        order = _task_practice(plan, sset, pseed, cfg.practice)
+        trials = [Trial.from_dict(t) for t in order]
+    info = _session_info(cfg, sset, trials, order, pseed)
+    if plan is not None:
+        handler = _task_handler(plan, info, None)
+        info["n_main"] = int(handler.planned[1])
+        info["n_trials"] = len(trials) + info["n_main"]
+        info["procedure"] = {"kind": plan.proc["kind"], "axis": plan.proc["axis"],
+                             "planned_main": [int(x) for x in handler.planned],
+                             "conditions": plan.clips.groups,
+                             "practice_rule": "default_rng([participant_seed, 1]): per "
+                             "trial condition, sequence (integers), 2ifc interval "
+                             "(random() < 0.5: first); level: the easiest"}
+    return info, trials
+
+
+def _session_info(cfg: SessionConfig, sset: StimulusSet, trials: list[Trial], order: list[dict],
+                  pseed: int) -> dict:
+    """session.json of a new session (docs/session.md): who, the seeds, the settings, the
+    study, the stimulus set and the trial order."""
+    return {
+        "format": "vrc-session", "format_version": 1,
+        "participant": cfg.participant, "session": cfg.session, "task": defaults.TASK,
+        "status": "in_progress", "created_utc": _utc(), "end_utc": None,
+        "experiment_seed": int(cfg.seed), "participant_seed": int(pseed),
+        "seed_rule": "sha256('<experiment_seed>:<participant>')[:8] big-endian -> "
+                     "numpy default_rng: practice = choice(pool, n, replace=False), "
+                     "main = permutation(pool); pool = clips sorted by (sequence_id, condition)",
+        "settings": {"practice": cfg.practice, "break_every": cfg.break_every,
+                     "lang": cfg.lang, "ready_s": defaults.READY_S,
+                     "grade_min": grade_range(sset.study)[0],
+                     "grade_max": grade_range(sset.study)[1],
+                     "max_reviews": defaults.MAX_REVIEWS},
+        "study": sset.study,          # the design the analysis reads (docs/study.md)
+        "stimuli": {"folder": str(sset.folder), "manifest_sha256": sset.manifest_sha256,
+                    "content_sha256": manifest_content_sha256(sset.manifest),
+                    "created": sset.manifest.get("created"),
+                    "settings": sset.manifest.get("settings", {}),
+                    "teams": sset.manifest.get("teams", []), "clips": len(sset.clips)},
+        "n_trials": len(trials),
+        "n_practice": sum(t.phase == "practice" for t in trials),
+        "n_main": sum(t.phase == "main" for t in trials),
+        "trial_order": order,
+        "runs": [],
+    }
+
+
+def _reopen_session(cfg: SessionConfig, sset: StimulusSet, plan: "TaskPlan | None",
+                    store: SessionStore) -> tuple[dict, list[Trial], list[str]]:
+    """A session to resume (its folder locked): refused if complete or started with another
+    set; runs that never closed are marked killed, the files repaired, the rows checked."""
+    notes: list[str] = []
+    info = store.read_session()
+    if info.get("status") == "complete":
+        raise SessionError(f"{store.session_path}: the session of {cfg.participant} is already "
+                           f"complete; nothing to resume")
+    if not _same_set(info.get("stimuli", {}), sset):
+        raise SessionError(f"{Path(cfg.stimuli) / 'manifest.json'}: not the stimulus set this "
+                           f"session started with ({info.get('stimuli', {}).get('folder')}); "
+                           f"resume with that set")
+    if cfg.seed != info["experiment_seed"] or cfg.practice != info["settings"]["practice"]:
+        notes.append(f"--seed/--practice ignored on resume: the recorded order is used "
+                     f"(seed {info['experiment_seed']}, {info['settings']['practice']} practice)")
+    _close_killed_runs(info, store, notes)
+    repaired = store.repair()
+    if repaired:
+        notes.append(repaired)
+    order = info["trial_order"]
+    if plan is not None:    # the main rows: as the procedure chose them (rebuild checks)
+        n_prac = len(order)
+        order = order + [{"trial": int(r["trial"]), "phase": "main",
+                          "sequence_id": r["sequence_id"], "condition": r["condition"]}
+                         for r in store.read_trials()
+                         if r.get("phase") == "main" and str(r.get("trial", "")).isdigit()
+                         and int(r["trial"]) > n_prac]
+    store.check_rows(order)     # a repeated or foreign row: refused
+    trials = [Trial.from_dict(t) for t in info["trial_order"]]
+    return info, trials, notes
+
+
+def _close_killed_runs(info: dict, store: SessionStore, notes: list[str]) -> None:
+    """A run still "in_progress" never closed (crash, kill, power cut): it becomes "killed",
+    with its trials counted from trials.csv."""
+    per_run: dict[str, int] = {}
+    for row in store.read_trials():
+        per_run[str(row.get("run"))] = per_run.get(str(row.get("run")), 0) + 1
+    for r in info.get("runs", []):
+        if r.get("status") == "in_progress":
+            r["status"] = "killed"
+            r["trials_done"] = per_run.get(str(r.get("run")), 0)   # its rows in trials.csv
+            notes.append(f"run {r['run']} ended without closing (crash, kill or power cut)")
 
 
 def _same_set(recorded: dict, sset: StimulusSet) -> bool:
@@ -688,6 +717,38 @@ def _startup_interrupted(cfg: SessionConfig, interrupts: "_Interrupts", win,
                               f"command again to start")
 
 
+@dataclass
+class _Run:
+    """One run's state, filled as the run goes: the start-up check fills the set, the folder
+    and the window; the trials and the ending update the counts and the status."""
+
+    cfg: SessionConfig
+    sset: StimulusSet | None = None
+    texts: dict | None = None
+    plan: TaskPlan | None = None
+    store: SessionStore | None = None
+    info: dict = field(default_factory=dict)
+    trials: list = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    win: object = None
+    screen: dict | None = None
+    refresh: object = None
+    study: dict | None = None
+    responder: object = None
+    display: object = None
+    done: set = field(default_factory=set)        # trials done before this run
+    remaining: list[Trial] = field(default_factory=list)
+    upcoming: int | None = None                   # the first trial this run shows
+    run: int = 0
+    run_info: dict = field(default_factory=dict)
+    debrief_done: bool = False
+    status: str = "aborted"
+    error: str | None = None
+    stopped: str | None = None                    # why the run stopped early (one line)
+    this_run: int = 0
+    n_done: int = 0
+
+
 def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     """Run (or resume) one participant's session; see the module docstring."""
     _check_config(cfg)
@@ -698,227 +759,329 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
     # window) they give one line and exit 3 (nothing is written), later they save and quit.
     interrupts = _Interrupts()
     interrupts.install()
-    win = store = None
-    try:
-        log(f"checking the stimulus set {cfg.stimuli} (sha256 of every clip) ...")
-        sset = load_stimulus_set(cfg.stimuli)
-        log(f"  {len(sset.clips)} clips ok")
-        cfg = apply_study(cfg, sset.study)     # practice, breaks: the command line's, else the study's
-        from experiment.screens import Abort, Display, colour_name, load_texts
-        texts = load_texts(cfg.lang, cfg.texts_dir)
-        plan = _task_plan(sset, sset.study, cfg)     # 2ifc, yesno: the levels are checked here
-        store, info, trials, notes = _open_store(cfg, sset, plan)     # on resume: locked
-        try:
-            n_left = len(trials) - (len(store.completed_trials()) if cfg.resume else 0)
-            if plan is not None:      # the procedure: rebuilt from the rows on --resume
-                plan.handler = _task_handler(plan, info, store.read_trials() if cfg.resume
-                                             else None)
-                n_left = max(n_left, 0) + (plan.max_main - plan.handler.done) * (
-                    2 if plan.task["kind"] == "2ifc" else 1)
-            longest = max(sset.clips, key=lambda c: c.frames / c.fps)
-            check_free_space(store.folder if cfg.resume else cfg.data_dir,
-                             session_bytes(n_left, longest.frames, longest.fps),
-                             f"a session of {n_left} trials")
-            win, screen, refresh = _open_window(cfg, sset)
-        except SessionError:
-            store.unlock()
-            raise
-        except Exception as exc:
-            store.unlock()
-            raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
-                               f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
-                               ) from None
-        if not cfg.resume:
-            try:
-                with interrupts.held():        # a signal waits until the folder is whole
-                    store.create()             # locked from here on
-            except SessionError:
-                win.close()
-                raise
-        info["screen"] = screen
-        for n in notes:
-            log(f"note: {n}")
-        done = store.completed_trials()
-        remaining = [t for t in trials if t.trial not in done]
-        if plan is not None:
-            pick = plan.handler.next_trial()
-            upcoming = remaining[0].trial if remaining else (
-                None if pick is None else len(trials) + pick.n)
-        else:
-            upcoming = remaining[0].trial if remaining else None
-        run = len(info["runs"]) + 1
-        run_info = {"run": run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
-                    "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
-                    "simulate_seed": cfg.simulate_seed if cfg.simulate else None, "speed": cfg.speed,
-                    "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
-                    "first_trial": upcoming, "observer": cfg.observer,
-                    "trials_done": 0, "notes": notes, "screen": screen}
-        info["runs"].append(run_info)
-        info["status"] = "in_progress"
-        info["software"] = _software()
-        try:
-            store.write_session(info)
-            if not store.reserve(RESERVE_BYTES):
-                raise OSError(28, "no room for the reserve")
-        except OSError as exc:
-            win.close()
-            kept = "nothing was kept" if not cfg.resume and store.discard_new() else "nothing was lost"
-            store.unlock()
-            raise SessionError(f"{store.folder}: cannot write the session's files "
-                               f"({exc.strerror or exc}); {kept}. Free some disk space and try "
-                               f"again") from None
-        study = info.get("study") or sset.study     # the design this session runs (docs/study.md)
-        responder = _responder(cfg, sset, study, plan)
-        log(f"participant {cfg.participant}: data in {store.folder} (run {run}; "
-            f"{len(done)} of {info['n_trials']} trials done before)")
-    except KeyboardInterrupt:
-        raise _startup_interrupted(cfg, interrupts, win, store) from None
-    except BaseException:
-        interrupts.restore()
-        raise
-
-    status, error, this_run, stopped = "aborted", None, 0, None
+    s = _start_up(cfg, interrupts, log)
     # SIGTERM (e.g. `kill PID`, a shutdown) ends the run like Ctrl+C: saved, status aborted.
     # The start-up's guard stays installed: a second, uninstalled one would neither hold
     # signals during a trial's writes nor ignore them while the run is saved.
-    debrief_done = store.debrief_path.is_file()
-    display = None
+    _run_and_save(s, interrupts, log)
+    return _summary(s, given, log)
+
+
+def _start_up(cfg: SessionConfig, interrupts: "_Interrupts", log) -> _Run:
+    """The start-up check: the set, the folder (new or reopened), the window and session.json
+    with this run in it. A signal here undoes what was made (StartupInterrupted)."""
+    s = _Run(cfg=cfg)
     try:
-        from psychopy import logging as plog
-        plog.LogFile(str(store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
-        display = Display(win, texts, responder, sset.colours, cfg.speed, refresh=refresh,
-                          late_policy=cfg.late_policy, grades=grade_range(study),
-                          anchors=anchors(study, texts))
-        n_main = info["n_main"]
-        if run == 1 and plan is not None:
-            from experiment.procedures import question
-            display.text_screen("instructions", texts[f"instructions_{plan.task['kind']}"].format(
-                question=question(plan.task, cfg.lang), n_practice=info["n_practice"],
-                n_main=n_main), min_s=1.0)
-        elif run == 1:
-            display.text_screen("instructions", texts["instructions"].format(
-                colour_a=colour_name(sset.colours["A"], texts),
-                colour_b=colour_name(sset.colours["B"], texts),
-                n_practice=info["n_practice"], n_main=n_main,
-                clip_s=f"{max(c.frames / c.fps for c in sset.clips):.0f}"), min_s=1.0)
-        elif upcoming is not None:
-            display.text_screen("resume", texts["resume"].format(next=upcoming,
-                                                                 total=info["n_trials"]))
-        for k, (trial, spec) in enumerate(_trials_of(remaining, plan, info)):
-            if trial.phase == "main" and trial.phase_trial == 1 and info["n_practice"] and k > 0:
-                display.text_screen("practice_done", texts["practice_done"].format(n=n_main))
-            elif (trial.phase == "main" and cfg.break_every and k > 0 and trial.phase_trial > 1
-                  and (trial.phase_trial - 1) % cfg.break_every == 0):
-                display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
-                                                                   total=n_main), min_s=2.0)
-            n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
-            if plan is None:
-                row = _run_trial(display, trial, sset, cfg, run, n_phase, store, interrupts)
-            else:
-                level, interval, pick = spec
-                row, response = _run_task_trial(display, trial, level, interval, plan, cfg,
-                                                run, n_phase, store, interrupts)
-                if pick is not None:      # the procedure learns the answer, then its columns
-                    plan.handler.add_response(response)
-                    row.update(plan.handler.row_fields(pick, response))
-            with interrupts.held():       # on disk (fsync) before anything else happens
-                store.append_trial(row)
-            this_run += 1
-            log(f"  trial {trial.trial}/{info['n_trials']} saved ({trial.phase}; frames shown "
-                f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
-            short = row["frames_shown"] < defaults.MIN_FRAME_SHARE * row["frames_expected"]
-            if short and cfg.speed == 1:
-                log(f"  warning: trial {trial.trial} showed only {row['frames_shown']} of "
-                    f"{row['frames_expected']} frames (busy or slow computer? see frames.csv)")
-            if row["frames_late"] and cfg.speed == 1:
-                log(f"  warning: trial {trial.trial}: {row['frames_late']} late flip(s) (a frame "
-                    f"not decoded in time was held; see frames.csv, `vrc session check-display`)")
-        if not debrief_done:
-            display.text_screen("debrief_intro", texts["debrief_intro"])
-            answers = []
-            for qid in ("debrief_1", "debrief_2"):
-                answer, rt = display.ask_text(qid, texts[qid])
-                answers.append({"id": qid, "question": texts[qid], "answer": answer,
-                                "rt_s": round(rt, 3)})
-            store.write_debrief({"participant": cfg.participant, "session": cfg.session,
-                                 "lang": cfg.lang, "time_utc": _utc(),
-                                 "simulated": cfg.simulate, "answers": answers})
-        display.text_screen("end", texts["end"], min_s=1.0)
-        status = "complete"
+        _load_set_and_folder(s, log)
+        _check_room_and_open_window(s)
+        if not s.cfg.resume:
+            try:
+                with interrupts.held():        # a signal waits until the folder is whole
+                    s.store.create()           # locked from here on
+            except SessionError:
+                s.win.close()
+                raise
+        _begin_run(s, log)
+    except KeyboardInterrupt:
+        raise _startup_interrupted(s.cfg, interrupts, s.win, s.store) from None
+    except BaseException:
+        interrupts.restore()
+        raise
+    return s
+
+
+def _load_set_and_folder(s: _Run, log) -> None:
+    """The stimulus set (every clip's sha256), the study's settings, the texts, the task's plan
+    and the participant folder (on resume: locked)."""
+    log(f"checking the stimulus set {s.cfg.stimuli} (sha256 of every clip) ...")
+    s.sset = load_stimulus_set(s.cfg.stimuli)
+    log(f"  {len(s.sset.clips)} clips ok")
+    s.cfg = apply_study(s.cfg, s.sset.study)   # practice, breaks: the command line's, else the study's
+    from experiment.screens import load_texts
+    s.texts = load_texts(s.cfg.lang, s.cfg.texts_dir)
+    s.plan = _task_plan(s.sset, s.sset.study, s.cfg)   # 2ifc, yesno: the levels are checked here
+    s.store, s.info, s.trials, s.notes = _open_store(s.cfg, s.sset, s.plan)   # on resume: locked
+
+
+def _check_room_and_open_window(s: _Run) -> None:
+    """The procedure (rebuilt from the rows on --resume), the disk's room for the trials left,
+    and the window; the folder's lock is released if any of them fails."""
+    cfg, store, plan = s.cfg, s.store, s.plan
+    try:
+        n_left = len(s.trials) - (len(store.completed_trials()) if cfg.resume else 0)
+        if plan is not None:
+            plan.handler = _task_handler(plan, s.info, store.read_trials() if cfg.resume
+                                         else None)
+            n_left = max(n_left, 0) + (plan.max_main - plan.handler.done) * (
+                2 if plan.task["kind"] == "2ifc" else 1)
+        longest = max(s.sset.clips, key=lambda c: c.frames / c.fps)
+        check_free_space(store.folder if cfg.resume else cfg.data_dir,
+                         session_bytes(n_left, longest.frames, longest.fps),
+                         f"a session of {n_left} trials")
+        s.win, s.screen, s.refresh = _open_window(cfg, s.sset)
+    except SessionError:
+        store.unlock()
+        raise
+    except Exception as exc:
+        store.unlock()
+        raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
+                           f"machine without a screen use Xvfb (xvfb-run -a vrc session run ...)"
+                           ) from None
+
+
+def _begin_run(s: _Run, log) -> None:
+    """This run's entry in session.json (written, with the disk's reserve behind it), the
+    trials left to show and who answers them."""
+    cfg, store, plan, info = s.cfg, s.store, s.plan, s.info
+    info["screen"] = s.screen
+    for n in s.notes:
+        log(f"note: {n}")
+    s.done = store.completed_trials()
+    s.remaining = [t for t in s.trials if t.trial not in s.done]
+    if plan is not None:
+        pick = plan.handler.next_trial()
+        s.upcoming = s.remaining[0].trial if s.remaining else (
+            None if pick is None else len(s.trials) + pick.n)
+    else:
+        s.upcoming = s.remaining[0].trial if s.remaining else None
+    s.run = len(info["runs"]) + 1
+    s.run_info = {"run": s.run, "start_utc": _utc(), "end_utc": None, "status": "in_progress",
+                  "host": socket.gethostname(), "pid": os.getpid(), "simulated": cfg.simulate,
+                  "simulate_seed": cfg.simulate_seed if cfg.simulate else None,
+                  "speed": cfg.speed, "lang": cfg.lang,
+                  "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
+                  "first_trial": s.upcoming, "observer": cfg.observer,
+                  "trials_done": 0, "notes": s.notes, "screen": s.screen}
+    info["runs"].append(s.run_info)
+    info["status"] = "in_progress"
+    info["software"] = _software()
+    try:
+        store.write_session(info)
+        if not store.reserve(RESERVE_BYTES):
+            raise OSError(28, "no room for the reserve")
+    except OSError as exc:
+        s.win.close()
+        kept = "nothing was kept" if not cfg.resume and store.discard_new() else "nothing was lost"
+        store.unlock()
+        raise SessionError(f"{store.folder}: cannot write the session's files "
+                           f"({exc.strerror or exc}); {kept}. Free some disk space and try "
+                           f"again") from None
+    s.study = info.get("study") or s.sset.study   # the design this session runs (docs/study.md)
+    s.responder = _responder(cfg, s.sset, s.study, plan)
+    log(f"participant {cfg.participant}: data in {store.folder} (run {s.run}; "
+        f"{len(s.done)} of {info['n_trials']} trials done before)")
+
+
+def _run_and_save(s: _Run, interrupts: "_Interrupts", log) -> None:
+    """The run's screens and trials; however they end (done, Esc, Ctrl+C, SIGTERM, a changed
+    clip, a full disk, a crash), the run is saved with its status (:func:`_save_run`)."""
+    from experiment.screens import Abort
+    s.status, s.error, s.this_run, s.stopped = "aborted", None, 0, None
+    s.debrief_done = s.store.debrief_path.is_file()
+    try:
+        _show_session(s, interrupts, log)
+        s.status = "complete"
     except Abort:
-        status = "aborted"
-    except KeyboardInterrupt:         # Ctrl+C in the terminal, or SIGTERM (see below)
-        status = "aborted"
-        run_info["notes"].append("interrupted from the terminal (Ctrl+C or SIGTERM)")
+        s.status = "aborted"
+    except KeyboardInterrupt:         # Ctrl+C in the terminal, or SIGTERM
+        s.status = "aborted"
+        s.run_info["notes"].append("interrupted from the terminal (Ctrl+C or SIGTERM)")
     except ClipChanged as exc:        # checked as the trial loaded it: stop, keep, resumable
-        status, stopped = "aborted", str(exc)
-        run_info["notes"].append(f"stopped: {exc}")
+        s.status, s.stopped = "aborted", str(exc)
+        s.run_info["notes"].append(f"stopped: {exc}")
     except OSError as exc:
         if not is_disk_full(exc):
-            status, error = "error", f"{type(exc).__name__}: {exc}"
+            s.status, s.error = "error", f"{type(exc).__name__}: {exc}"
             raise
-        status = "aborted"
-        stopped = (f"{getattr(exc, 'filename', None) or store.folder}: the disk is full "
-                   f"({exc.strerror})")
-        run_info["notes"].append(f"stopped: {stopped}")
+        s.status = "aborted"
+        s.stopped = (f"{getattr(exc, 'filename', None) or s.store.folder}: the disk is full "
+                     f"({exc.strerror})")
+        s.run_info["notes"].append(f"stopped: {s.stopped}")
     except BaseException as exc:      # a crash: record it, keep the data, re-raise
-        status, error = "error", f"{type(exc).__name__}: {exc}"
+        s.status, s.error = "error", f"{type(exc).__name__}: {exc}"
         raise
     finally:
         interrupts.ending()           # a second Ctrl+C or kill must not cut the saving short
-        store.free_reserve()          # room for the status, even on a full disk
-        if win is not None:
-            import gc
-            if display is not None:
-                display.unload_clip()    # stop the clip's decoding thread
-            display = None       # free the stimuli while their GL context still exists
-            gc.collect()
-            try:
-                win.close()
-            except Exception:
-                pass
-        n_done = len(store.completed_trials())
-        n_rows = len(store.read_trials())
-        if plan is not None and plan.handler is not None:     # the main trials actually run
-            trials = trials + [None] * plan.handler.done
-            if plan.handler.next_trial() is not None:
-                status = "aborted" if status == "complete" else status
-        if status == "complete" and (n_done < len(trials) or n_rows != n_done):
-            status = "aborted"        # complete = every trial once, never extra rows
-        run_info.update(end_utc=_utc(), status=status, trials_done=this_run, error=error)
-        info["status"] = status
-        info["end_utc"] = run_info["end_utc"]
-        info["trials_done"] = n_done
-        try:
-            store.write_session(info)
-        except OSError as exc:
-            if not is_disk_full(exc) or error is not None:
-                raise
-            # session.json keeps its last version (this run "in_progress"): the next --resume
-            # marks the run ended and counts its trials from trials.csv
-            stopped = stopped or f"{store.session_path}: the disk is full ({exc.strerror})"
-            log(f"warning: could not write {store.session_path} (disk full)")
-        try:
-            store.write_bids(cfg.participant, cfg.session,
-                             kind=plan.task["kind"] if plan is not None else "rating")
-            _psychopy_output(store, info, run)
-        except Exception as exc:  # derived files: never let them hide the real outcome
-            log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
-        store.unlock()
+        _save_run(s, log)
         interrupts.restore()
 
+
+def _show_session(s: _Run, interrupts: "_Interrupts", log) -> None:
+    """What the participant sees: the instructions (or the resume screen), the trials with
+    their breaks, the debrief questions and the end screen."""
+    from experiment.screens import Display
+    from psychopy import logging as plog
+    plog.LogFile(str(s.store.folder / "psychopy.log"), level=plog.WARNING, filemode="a")
+    s.display = Display(s.win, s.texts, s.responder, s.sset.colours, s.cfg.speed,
+                        refresh=s.refresh, late_policy=s.cfg.late_policy,
+                        grades=grade_range(s.study), anchors=anchors(s.study, s.texts))
+    _show_opening(s)
+    for k, (trial, spec) in enumerate(_trials_of(s.remaining, s.plan, s.info)):
+        _show_pause_before(s, k, trial)
+        row = _show_trial(s, trial, spec, interrupts)
+        with interrupts.held():       # on disk (fsync) before anything else happens
+            s.store.append_trial(row)
+        s.this_run += 1
+        _log_trial(s, trial, row, log)
+    if not s.debrief_done:
+        _ask_debrief(s)
+    s.display.text_screen("end", s.texts["end"], min_s=1.0)
+
+
+def _show_opening(s: _Run) -> None:
+    """The first run's instructions (the task's own in a 2ifc or yesno study); a later run's
+    resume screen, where trials are left."""
+    from experiment.screens import colour_name
+    display, texts, info = s.display, s.texts, s.info
+    n_main = info["n_main"]
+    if s.run == 1 and s.plan is not None:
+        from experiment.procedures import question
+        display.text_screen("instructions", texts[f"instructions_{s.plan.task['kind']}"].format(
+            question=question(s.plan.task, s.cfg.lang), n_practice=info["n_practice"],
+            n_main=n_main), min_s=1.0)
+    elif s.run == 1:
+        display.text_screen("instructions", texts["instructions"].format(
+            colour_a=colour_name(s.sset.colours["A"], texts),
+            colour_b=colour_name(s.sset.colours["B"], texts),
+            n_practice=info["n_practice"], n_main=n_main,
+            clip_s=f"{max(c.frames / c.fps for c in s.sset.clips):.0f}"), min_s=1.0)
+    elif s.upcoming is not None:
+        display.text_screen("resume", texts["resume"].format(next=s.upcoming,
+                                                             total=info["n_trials"]))
+
+
+def _show_pause_before(s: _Run, k: int, trial: Trial) -> None:
+    """The screen before the ``k``-th trial of this run, if any: the end of the practice, or a
+    break every ``break_every`` main trials."""
+    info, texts, n_main = s.info, s.texts, s.info["n_main"]
+    if trial.phase == "main" and trial.phase_trial == 1 and info["n_practice"] and k > 0:
+        s.display.text_screen("practice_done", texts["practice_done"].format(n=n_main))
+    elif (trial.phase == "main" and s.cfg.break_every and k > 0 and trial.phase_trial > 1
+          and (trial.phase_trial - 1) % s.cfg.break_every == 0):
+        s.display.text_screen("break", texts["break"].format(done=trial.phase_trial - 1,
+                                                             total=n_main), min_s=2.0)
+
+
+def _show_trial(s: _Run, trial: Trial, spec, interrupts: "_Interrupts") -> dict:
+    """One trial shown and answered; its trials.csv row (a procedure's trial: the procedure
+    has learnt the answer and added its columns)."""
+    info, plan = s.info, s.plan
+    n_phase = info["n_main"] if trial.phase == "main" else info["n_practice"]
+    if plan is None:
+        return _run_trial(s.display, trial, s.sset, s.cfg, s.run, n_phase, s.store, interrupts)
+    level, interval, pick = spec
+    row, response = _run_task_trial(s.display, trial, level, interval, plan, s.cfg,
+                                    s.run, n_phase, s.store, interrupts)
+    if pick is not None:      # the procedure learns the answer, then its columns
+        plan.handler.add_response(response)
+        row.update(plan.handler.row_fields(pick, response))
+    return row
+
+
+def _log_trial(s: _Run, trial: Trial, row: dict, log) -> None:
+    """The experimenter's line for a saved trial, and a warning for a short or late clip."""
+    log(f"  trial {trial.trial}/{s.info['n_trials']} saved ({trial.phase}; frames shown "
+        f"{row['frames_shown']}/{row['frames_expected']}, reviews {row['reviews']})")
+    short = row["frames_shown"] < defaults.MIN_FRAME_SHARE * row["frames_expected"]
+    if short and s.cfg.speed == 1:
+        log(f"  warning: trial {trial.trial} showed only {row['frames_shown']} of "
+            f"{row['frames_expected']} frames (busy or slow computer? see frames.csv)")
+    if row["frames_late"] and s.cfg.speed == 1:
+        log(f"  warning: trial {trial.trial}: {row['frames_late']} late flip(s) (a frame "
+            f"not decoded in time was held; see frames.csv, `vrc session check-display`)")
+
+
+def _ask_debrief(s: _Run) -> None:
+    """The debrief questions, their answers written to the debrief file."""
+    cfg, texts = s.cfg, s.texts
+    s.display.text_screen("debrief_intro", texts["debrief_intro"])
+    answers = []
+    for qid in ("debrief_1", "debrief_2"):
+        answer, rt = s.display.ask_text(qid, texts[qid])
+        answers.append({"id": qid, "question": texts[qid], "answer": answer,
+                        "rt_s": round(rt, 3)})
+    s.store.write_debrief({"participant": cfg.participant, "session": cfg.session,
+                           "lang": cfg.lang, "time_utc": _utc(),
+                           "simulated": cfg.simulate, "answers": answers})
+
+
+def _save_run(s: _Run, log) -> None:
+    """The run's ending, whatever stopped it: the window closed, the status decided,
+    session.json written (a full disk: its last version stays), the BIDS and PsychoPy copies
+    made, the folder unlocked."""
+    s.store.free_reserve()          # room for the status, even on a full disk
+    _close_window(s)
+    _decide_status(s)
+    store, info = s.store, s.info
+    s.run_info.update(end_utc=_utc(), status=s.status, trials_done=s.this_run, error=s.error)
+    info["status"] = s.status
+    info["end_utc"] = s.run_info["end_utc"]
+    info["trials_done"] = s.n_done
+    try:
+        store.write_session(info)
+    except OSError as exc:
+        if not is_disk_full(exc) or s.error is not None:
+            raise
+        # session.json keeps its last version (this run "in_progress"): the next --resume
+        # marks the run ended and counts its trials from trials.csv
+        s.stopped = s.stopped or f"{store.session_path}: the disk is full ({exc.strerror})"
+        log(f"warning: could not write {store.session_path} (disk full)")
+    try:
+        store.write_bids(s.cfg.participant, s.cfg.session,
+                         kind=s.plan.task["kind"] if s.plan is not None else "rating")
+        _psychopy_output(store, info, s.run)
+    except Exception as exc:  # derived files: never let them hide the real outcome
+        log(f"warning: could not write the BIDS/PsychoPy copies: {exc}")
+    store.unlock()
+
+
+def _close_window(s: _Run) -> None:
+    """The clip's decoding stopped and the stimuli freed while their GL context exists, then
+    the window closed."""
+    if s.win is None:
+        return
+    import gc
+    if s.display is not None:
+        s.display.unload_clip()    # stop the clip's decoding thread
+    s.display = None
+    gc.collect()
+    try:
+        s.win.close()
+    except Exception:
+        pass
+
+
+def _decide_status(s: _Run) -> None:
+    """``complete`` only where every trial was done once (and the procedure has no trial
+    left), never with extra rows; otherwise the status the run ended with."""
+    s.n_done = len(s.store.completed_trials())
+    n_rows = len(s.store.read_trials())
+    plan = s.plan
+    if plan is not None and plan.handler is not None:     # the main trials actually run
+        s.trials = s.trials + [None] * plan.handler.done
+        if plan.handler.next_trial() is not None:
+            s.status = "aborted" if s.status == "complete" else s.status
+    if s.status == "complete" and (s.n_done < len(s.trials) or n_rows != s.n_done):
+        s.status = "aborted"        # complete = every trial once, never extra rows
+
+
+def _summary(s: _Run, given: SessionConfig, log) -> SessionResult:
+    """The experimenter's summary (logged) and the result; a run stopped by a changed clip or
+    a full disk raises its one line for the CLI once everything is saved."""
+    store, status, n_done = s.store, s.status, s.n_done
     files = [p.name for p in sorted(store.folder.iterdir()) if p.is_file()]
-    n_total = len(trials) if status == "complete" else info["n_trials"]
-    lines = [f"session {status}: participant {cfg.participant}, {n_done} of {n_total} trials "
-             f"done ({this_run} in this run)",
+    n_total = len(s.trials) if status == "complete" else s.info["n_trials"]
+    lines = [f"session {status}: participant {s.cfg.participant}, {n_done} of {n_total} trials "
+             f"done ({s.this_run} in this run)",
              f"data: {store.folder}  ({', '.join(files)})"]
     if status != "complete":
         lines.append(f"to continue: {continue_command(given)}")
     for line in lines:
         log(line)
-    if stopped:      # one line for the CLI (exit 2); everything above is saved
-        raise SessionError(f"{stopped}; the session stopped after {n_done} of {n_total} "
+    if s.stopped:      # one line for the CLI (exit 2); everything above is saved
+        raise SessionError(f"{s.stopped}; the session stopped after {n_done} of {n_total} "
                            f"trials (status aborted, every finished trial kept); fix that, then "
                            f"continue with --resume")
-    return SessionResult(folder=store.folder, status=status, run=run, trials_this_run=this_run,
-                         trials_done=n_done, trials_planned=n_total, lines=lines)
+    return SessionResult(folder=store.folder, status=status, run=s.run,
+                         trials_this_run=s.this_run, trials_done=n_done,
+                         trials_planned=n_total, lines=lines)
