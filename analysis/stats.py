@@ -171,9 +171,47 @@ def rm_anova(means: pd.DataFrame) -> dict:
     :mod:`analysis.checks`). Returns the keys of results.json's ``anova`` object, plus the sums
     of squares, Mauchly's chi-square and df, and the cross-check results.
     """
-    import pingouin as pg
-    from statsmodels.stats.anova import AnovaRM
+    w = _complete_wide(means)
+    n, k = w.shape
+    y = w.to_numpy()
+    own = anova_arrays(y)
+    if not own["ss_error"] > 0:
+        raise AnalysisError("the ANOVA's error variance is zero (every participant's condition "
+                            "means differ by the same amounts); F is undefined")
+    pg_, sm = _rm_anova_libraries(means, k)
+    F, ddof1, ddof2, eps = pg_["F"], pg_["ddof1"], pg_["ddof2"], pg_["eps"]
+    mw, mchi2, mp, mdf = mauchly(y)
+    ges_own = own["ss_effect"] / (own["ss_effect"] + own["ss_subjects"] + own["ss_error"])
+    # Mauchly's test needs a non-singular contrast covariance (n - 1 >= k - 1); below that, R's
+    # car/afex give neither the test nor the corrections, so we say so instead of a number.
+    sph_defined = k > 2 and n - 1 >= k - 1
+    _rm_crosscheck(pg_, sm, own, ges_own, mw if sph_defined else None)
+    eps_hf, p_hf = _huynh_feldt(F, eps, ddof1, ddof2, n, k)
+    ss_eff, ss_err = pg_["ss_effect"], pg_["ss_error"]
+    pes = ss_eff / (ss_eff + ss_err)
+    return {
+        "F": F, "ddof1": ddof1, "ddof2": ddof2, "p_unc": pg_["p_unc"],
+        "eps_gg": eps, "ddof1_gg": eps * ddof1, "ddof2_gg": eps * ddof2, "p_gg": pg_["p_gg"],
+        "ges": pg_["ges"], "pes": pes,
+        "mauchly_W": pg_["W"] if sph_defined else (1.0 if k == 2 else math.nan),
+        "mauchly_chi2": mchi2 if sph_defined else math.nan, "mauchly_df": mdf,
+        "mauchly_p": pg_["p_spher"] if sph_defined else (1.0 if k == 2 else math.nan),
+        "eps_hf": eps_hf, "p_hf": p_hf,
+        "sphericity_note": "" if sph_defined or k == 2 else
+        f"Mauchly's test is undefined with {n} participants for {k} levels (needs at least {k}); "
+        f"the Greenhouse-Geisser epsilon is computed from a singular covariance matrix",
+        "ss_effect": ss_eff, "ss_error": ss_err, "ss_subjects": float(own["ss_subjects"]),
+        "ms_effect": ss_eff / ddof1, "ms_error": ss_err / ddof2,
+        "n": int(n), "k": int(k),
+        "crosscheck": {"statsmodels_F": sm["F"], "own_F": float(own["F"]),
+                       "max_rel_diff_F": float(max(abs(F - sm["F"]), abs(F - own["F"])) / abs(F)),
+                       "own_eps_gg": float(own["eps_gg"]), "own_ges": float(ges_own)},
+    }
 
+
+def _complete_wide(means: pd.DataFrame) -> pd.DataFrame:
+    """participant x condition means, refused (one line) unless every participant has every
+    condition and there are at least 2 of each."""
     w = wide(means)
     if w.isna().any().any():
         bad = w.index[w.isna().any(axis=1)].tolist()
@@ -184,11 +222,15 @@ def rm_anova(means: pd.DataFrame) -> dict:
         raise AnalysisError(f"the ANOVA needs at least 2 conditions; got {k} ({', '.join(w.columns)})")
     if n < 2:
         raise AnalysisError(f"the ANOVA needs at least 2 participants with complete data; got {n}")
-    y = w.to_numpy()
-    own = anova_arrays(y)
-    if not own["ss_error"] > 0:
-        raise AnalysisError("the ANOVA's error variance is zero (every participant's condition "
-                            "means differ by the same amounts); F is undefined")
+    return w
+
+
+def _rm_anova_libraries(means: pd.DataFrame, k: int) -> tuple[dict, dict]:
+    """The one-way RM ANOVA by pingouin (the reported numbers) and by statsmodels' AnovaRM (F
+    and df, the cross-check)."""
+    import pingouin as pg
+    from statsmodels.stats.anova import AnovaRM
+
     data = means.assign(condition=means["condition"].astype(str))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -196,63 +238,47 @@ def rm_anova(means: pd.DataFrame) -> dict:
                           correction=True, detailed=True, effsize="ng2")
         sm = AnovaRM(data, depvar="mean_grade", subject="participant", within=["condition"]).fit()
     row = aov.iloc[[0]]
-    F = float(_col(row, "F"))
-    ddof1 = float(_col(row, "DF", "ddof1"))
-    ddof2 = float(aov.iloc[[1]]["DF"].iloc[0]) if "DF" in aov.columns else float(_col(row, "ddof2"))
-    p_unc = float(_col(row, "p_unc", "p-unc"))
-    eps = float(_col(row, "eps"))
-    ges = float(_col(row, "ng2"))
+    out = {"F": float(_col(row, "F")), "ddof1": float(_col(row, "DF", "ddof1")),
+           "ddof2": float(aov.iloc[[1]]["DF"].iloc[0]) if "DF" in aov.columns
+           else float(_col(row, "ddof2")),
+           "p_unc": float(_col(row, "p_unc", "p-unc")), "eps": float(_col(row, "eps")),
+           "ges": float(_col(row, "ng2"))}
     if k > 2:
-        p_gg = float(_col(row, "p_GG_corr", "p-GG-corr"))
-        W = float(_col(row, "W_spher", "W-spher"))
-        p_spher = float(_col(row, "p_spher", "p-spher"))
+        out |= {"p_gg": float(_col(row, "p_GG_corr", "p-GG-corr")),
+                "W": float(_col(row, "W_spher", "W-spher")),
+                "p_spher": float(_col(row, "p_spher", "p-spher"))}
     else:   # two levels: sphericity holds by definition (pingouin then gives no sphericity columns)
-        p_gg, W, p_spher = p_unc, 1.0, 1.0
-    ss_eff = float(_col(row, "SS"))
-    ss_err = float(aov.iloc[[1]]["SS"].iloc[0])
+        out |= {"p_gg": out["p_unc"], "W": 1.0, "p_spher": 1.0}
+    out |= {"ss_effect": float(_col(row, "SS")), "ss_error": float(aov.iloc[[1]]["SS"].iloc[0])}
     sm_t = sm.anova_table
-    sm_F = float(sm_t["F Value"].iloc[0])
-    sm_df1, sm_df2 = float(sm_t["Num DF"].iloc[0]), float(sm_t["Den DF"].iloc[0])
-    mw, mchi2, mp, mdf = mauchly(y)
-    ges_own = own["ss_effect"] / (own["ss_effect"] + own["ss_subjects"] + own["ss_error"])
-    # The cross-checks: a disagreement is a bug in one of the implementations.
-    _agree("F pingouin vs statsmodels AnovaRM", F, sm_F)
-    _agree("F pingouin vs own sums of squares", F, float(own["F"]))
-    _agree("df1 pingouin vs statsmodels", ddof1, sm_df1)
-    _agree("df2 pingouin vs statsmodels", ddof2, sm_df2)
-    _agree("p pingouin vs own", p_unc, float(own["p"]), 1e-6)
-    _agree("GG epsilon pingouin vs own", eps, float(own["eps_gg"]), 1e-6)
-    _agree("GG p pingouin vs own", p_gg, float(own["p_gg"]), 1e-6)
-    _agree("ges pingouin vs own", ges, float(ges_own), 1e-6)
-    # Mauchly's test needs a non-singular contrast covariance (n - 1 >= k - 1); below that, R's
-    # car/afex give neither the test nor the corrections, so we say so instead of a number.
-    sph_defined = k > 2 and n - 1 >= k - 1
-    if sph_defined:
-        _agree("Mauchly W pingouin vs own", W, mw, 1e-6)
-    # Huynh-Feldt epsilon as in R's car (summary.Anova.mlm): raw value, capped at 1 for the p value.
+    return out, {"F": float(sm_t["F Value"].iloc[0]), "ddof1": float(sm_t["Num DF"].iloc[0]),
+                 "ddof2": float(sm_t["Den DF"].iloc[0])}
+
+
+def _rm_crosscheck(pg_: dict, sm: dict, own: dict, ges_own: float, mauchly_w: float | None) -> None:
+    """pingouin against statsmodels and our own sums of squares (and Mauchly's W where it is
+    defined, ``mauchly_w`` not None): a disagreement is a bug in one of the implementations."""
+    _agree("F pingouin vs statsmodels AnovaRM", pg_["F"], sm["F"])
+    _agree("F pingouin vs own sums of squares", pg_["F"], float(own["F"]))
+    _agree("df1 pingouin vs statsmodels", pg_["ddof1"], sm["ddof1"])
+    _agree("df2 pingouin vs statsmodels", pg_["ddof2"], sm["ddof2"])
+    _agree("p pingouin vs own", pg_["p_unc"], float(own["p"]), 1e-6)
+    _agree("GG epsilon pingouin vs own", pg_["eps"], float(own["eps_gg"]), 1e-6)
+    _agree("GG p pingouin vs own", pg_["p_gg"], float(own["p_gg"]), 1e-6)
+    _agree("ges pingouin vs own", pg_["ges"], float(ges_own), 1e-6)
+    if mauchly_w is not None:
+        _agree("Mauchly W pingouin vs own", pg_["W"], mauchly_w, 1e-6)
+
+
+def _huynh_feldt(F: float, eps: float, ddof1: float, ddof2: float, n: int, k: int
+                 ) -> tuple[float, float]:
+    """Huynh-Feldt epsilon as in R's car (summary.Anova.mlm): raw value, and the p value with
+    it capped at 1."""
     p_ = k - 1
     eps_hf = (n * p_ * eps - 2) / (p_ * (n - 1 - p_ * eps)) if (n - 1 - p_ * eps) != 0 else math.nan
     p_hf = float(sps.f.sf(F, min(eps_hf, 1.0) * ddof1, min(eps_hf, 1.0) * ddof2)) \
         if np.isfinite(eps_hf) and eps_hf > 0 else math.nan
-    pes = ss_eff / (ss_eff + ss_err)
-    return {
-        "F": F, "ddof1": ddof1, "ddof2": ddof2, "p_unc": p_unc,
-        "eps_gg": eps, "ddof1_gg": eps * ddof1, "ddof2_gg": eps * ddof2, "p_gg": p_gg,
-        "ges": ges, "pes": pes,
-        "mauchly_W": W if sph_defined else (1.0 if k == 2 else math.nan),
-        "mauchly_chi2": mchi2 if sph_defined else math.nan, "mauchly_df": mdf,
-        "mauchly_p": p_spher if sph_defined else (1.0 if k == 2 else math.nan),
-        "eps_hf": eps_hf, "p_hf": p_hf,
-        "sphericity_note": "" if sph_defined or k == 2 else
-        f"Mauchly's test is undefined with {n} participants for {k} levels (needs at least {k}); "
-        f"the Greenhouse-Geisser epsilon is computed from a singular covariance matrix",
-        "ss_effect": ss_eff, "ss_error": ss_err, "ss_subjects": float(own["ss_subjects"]),
-        "ms_effect": ss_eff / ddof1, "ms_error": ss_err / ddof2,
-        "n": int(n), "k": int(k),
-        "crosscheck": {"statsmodels_F": sm_F, "own_F": float(own["F"]),
-                       "max_rel_diff_F": float(max(abs(F - sm_F), abs(F - own["F"])) / abs(F)),
-                       "own_eps_gg": float(own["eps_gg"]), "own_ges": float(ges_own)},
-    }
+    return eps_hf, p_hf
 
 
 def posthoc(means: pd.DataFrame, alpha: float = defaults.ALPHA) -> list[dict]:
@@ -493,24 +519,7 @@ def detect_crossing(features: dict[str, dict], features_from: str = "") -> Facto
     if not features:
         return FactorialDesign(False, f"the conditions' features are unknown ({features_from})",
                                features_from=features_from)
-    keys = sorted({k for f in features.values() for k in f},
-                  key=lambda k: (FEATURE_ORDER.index(k) if k in FEATURE_ORDER else len(FEATURE_ORDER), k))
-    values = {k: [features[c].get(k) for c in conds] for k in keys}
-    constant = {k: v[0] for k, v in values.items() if len(set(map(repr, v))) == 1}
-    varying = [k for k in keys if k not in constant]
-    # Group features that split the conditions the same way (aliased).
-    groups: list[list[str]] = []
-    partition: dict[str, tuple] = {}
-    for k in varying:
-        first: dict[str, int] = {}
-        part = tuple(first.setdefault(repr(v), len(first)) for v in values[k])
-        partition[k] = part
-        for g in groups:
-            if partition[g[0]] == part:
-                g.append(k)
-                break
-        else:
-            groups.append([k])
+    constant, groups = _feature_groups(features)
     names = ["+".join(g) for g in groups]
     base = FactorialDesign(False, constant=constant, features_from=features_from,
                            aliases={n: g for n, g in zip(names, groups)})
@@ -523,15 +532,7 @@ def detect_crossing(features: dict[str, dict], features_from: str = "") -> Facto
                        f"only {names[0]} differs between the conditions: one factor, which the "
                        f"one-way ANOVA already is")
         return base
-    levels: dict[str, list] = {}
-    for n, g in zip(names, groups):
-        uniq = list(dict.fromkeys(tuple(features[c].get(k) for k in g) for c in conds))
-        uniq.sort(key=lambda t: _level_key(t[0]))
-        levels[n] = uniq
-    labels = {n: [_level_label(t[0]) if len({repr(x) for x in t}) == 1 else "/".join(map(_level_label, t))
-                  for t in lv] for n, lv in levels.items()}
-    combos = [tuple(levels[n].index(tuple(features[c].get(k) for k in g)) for n, g in zip(names, groups))
-              for c in conds]
+    levels, labels, combos = _factor_levels(features, names, groups)
     need = int(np.prod([len(lv) for lv in levels.values()]))
     shape = " x ".join(f"{n} ({len(lv)})" for n, lv in levels.items())
     if need != len(conds) or len(set(combos)) != len(conds):
@@ -542,6 +543,47 @@ def detect_crossing(features: dict[str, dict], features_from: str = "") -> Facto
         return base
     cells = {c: {n: labels[n][i] for n, i in zip(names, t)} for c, t in zip(conds, combos)}
     return FactorialDesign(True, "", labels, cells, base.aliases, constant, features_from)
+
+
+def _feature_groups(features: dict[str, dict]) -> tuple[dict, list[list[str]]]:
+    """(the features every condition has alike -> their value, the varying features grouped):
+    features that split the conditions the same way are one group (aliased)."""
+    conds = list(features)
+    keys = sorted({k for f in features.values() for k in f},
+                  key=lambda k: (FEATURE_ORDER.index(k) if k in FEATURE_ORDER else len(FEATURE_ORDER), k))
+    values = {k: [features[c].get(k) for c in conds] for k in keys}
+    constant = {k: v[0] for k, v in values.items() if len(set(map(repr, v))) == 1}
+    varying = [k for k in keys if k not in constant]
+    groups: list[list[str]] = []
+    partition: dict[str, tuple] = {}
+    for k in varying:
+        first: dict[str, int] = {}
+        part = tuple(first.setdefault(repr(v), len(first)) for v in values[k])
+        partition[k] = part
+        for g in groups:
+            if partition[g[0]] == part:
+                g.append(k)
+                break
+        else:
+            groups.append([k])
+    return constant, groups
+
+
+def _factor_levels(features: dict[str, dict], names: list[str], groups: list[list[str]]
+                   ) -> tuple[dict[str, list], dict[str, list[str]], list[tuple]]:
+    """(factor -> its levels as tuples of the group's values, sorted; factor -> the levels'
+    labels; per condition the index of its level of each factor)."""
+    conds = list(features)
+    levels: dict[str, list] = {}
+    for n, g in zip(names, groups):
+        uniq = list(dict.fromkeys(tuple(features[c].get(k) for k in g) for c in conds))
+        uniq.sort(key=lambda t: _level_key(t[0]))
+        levels[n] = uniq
+    labels = {n: [_level_label(t[0]) if len({repr(x) for x in t}) == 1 else "/".join(map(_level_label, t))
+                  for t in lv] for n, lv in levels.items()}
+    combos = [tuple(levels[n].index(tuple(features[c].get(k) for k in g)) for n, g in zip(names, groups))
+              for c in conds]
+    return levels, labels, combos
 
 
 # --- the factorial repeated-measures ANOVA ---------------------------------------------------
@@ -645,9 +687,6 @@ def factorial_anova(means: pd.DataFrame, design: FactorialDesign) -> tuple[dict[
     >>> sorted(eff), eff["run"]["ddof1"], eff["run"]["ddof2"]
     (['kick', 'run', 'run:kick'], 1.0, 5.0)
     """
-    import pingouin as pg
-    from statsmodels.stats.anova import AnovaRM
-
     if not design.crossed:
         raise AnalysisError(f"no factorial analysis: {design.reason}")
     y = _cell_array(means, design)
@@ -663,6 +702,13 @@ def factorial_anova(means: pd.DataFrame, design: FactorialDesign) -> tuple[dict[
     if flat:
         raise AnalysisError(f"the factorial ANOVA's error variance is zero for {', '.join(flat)} (every "
                             f"participant shows the same effect); F is undefined")
+    effects = _factorial_effects(own, names, ss_subj)
+    return effects, _factorial_crosscheck(means, design, effects)
+
+
+def _factorial_effects(own: dict[str, dict], names: list[str], ss_subj: float) -> dict[str, dict]:
+    """:func:`factorial_arrays`' effects under the factors' names, with the effect sizes, the
+    mean squares and the corrected df (afex's definitions, see :func:`factorial_anova`)."""
     err_total = ss_subj + sum(r["ss_error"] for r in own.values())
     effects: dict[str, dict] = {}
     for key, r in own.items():
@@ -676,7 +722,19 @@ def factorial_anova(means: pd.DataFrame, design: FactorialDesign) -> tuple[dict[
             "ms_effect": r["ss_effect"] / r["df1"], "ms_error": r["ss_error"] / r["df2"]}
         if r["df1"] > 1:
             effects[name] |= {"mauchly_W": r["mauchly_W"], "mauchly_p": r["mauchly_p"]}
-    # Cross-checks on a tidy frame with one column per factor (names must be identifiers there).
+    return effects
+
+
+def _factorial_crosscheck(means: pd.DataFrame, design: FactorialDesign,
+                          effects: dict[str, dict]) -> dict:
+    """Our effects against statsmodels' AnovaRM (F, df) and, with two factors, pingouin's
+    rm_anova: the other F per effect and the largest relative difference; a disagreement
+    raises :class:`StatisticsMismatch`."""
+    import pingouin as pg
+    from statsmodels.stats.anova import AnovaRM
+
+    # a tidy frame with one column per factor (names must be identifiers there)
+    names = list(design.factors)
     col = {f: f"f{i}" for i, f in enumerate(names)}
     tidy = means.assign(condition=means["condition"].astype(str))
     for f in names:
@@ -699,17 +757,22 @@ def factorial_anova(means: pd.DataFrame, design: FactorialDesign) -> tuple[dict[
         worst = max(worst, abs(e["F"] - float(sm_row["F Value"])) / max(abs(e["F"]), 1.0))
         if pgt is not None:
             row = pgt[pgt["Source"] == " * ".join(col[f] for f in name.split(":"))].iloc[[0]]
-            pf = float(_col(row, "F"))
-            check["pingouin_F"][name] = pf
-            _agree(f"factorial {name}: F own vs pingouin", e["F"], pf)
-            _agree(f"factorial {name}: p own vs pingouin", e["p_unc"], float(_col(row, "p_unc", "p-unc")), 1e-6)
-            _agree(f"factorial {name}: ges own vs pingouin", e["ges"], float(_col(row, "ng2")), 1e-6)
-            _agree(f"factorial {name}: GG epsilon own vs pingouin", e["eps_gg"], float(_col(row, "eps")), 1e-6)
-            _agree(f"factorial {name}: GG p own vs pingouin", e["p_gg"],
-                   float(_col(row, "p_GG_corr", "p-GG-corr")), 1e-6)
-            if np.isfinite(e.get("mauchly_W", math.nan)):
-                _agree(f"factorial {name}: Mauchly W own vs pingouin", e["mauchly_W"],
-                       float(_col(row, "W_spher", "W-spher")), 1e-6)
-            worst = max(worst, abs(e["F"] - pf) / max(abs(e["F"]), 1.0))
+            check["pingouin_F"][name] = _agree_pingouin(name, e, row)
+            worst = max(worst, abs(e["F"] - check["pingouin_F"][name]) / max(abs(e["F"]), 1.0))
     check["max_rel_diff_F"] = worst
-    return effects, check
+    return check
+
+
+def _agree_pingouin(name: str, e: dict, row: pd.DataFrame) -> float:
+    """One effect against pingouin's row (F, p, ges, GG epsilon and p, Mauchly's W); its F."""
+    pf = float(_col(row, "F"))
+    _agree(f"factorial {name}: F own vs pingouin", e["F"], pf)
+    _agree(f"factorial {name}: p own vs pingouin", e["p_unc"], float(_col(row, "p_unc", "p-unc")), 1e-6)
+    _agree(f"factorial {name}: ges own vs pingouin", e["ges"], float(_col(row, "ng2")), 1e-6)
+    _agree(f"factorial {name}: GG epsilon own vs pingouin", e["eps_gg"], float(_col(row, "eps")), 1e-6)
+    _agree(f"factorial {name}: GG p own vs pingouin", e["p_gg"],
+           float(_col(row, "p_GG_corr", "p-GG-corr")), 1e-6)
+    if np.isfinite(e.get("mauchly_W", math.nan)):
+        _agree(f"factorial {name}: Mauchly W own vs pingouin", e["mauchly_W"],
+               float(_col(row, "W_spher", "W-spher")), 1e-6)
+    return pf
