@@ -55,13 +55,7 @@ def mixed_model(trials: pd.DataFrame, conditions: list[str], alpha: float = defa
     ``n_trials``, ``n_participants``, ``n_sequences``, ``singular``, ``method``.
     """
     conds = list(conditions)
-    d = trials[["participant", "sequence_id", "condition", "grade_mean"]].dropna().copy()
-    d["participant"] = d["participant"].astype(str)
-    d["sequence_id"] = d["sequence_id"].astype(str)
-    d = d[d["condition"].astype(str).isin(conds)]
-    # Conditions as c0, c1, ... in design order (names need not be identifiers); c0 the reference.
-    code = {c: f"c{i}" for i, c in enumerate(conds)}
-    d["cc"] = d["condition"].astype(str).map(code)
+    d, code = _model_data(trials, conds)
     base = {"reference": conds[0], "n_trials": int(len(d)),
             "n_participants": int(d["participant"].nunique()),
             "n_sequences": int(d["sequence_id"].nunique()),
@@ -82,15 +76,7 @@ def mixed_model(trials: pd.DataFrame, conditions: list[str], alpha: float = defa
         _, ml0 = _fit(d, "grade_mean ~ 1", reml=False)
     except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError) as exc:
         return base | {"fitted": False, "reason": f"the mixed model could not be fitted ({exc})"}
-    z = float(sps.norm.isf(alpha / 2))
-    names = {"Intercept": "Intercept"} | {f"C(cc, Treatment(reference='c0'))[T.{code[c]}]": c
-                                         for c in present[1:]}
-    fixed = {}
-    for key, name in names.items():
-        est, se = float(fit.fe_params[key]), float(fit.bse_fe[key])
-        fixed[name] = {"estimate": est, "se": se, "z": est / se,
-                       "p": float(2 * sps.norm.sf(abs(est / se))),
-                       "ci_low": est - z * se, "ci_high": est + z * se}
+    fixed = _fixed_effects(fit, code, present, alpha)
     vc = dict(zip(fit.model.exog_vc.names, np.asarray(fit.vcomp, dtype=float)))
     var = {"participant": vc["participant"], "sequence": vc["sequence"], "residual": float(fit.scale)}
     total = sum(var.values())
@@ -107,3 +93,30 @@ def mixed_model(trials: pd.DataFrame, conditions: list[str], alpha: float = defa
         "reml_loglik": float(fit.llf),
         "lrt": {"chi2": chi2, "df": df, "p": float(sps.chi2.sf(chi2, df)),
                 "ml_loglik_full": float(ml1.llf), "ml_loglik_null": float(ml0.llf)}}
+
+
+def _model_data(trials: pd.DataFrame, conds: list[str]) -> tuple[pd.DataFrame, dict[str, str]]:
+    """The trials of ``conds`` with a grade, and the conditions' codes: c0, c1, ... in design
+    order (column ``cc``; the names need not be identifiers), c0 the reference."""
+    d = trials[["participant", "sequence_id", "condition", "grade_mean"]].dropna().copy()
+    d["participant"] = d["participant"].astype(str)
+    d["sequence_id"] = d["sequence_id"].astype(str)
+    d = d[d["condition"].astype(str).isin(conds)]
+    code = {c: f"c{i}" for i, c in enumerate(conds)}
+    d["cc"] = d["condition"].astype(str).map(code)
+    return d, code
+
+
+def _fixed_effects(fit, code: dict[str, str], present: list[str], alpha: float) -> dict:
+    """The REML fit's fixed effects: the intercept (the reference's mean) and each present
+    condition's difference from it, with Wald z tests and (1 - alpha) CIs."""
+    z = float(sps.norm.isf(alpha / 2))
+    names = {"Intercept": "Intercept"} | {f"C(cc, Treatment(reference='c0'))[T.{code[c]}]": c
+                                         for c in present[1:]}
+    fixed = {}
+    for key, name in names.items():
+        est, se = float(fit.fe_params[key]), float(fit.bse_fe[key])
+        fixed[name] = {"estimate": est, "se": se, "z": est / se,
+                       "p": float(2 * sps.norm.sf(abs(est / se))),
+                       "ci_low": est - z * se, "ci_high": est + z * se}
+    return fixed

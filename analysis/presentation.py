@@ -67,32 +67,9 @@ def presentation_quality(trials: pd.DataFrame,
     for pid, idx in trials.groupby("participant", sort=True, observed=True).groups.items():
         k = known.loc[idx]
         n, nk = int(len(idx)), int(k.sum())
-        entry = {"recorded": nk > 0, "main_trials": n, "trials_known": nk,
-                 "trials_on_schedule": None, "share_on_schedule": None,
-                 "frames_late_total": None, "max_flip_interval_ms": None, "refresh_hz": None,
-                 "worst_trial": None}
-        if nk:
-            kidx = k[k].index
-            sub = trials.loc[kidx]
-            order = pd.DataFrame({"late": late.loc[kidx], "flip": flip.loc[kidx].fillna(0.0)})
-            w = order.sort_values(["late", "flip"], ascending=False, kind="stable").index[0]
-            rates = sorted({float(v) for v in hz.loc[kidx].dropna()})
-            entry.update(
-                trials_on_schedule=int(on_sched.loc[kidx].sum()),
-                share_on_schedule=float(on_sched.loc[kidx].mean()),
-                frames_late_total=int(late.loc[kidx].sum()),
-                max_flip_interval_ms=None if flip.loc[kidx].isna().all()
-                else float(flip.loc[kidx].max()),
-                refresh_hz=rates[0] if len(rates) == 1 else rates or None,
-                worst_trial={"trial": _int(sub.at[w, "trial"]),
-                             "sequence_id": str(sub.at[w, "sequence_id"]),
-                             "condition": str(sub.at[w, "condition"]),
-                             "frames_late": int(late.at[w]),
-                             "max_flip_interval_ms": None if pd.isna(flip.at[w])
-                             else float(flip.at[w])})
+        parts[pid] = _participant_quality(trials, k[k].index, n, late, flip, hz, on_sched)
         if nk < n:
             unknown.append(pid if nk == 0 else f"{pid} ({n - nk} of {n} trials)")
-        parts[pid] = entry
     if unknown:
         notes.append("presentation quality not recorded (sessions from before the frame-locked "
                      "player, without frames_late): " + ", ".join(unknown)
@@ -113,8 +90,38 @@ def presentation_quality(trials: pd.DataFrame,
     return res, kept
 
 
+def _participant_quality(trials: pd.DataFrame, kidx: pd.Index, n: int, late: pd.Series,
+                         flip: pd.Series, hz: pd.Series, on_sched: pd.Series) -> dict:
+    """One participant's entry: ``kidx`` are its trials with the columns recorded (of ``n``
+    main trials); the worst trial is the one with the most late flips, then the longest flip."""
+    entry = {"recorded": len(kidx) > 0, "main_trials": n, "trials_known": int(len(kidx)),
+             "trials_on_schedule": None, "share_on_schedule": None,
+             "frames_late_total": None, "max_flip_interval_ms": None, "refresh_hz": None,
+             "worst_trial": None}
+    if not len(kidx):
+        return entry
+    sub = trials.loc[kidx]
+    order = pd.DataFrame({"late": late.loc[kidx], "flip": flip.loc[kidx].fillna(0.0)})
+    w = order.sort_values(["late", "flip"], ascending=False, kind="stable").index[0]
+    rates = sorted({float(v) for v in hz.loc[kidx].dropna()})
+    entry.update(
+        trials_on_schedule=int(on_sched.loc[kidx].sum()),
+        share_on_schedule=float(on_sched.loc[kidx].mean()),
+        frames_late_total=int(late.loc[kidx].sum()),
+        max_flip_interval_ms=None if flip.loc[kidx].isna().all()
+        else float(flip.loc[kidx].max()),
+        refresh_hz=rates[0] if len(rates) == 1 else rates or None,
+        worst_trial={"trial": _int(sub.at[w, "trial"]),
+                     "sequence_id": str(sub.at[w, "sequence_id"]),
+                     "condition": str(sub.at[w, "condition"]),
+                     "frames_late": int(late.at[w]),
+                     "max_flip_interval_ms": None if pd.isna(flip.at[w])
+                     else float(flip.at[w])})
+    return entry
+
+
 def presentation_blocks(pres: dict) -> list[tuple]:
-    """The report's section (blocks for analysis.report's renderers)."""
+    """The report's section (blocks for analysis.render_report)."""
     lines, head, rows = presentation_lines(pres)
     return [("h2", "Presentation quality: were the clips shown as intended?"), ("ul", lines),
             ("table", head, rows)]
