@@ -88,8 +88,8 @@ def check_display(stimuli: Path | str, *, clips: int = 4, fullscreen: bool = Fal
                   late_policy: str = defaults.LATE_POLICY, log=print) -> DisplayCheck:
     """Play ``clips`` clips of the set as the session does; return the figures and the verdict."""
     from experiment.errors import SessionError
-    from experiment.session import SessionConfig, _open_window
-    from experiment.stimset import load_stimulus_set, read_clip
+    from experiment.session import SessionConfig
+    from experiment.stimset import load_stimulus_set
     if clips < 1:
         raise SessionError(f"--clips must be 1 or more, got {clips}")
     log(f"checking the stimulus set {stimuli} (sha256 of every clip) ...")
@@ -97,13 +97,7 @@ def check_display(stimuli: Path | str, *, clips: int = 4, fullscreen: bool = Fal
     cfg = SessionConfig(stimuli=Path(stimuli), participant="CHECK", fullscreen=fullscreen,
                         window_size=window_size, screen=screen, refresh_hz=refresh_hz,
                         late_policy=late_policy)
-    try:
-        win, scr, refresh = _open_window(cfg, sset)
-    except SessionError:           # e.g. a refresh rate below twice the clip rate: one line
-        raise
-    except Exception as exc:       # noqa: BLE001 - no display, no OpenGL: one line too
-        raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
-                           f"machine without a screen use Xvfb") from None
+    win, scr, refresh = _open_check_window(cfg, sset)
     from experiment.responders import HumanResponder
     from experiment.screens import Abort, Display, load_texts
     out = DisplayCheck(refresh=refresh, window=scr["size"], fullscreen=fullscreen,
@@ -113,28 +107,7 @@ def check_display(stimuli: Path | str, *, clips: int = 4, fullscreen: bool = Fal
         display = Display(win, load_texts(defaults.LANG), HumanResponder(), sset.colours,
                           refresh=refresh, late_policy=late_policy)
         for clip in sset.clips[:clips]:
-            display.load_clip(read_clip(clip), fps=clip.fps, frames=clip.frames, name=clip.file)
-            display.ready(None)
-            c0, w0 = _cpu(), time.perf_counter()
-            flips = display.play_clip(None, 0)
-            cpu = (_cpu() - c0) / max(time.perf_counter() - w0, 1e-9)
-            st = summarize(flips, display.last_player)
-            runs = Counter()
-            n = 0
-            for i, f in enumerate(flips):      # flips per frame, late flips not counted
-                n += not f.late
-                if i + 1 == len(flips) or flips[i + 1].frame != f.frame:
-                    runs[n] += 1
-                    n = 0
-            out.clips.append(ClipCheck(
-                file=clip.file, fps=clip.fps, frames_expected=clip.frames,
-                frames_shown=st.frames_shown, flips=st.flips, flips_per_frame=dict(runs),
-                frames_late=st.frames_late, max_flip_interval_ms=st.max_flip_interval_ms,
-                decode_ms_per_frame=st.decode_ms_per_frame, duration_s=st.duration_s,
-                nominal_s=sum(flips_per_frame(i, refresh.hz, clip.fps)
-                              for i in range(clip.frames)) / refresh.hz,
-                cpu_share=cpu))
-            display.unload_clip()
+            out.clips.append(_check_clip(display, clip, refresh))
             log(format_clip(out.clips[-1]))
     except Abort:
         log("stopped with Esc")
@@ -145,6 +118,52 @@ def check_display(stimuli: Path | str, *, clips: int = 4, fullscreen: bool = Fal
         win.close()
     out.ready, out.reasons = verdict(refresh, out.clips)
     return out
+
+
+def _open_check_window(cfg, sset):
+    """The session's window (experiment.session._open_window); failing, one line."""
+    from experiment.errors import SessionError
+    from experiment.session import _open_window
+    try:
+        return _open_window(cfg, sset)
+    except SessionError:           # e.g. a refresh rate below twice the clip rate: one line
+        raise
+    except Exception as exc:       # noqa: BLE001 - no display, no OpenGL: one line too
+        raise SessionError(f"cannot open the PsychoPy window ({type(exc).__name__}: {exc}); on a "
+                           f"machine without a screen use Xvfb") from None
+
+
+def _check_clip(display, clip, refresh) -> ClipCheck:
+    """Play one clip as a trial does (loaded, the ready screen, played); its figures."""
+    from experiment.stimset import read_clip
+    display.load_clip(read_clip(clip), fps=clip.fps, frames=clip.frames, name=clip.file)
+    display.ready(None)
+    c0, w0 = _cpu(), time.perf_counter()
+    flips = display.play_clip(None, 0)
+    cpu = (_cpu() - c0) / max(time.perf_counter() - w0, 1e-9)
+    st = summarize(flips, display.last_player)
+    check = ClipCheck(
+        file=clip.file, fps=clip.fps, frames_expected=clip.frames,
+        frames_shown=st.frames_shown, flips=st.flips, flips_per_frame=_flip_runs(flips),
+        frames_late=st.frames_late, max_flip_interval_ms=st.max_flip_interval_ms,
+        decode_ms_per_frame=st.decode_ms_per_frame, duration_s=st.duration_s,
+        nominal_s=sum(flips_per_frame(i, refresh.hz, clip.fps)
+                      for i in range(clip.frames)) / refresh.hz,
+        cpu_share=cpu)
+    display.unload_clip()
+    return check
+
+
+def _flip_runs(flips) -> dict[int, int]:
+    """Flips per frame -> how many frames had that many (late flips not counted)."""
+    runs = Counter()
+    n = 0
+    for i, f in enumerate(flips):
+        n += not f.late
+        if i + 1 == len(flips) or flips[i + 1].frame != f.frame:
+            runs[n] += 1
+            n = 0
+    return dict(runs)
 
 
 def format_clip(c: ClipCheck) -> str:

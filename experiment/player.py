@@ -520,7 +520,6 @@ class ClipPlayer:
         self.prepare()
         if 0 not in self._items:
             raise RuntimeError(f"{self.name}: a ClipPlayer plays once; a replay needs a new one")
-        from psychopy import core
         fps = float(self.fps)
         rate = self.refresh.hz
         if self.speed != 1.0:
@@ -536,39 +535,20 @@ class ClipPlayer:
         target = None                               # pacing: time of the next flip
         pace = self.refresh.paced or self.speed != 1.0
         while True:
-            last = self._is_last(cur)
-            end = (self.frames - 1) if self.frames else (
-                self._eof_at - 1 if self._eof_at is not None else 10 ** 9)
-            # the frame the schedule calls for at flip k
-            if hold:
-                full = cur_flips >= flips_per_frame(cur, rate, fps)
-                if full and last:
-                    break
-                want = cur + 1 if full else cur
-                scheduled = want
-            else:
-                if last and cur_flips >= 1 and k >= first_flip(cur + 1, rate, fps):
-                    break
-                scheduled = min(frame_at_flip(k, rate, fps), end)
-                want = cur if last else max(cur, min(scheduled, cur + 1))
+            plan = self._schedule(cur, cur_flips, k, rate, fps, hold)
+            if plan is None:                        # the last frame had its flips
+                break
+            want, scheduled = plan
             held = 0
             if want > cur:
-                # wait for the decoder until shortly before this flip is due, then hold
                 due = target if target is not None else log[-1].t + 1.0 / self.refresh.hz
-                until = time.perf_counter() + max(0.0, due - margin - core.getTime())
-                item = self._fetch(want, until)
-                if item is _EOF:                    # the stream ended: cur was the last frame
+                shown = self._show_frame(want, cur, due - margin, stim, pts)
+                if shown is None:                   # the stream ended: cur was the last frame
                     break
-                if item is None:
+                if shown == cur:
                     held = 1
                 else:
-                    slot = tex.slot_of(want)
-                    if slot is None:
-                        slot = tex.upload(want, item[2], keep=cur)
-                    stim.slot = slot
-                    pts[want] = item[1]
-                    self._items.pop(cur, None)      # shown: its memory can go
-                    cur, cur_flips = want, 0
+                    cur, cur_flips = shown, 0
             t = flip(stim, target if pace else None)
             log.append(Flip(t, pts[cur], cur, scheduled, int(held or cur != scheduled)))
             cur_flips += 1
@@ -581,6 +561,45 @@ class ClipPlayer:
             if nxt is not None and tex.slot_of(cur + 1) is None:
                 tex.upload(cur + 1, nxt[2], keep=cur)
         return log
+
+    def _schedule(self, cur: int, cur_flips: int, k: int, rate: float, fps: float,
+                  hold: bool) -> tuple[int, int] | None:
+        """(the frame to show at flip ``k``, the frame the schedule calls for), with frame
+        ``cur`` on screen for ``cur_flips`` flips so far; None once the clip is over. "hold":
+        every frame gets its flips, late or not; otherwise the schedule may skip ahead."""
+        last = self._is_last(cur)
+        if hold:
+            full = cur_flips >= flips_per_frame(cur, rate, fps)
+            if full and last:
+                return None
+            want = cur + 1 if full else cur
+            return want, want
+        end = (self.frames - 1) if self.frames else (
+            self._eof_at - 1 if self._eof_at is not None else 10 ** 9)
+        if last and cur_flips >= 1 and k >= first_flip(cur + 1, rate, fps):
+            return None
+        scheduled = min(frame_at_flip(k, rate, fps), end)
+        return (cur if last else max(cur, min(scheduled, cur + 1))), scheduled
+
+    def _show_frame(self, want: int, cur: int, deadline: float, stim: "_Stim",
+                    pts: dict[int, float]) -> int | None:
+        """Put frame ``want`` on ``stim``, waiting for the decoder until ``deadline``
+        (core.getTime clock, shortly before the flip is due); return the frame now on ``stim``
+        (``cur`` where the frame was not decoded in time: it is held), None at the stream's end."""
+        from psychopy import core
+        until = time.perf_counter() + max(0.0, deadline - core.getTime())
+        item = self._fetch(want, until)
+        if item is _EOF:
+            return None
+        if item is None:
+            return cur
+        slot = self._tex.slot_of(want)
+        if slot is None:
+            slot = self._tex.upload(want, item[2], keep=cur)
+        stim.slot = slot
+        pts[want] = item[1]
+        self._items.pop(cur, None)      # shown: its memory can go
+        return want
 
     def close(self) -> None:
         """Stop the decoding thread and free the textures."""

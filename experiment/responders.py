@@ -197,56 +197,67 @@ class SimulatedParticipant:
                 self._aborted = True
                 return [("key", "escape", short)]
             return []
-        if kind == "review":
-            a = self.answers(trial)
-            again = info["reviews"] < a.reviews
-            if a.choice_device == "keys":
-                return [("key", "r" if again else "space", short)]
-            pos = info["buttons"]["again" if again else "continue"]
-            return [("move", pos, short), ("press", None, short), ("release", None, short)]
-        if kind == "choice":
-            if (self.cancel_at is not None and trial is not None and trial.trial == self.cancel_at
-                    and not self._cancelled):
-                self._cancelled = True
-                return [("key", "escape", short)]
-            a = self.answers(trial)
-            if a.choice_device == "keys":
-                return [("key", a.choice.lower(), short)]
-            pos = info["boxes"][a.choice]
-            return [("move", pos, short), ("press", None, short), ("release", None, short)]
-        if kind in ("grade_a", "grade_b"):
-            a = self.answers(trial)
-            team = info["team"]
-            value = a.grade_a if team == "A" else a.grade_b
-            device = a.grade_devices[0 if team == "A" else 1]
-            if device == "mouse":
-                slider = info["slider"]
-                # window position ('height' units) of that tick
-                pos = np.asarray(slider._ratingToPos(value), float).reshape(-1)[:2]
-                pos = (float(pos[0]), float(pos[1]))
-                acts = [("move", pos, short), ("press", None, short), ("release", None, short),
-                        ("move", info["ok"], short), ("press", None, short),
-                        ("release", None, short)]      # confirm with the OK button
-                return acts
-            else:
-                mid = (self.model.grade_min + self.model.grade_max) // 2
-                acts = [("key", "right", short)]          # the first arrow puts the marker mid-scale
-                step = "right" if value > mid else "left"
-                acts += [("key", step, short)] * abs(value - mid)
-            return acts + [("key", "return", short)]
-        if kind in ("answer", "confidence"):
-            answer, device, conf = self.task_answer(trial, info.get("task", "2ifc"),
-                                                    info.get("distance", 0.0),
-                                                    info.get("test_interval"),
-                                                    info.get("points", 0))
-            value = answer if kind == "answer" else str(conf)
-            if device == "keys":      # a digit is pyglet's _1 ... _9 (PsychoPy reads '1' ...)
-                k = info["keys"][value]
-                return [("key", f"_{k}" if k.isdigit() else k, short)]
-            return [("move", info["buttons"][value], short), ("press", None, short),
-                    ("release", None, short)]
-        if kind in ("debrief_1", "debrief_2"):
-            answer = defaults.SIM_DEBRIEF[0 if kind == "debrief_1" else 1]
-            chunks = [answer[i:i + 8] for i in range(0, len(answer), 8)]
-            return [("text", c, short) for c in chunks] + [("key", "return", short)]
-        return []
+        plan = {"review": self._plan_review, "choice": self._plan_choice,
+                "grade_a": self._plan_grade, "grade_b": self._plan_grade,
+                "answer": self._plan_task_answer, "confidence": self._plan_task_answer,
+                "debrief_1": self._plan_debrief, "debrief_2": self._plan_debrief}.get(kind)
+        return [] if plan is None else plan(kind, info, trial, short)
+
+    @staticmethod
+    def _click(pos, short: float) -> list[tuple[str, object, float]]:
+        return [("move", pos, short), ("press", None, short), ("release", None, short)]
+
+    def _plan_review(self, kind, info, trial, short):
+        """See the clip again (as often as the answers say) or go on: a key or a button."""
+        a = self.answers(trial)
+        again = info["reviews"] < a.reviews
+        if a.choice_device == "keys":
+            return [("key", "r" if again else "space", short)]
+        return self._click(info["buttons"]["again" if again else "continue"], short)
+
+    def _plan_choice(self, kind, info, trial, short):
+        """The better team, by key or by its box; Esc once at ``cancel_at``."""
+        if (self.cancel_at is not None and trial is not None and trial.trial == self.cancel_at
+                and not self._cancelled):
+            self._cancelled = True
+            return [("key", "escape", short)]
+        a = self.answers(trial)
+        if a.choice_device == "keys":
+            return [("key", a.choice.lower(), short)]
+        return self._click(info["boxes"][a.choice], short)
+
+    def _plan_grade(self, kind, info, trial, short):
+        """A team's grade: a click on the slider's tick and OK, or the arrow keys and Return."""
+        a = self.answers(trial)
+        team = info["team"]
+        value = a.grade_a if team == "A" else a.grade_b
+        device = a.grade_devices[0 if team == "A" else 1]
+        if device == "mouse":
+            slider = info["slider"]
+            # window position ('height' units) of that tick
+            pos = np.asarray(slider._ratingToPos(value), float).reshape(-1)[:2]
+            pos = (float(pos[0]), float(pos[1]))
+            return self._click(pos, short) + self._click(info["ok"], short)   # confirm with OK
+        mid = (self.model.grade_min + self.model.grade_max) // 2
+        acts = [("key", "right", short)]          # the first arrow puts the marker mid-scale
+        step = "right" if value > mid else "left"
+        acts += [("key", step, short)] * abs(value - mid)
+        return acts + [("key", "return", short)]
+
+    def _plan_task_answer(self, kind, info, trial, short):
+        """A 2ifc or yesno answer, or its confidence: a key or a button."""
+        answer, device, conf = self.task_answer(trial, info.get("task", "2ifc"),
+                                                info.get("distance", 0.0),
+                                                info.get("test_interval"),
+                                                info.get("points", 0))
+        value = answer if kind == "answer" else str(conf)
+        if device == "keys":      # a digit is pyglet's _1 ... _9 (PsychoPy reads '1' ...)
+            k = info["keys"][value]
+            return [("key", f"_{k}" if k.isdigit() else k, short)]
+        return self._click(info["buttons"][value], short)
+
+    def _plan_debrief(self, kind, info, trial, short):
+        """A debrief answer typed in chunks of 8 characters, then Return."""
+        answer = defaults.SIM_DEBRIEF[0 if kind == "debrief_1" else 1]
+        chunks = [answer[i:i + 8] for i in range(0, len(answer), 8)]
+        return [("text", c, short) for c in chunks] + [("key", "return", short)]

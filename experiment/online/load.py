@@ -280,7 +280,6 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
     """Run the load benchmark; returns (and logs) the figures. ``workdir``: build the site and
     keep the data there (default: a temporary folder, removed)."""
     from experiment.design import make_trials
-    from experiment.online.site import build_site
     from experiment.stimset import load_stimulus_set
 
     if n < 1 or n > 2000:
@@ -290,12 +289,7 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
         tmp = workdir or tmp
         srv = None
         if url is None:
-            site = build_site(stimuli, Path(tmp) / "site", practice=practice, log=lambda m: None)
-            info = json.loads((site / "site.json").read_text())
-            data = Path(tmp) / "data"
-            port = _free_port()
-            url = f"http://127.0.0.1:{port}/"
-            srv = ChildServer(site, data, port, workers).start()
+            srv, url, info, data = _own_server(stimuli, Path(tmp), practice, workers)
             server_pid = srv.proc.pid
         else:
             import httpx
@@ -316,44 +310,16 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
             meter.watch(server_pid)
         meter.start()
         clients = [Client(bench, k) for k in range(n)]
-        kills = []
-
-        async def kill():
-            await asyncio.sleep(kill_at)
-            loop = asyncio.get_running_loop()
-            srv.kill()
-            kills.append(time.monotonic())
-            await loop.run_in_executor(None, srv.start)
-            meter.watch(srv.proc.pid)
+        kills: list[float] = []
+        kill = _killer(srv, meter, kill_at, kills) if (kill_at is not None and srv) else None
         try:
-            wall = _run(bench.run(clients, kill if (kill_at is not None and srv) else None))
+            wall = _run(bench.run(clients, kill))
         finally:
             meter.stop()
             if srv:
                 srv.stop()
-        lost = dup = 0
-        on_disk = 0
-        for c in clients:
-            rows = _rows_on_disk(data, c.pid) if data else []
-            on_disk += len(rows)
-            lost += len(set(c.acked) - set(rows))
-            dup += len(rows) - len(set(rows))
-        lat = bench.latencies
-        out = {"participants": n, "pace_s": pace, "duration_s": duration, "workers": workers,
-               "wall_s": round(wall, 2), "trial_posts_answered": len(lat),
-               "posts_per_s": round(len(lat) / wall, 1) if wall else 0.0,
-               "latency_ms_p50": round(1000 * _pct(lat, 0.50), 1),
-               "latency_ms_p99": round(1000 * _pct(lat, 0.99), 1),
-               "latency_ms_max": round(1000 * max(lat), 1) if lat else float("nan"),
-               "server_ms_p50": round(_pct(bench.server_ms, 0.50), 1),
-               "server_ms_p99": round(_pct(bench.server_ms, 0.99), 1),
-               "retries": bench.retries, "refused": bench.refused[:5], "refused_n": len(bench.refused),
-               "acknowledged": sum(len(c.acked) for c in clients), "rows_on_disk": on_disk,
-               "lost": lost, "duplicated": dup,
-               "sessions_complete": sum(c.complete for c in clients),
-               "server_cpu_s": round(meter.cpu, 2),
-               "server_cpu_percent": round(100 * meter.cpu / wall, 1) if wall else 0.0,
-               "server_rss_mb_max": round(meter.rss_max / 2 ** 20, 1), "server_kills": len(kills)}
+        out = _figures(bench, clients, meter, wall, data, n=n, pace=pace, duration=duration,
+                       workers=workers, kills=len(kills))
     log(f"load: {n} participants, a trial every {pace:g} s each, {duration:g} s"
         f"{f', server SIGKILLed at {kill_at:g} s and restarted' if kills else ''}: "
         f"{out['trial_posts_answered']} trial posts answered ({out['posts_per_s']}/s), latency "
@@ -361,6 +327,61 @@ def run_load(stimuli: Path, n: int, *, pace: float = 2.5, duration: float = 60.0
         f"{out['latency_ms_max']} ms (in the server: p50 {out['server_ms_p50']} ms, p99 "
         f"{out['server_ms_p99']} ms); {out['retries']} retries; server CPU {out['server_cpu_s']} s "
         f"({out['server_cpu_percent']} % of one core), RSS max {out['server_rss_mb_max']} MB; "
-        f"acknowledged {out['acknowledged']}, rows on disk {on_disk}, lost {lost}, duplicated "
-        f"{dup}; sessions complete {out['sessions_complete']} of {n}")
+        f"acknowledged {out['acknowledged']}, rows on disk {out['rows_on_disk']}, lost "
+        f"{out['lost']}, duplicated {out['duplicated']}; sessions complete "
+        f"{out['sessions_complete']} of {n}")
     return out
+
+
+def _own_server(stimuli: Path, tmp: Path, practice: int | None, workers: int):
+    """(server, its url, site.json, its data folder): the site built in ``tmp`` and served by
+    a child process on a free port."""
+    from experiment.online.site import build_site
+    site = build_site(stimuli, tmp / "site", practice=practice, log=lambda m: None)
+    info = json.loads((site / "site.json").read_text())
+    data = tmp / "data"
+    port = _free_port()
+    srv = ChildServer(site, data, port, workers).start()
+    return srv, f"http://127.0.0.1:{port}/", info, data
+
+
+def _killer(srv: "ChildServer", meter: "Meter", kill_at: float, kills: list[float]):
+    """The coroutine that SIGKILLs the server at ``kill_at`` s and starts it again (the
+    meter follows the new process; ``kills`` gets the time)."""
+    async def kill():
+        await asyncio.sleep(kill_at)
+        loop = asyncio.get_running_loop()
+        srv.kill()
+        kills.append(time.monotonic())
+        await loop.run_in_executor(None, srv.start)
+        meter.watch(srv.proc.pid)
+    return kill
+
+
+def _figures(bench: "LoadBench", clients: list, meter: "Meter", wall: float, data: Path | None,
+             *, n: int, pace: float, duration: float, workers: int, kills: int) -> dict:
+    """The benchmark's figures: posts and latencies, the server's CPU and memory, and the
+    rows acknowledged against those on disk (lost, duplicated)."""
+    lost = dup = 0
+    on_disk = 0
+    for c in clients:
+        rows = _rows_on_disk(data, c.pid) if data else []
+        on_disk += len(rows)
+        lost += len(set(c.acked) - set(rows))
+        dup += len(rows) - len(set(rows))
+    lat = bench.latencies
+    return {"participants": n, "pace_s": pace, "duration_s": duration, "workers": workers,
+            "wall_s": round(wall, 2), "trial_posts_answered": len(lat),
+            "posts_per_s": round(len(lat) / wall, 1) if wall else 0.0,
+            "latency_ms_p50": round(1000 * _pct(lat, 0.50), 1),
+            "latency_ms_p99": round(1000 * _pct(lat, 0.99), 1),
+            "latency_ms_max": round(1000 * max(lat), 1) if lat else float("nan"),
+            "server_ms_p50": round(_pct(bench.server_ms, 0.50), 1),
+            "server_ms_p99": round(_pct(bench.server_ms, 0.99), 1),
+            "retries": bench.retries, "refused": bench.refused[:5], "refused_n": len(bench.refused),
+            "acknowledged": sum(len(c.acked) for c in clients), "rows_on_disk": on_disk,
+            "lost": lost, "duplicated": dup,
+            "sessions_complete": sum(c.complete for c in clients),
+            "server_cpu_s": round(meter.cpu, 2),
+            "server_cpu_percent": round(100 * meter.cpu / wall, 1) if wall else 0.0,
+            "server_rss_mb_max": round(meter.rss_max / 2 ** 20, 1), "server_kills": kills}
