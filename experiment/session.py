@@ -372,7 +372,8 @@ class TaskPlan:
 def _task_plan(sset: StimulusSet, study: dict, cfg: SessionConfig) -> TaskPlan | None:
     """The plan of a 2ifc or yesno study (None: the rating task); refuses, in one line and
     before any window or folder, a set that cannot serve the task or lacks a level."""
-    from experiment.procedures import check_levels, parse_observer, procedure_of, task_of
+    from experiment.procedures import (check_levels, default_observer, parse_observer,
+                                       procedure_of, task_of)
     from experiment.stimset import LevelClips
     where = str(sset.folder / "manifest.json")
     task = task_of(study)
@@ -399,36 +400,24 @@ def _task_plan(sset: StimulusSet, study: dict, cfg: SessionConfig) -> TaskPlan |
     check_levels(pstudy, levels, where)
     observer = None
     if cfg.simulate:
-        spec = cfg.observer or _default_observer(task, proc)
+        spec = cfg.observer or default_observer(task, proc)
         observer = parse_observer(spec, task["kind"])
     return TaskPlan(task=task, proc=proc, clips=clips, study=pstudy, observer=observer)
 
 
-def _default_observer(task: dict, proc: dict) -> str:
-    """Without --observer: a threshold halfway along the levels' distances, slope 3, lapse 0.02."""
-    far = max(abs(float(task["reference"]) - float(x)) for x in proc["levels"])
-    return f"weibull:threshold={far / 2:g},slope=3,lapse=0.02"
-
-
 def _task_practice(plan: TaskPlan, sset: StimulusSet, pseed: int, n: int) -> list[dict]:
-    """The practice trials of a 2ifc or yesno study: each at the easiest level (the farthest
-    from the reference), condition and sequence at random, 2ifc the test interval at random,
-    from ``default_rng([participant seed, 1])`` (the procedure draws from its own generator)."""
-    import numpy as np
-    rng = np.random.default_rng([int(pseed), 1])
-    ref = float(plan.task["reference"])
-    level = max(plan.proc["levels"], key=lambda x: abs(ref - float(x)))
-    groups = list(plan.clips.groups)
+    """The practice trials of a 2ifc or yesno study, as
+    :func:`experiment.procedures.practice_picks` draws them (the online server checks the
+    page's practice against the same function)."""
+    from experiment.procedures import practice_picks
+    picks = practice_picks(plan.study, list(plan.clips.groups), list(plan.sequences), pseed, n)
     out = []
-    for k in range(1, n + 1):
-        g = groups[int(rng.integers(len(groups)))]
-        seq = plan.sequences[int(rng.integers(len(plan.sequences)))]
-        interval = (1 if rng.random() < 0.5 else 2) if plan.task["kind"] == "2ifc" else None
-        c = plan.clips.clip(g, seq, level)
-        t = Trial(trial=k, phase="practice", phase_trial=k, sequence_id=seq, condition=g,
-                  file=c.file, sha256=c.sha256, frames=c.frames, team_a=c.team_a,
-                  team_b=c.team_b, rank_a=c.rank_a, rank_b=c.rank_b)
-        out.append({**t.to_dict(), "intensity": float(level), "test_interval": interval})
+    for k, p in enumerate(picks, 1):
+        c = plan.clips.clip(p["condition"], p["sequence_id"], p["level"])
+        t = Trial(trial=k, phase="practice", phase_trial=k, sequence_id=p["sequence_id"],
+                  condition=p["condition"], file=c.file, sha256=c.sha256, frames=c.frames,
+                  team_a=c.team_a, team_b=c.team_b, rank_a=c.rank_a, rank_b=c.rank_b)
+        out.append({**t.to_dict(), "intensity": p["level"], "test_interval": p["test_interval"]})
     return out
 
 

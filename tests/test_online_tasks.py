@@ -184,9 +184,9 @@ def test_2ifc_quest_plus_online_with_a_reload(built, tmp_path):
     assert all(r["estimate"] for r in rows[1:])        # QUEST+'s running estimate, Python's
 
 
-def test_practice_and_default_observer_are_the_lab_sessions(built):
-    """The server's practice (experiment.procedures.practice_picks) and default observer are
-    what the lab's session (experiment/session.py) draws and uses."""
+def test_practice_is_the_lab_sessions(built):
+    """The server's practice trials (experiment.procedures.practice_picks) are the rows the
+    lab's session (experiment/session.py) draws: same clips, levels and intervals."""
     from experiment import session as lab_session
     sset = load_stimulus_set(built / "set")
     cfg = lab_session.SessionConfig(stimuli=built / "set", participant="x", simulate=True)
@@ -196,9 +196,6 @@ def test_practice_and_default_observer_are_the_lab_sessions(built):
         lab_trials = lab_session._task_practice(plan, sset, participant_seed(lab.EXPERIMENT_SEED,
                                                                              pid), 7)
         assert d.practice_trials(pid) == lab_trials
-    from experiment.online.tasks import default_observer
-    assert default_observer(plan.task, plan.proc) == lab_session._default_observer(plan.task,
-                                                                                    plan.proc)
 
 
 def _post(sink, kind, body, secret=None):

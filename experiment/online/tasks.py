@@ -12,20 +12,14 @@ from __future__ import annotations
 
 from experiment.design import Trial, participant_seed
 from experiment.errors import SessionError
-from experiment.procedures import (Procedure, check_levels, practice_picks, procedure_of,
+from experiment.procedures import (Procedure, check_levels, default_observer, practice_picks,
+                                   procedure_of,
                                    question, rebuild, task_of)
 from experiment.procedures.base import fmt
 from experiment.stimset import LevelClips, StimulusSet
 
 #: The answers a task trial may have (as the lab's screens write them).
 ANSWERS = {"2ifc": ("1", "2"), "yesno": ("complete", "reduced")}
-
-
-def default_observer(task: dict, proc: dict) -> str:
-    """The lab's simulated observer without --observer: a threshold halfway along the levels'
-    distances, slope 3, lapse 0.02 (experiment/session.py)."""
-    far = max(abs(float(task["reference"]) - float(x)) for x in proc["levels"])
-    return f"weibull:threshold={far / 2:g},slope=3,lapse=0.02"
 
 
 def response_of(kind: str, answer: str, test_interval) -> int:

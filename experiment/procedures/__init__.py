@@ -23,7 +23,8 @@ from experiment.procedures.spec import procedure_of, question, task_of
 
 __all__ = ["COLUMNS", "Pick", "Procedure", "ConstantStimuli", "Weibull", "WeibullObserver",
            "parse_observer", "procedure_of", "task_of", "question", "make_procedure",
-           "rebuild", "check_levels", "required_levels", "practice_picks"]
+           "rebuild", "check_levels", "required_levels", "practice_picks",
+           "default_observer"]
 
 
 def _handler(kind: str):
@@ -113,6 +114,13 @@ def practice_picks(study: dict, groups: list[str], sequences: list[str], partici
         out.append({"condition": g, "sequence_id": seq, "level": float(level),
                     "test_interval": interval})
     return out
+
+
+def default_observer(task: dict, proc: dict) -> str:
+    """The simulated observer when none is given (``--observer``, ``?observer=``): a threshold
+    halfway along the levels' distances from the reference, slope 3, lapse 0.02."""
+    far = max(abs(float(task["reference"]) - float(x)) for x in proc["levels"])
+    return f"weibull:threshold={far / 2:g},slope=3,lapse=0.02"
 
 
 def required_levels(study: dict) -> list:
