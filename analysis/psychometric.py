@@ -38,8 +38,8 @@ import pandas as pd
 from analysis.errors import AnalysisError
 
 #: Keys of ``results.json["psychometric"][participant][condition]``.
-KEYS = ("threshold", "ci_low", "ci_high", "slope", "width", "lapse", "guess", "n_trials",
-        "n_excluded", "sigmoid", "experiment")
+KEYS = ("threshold", "ci_low", "ci_high", "slope", "width", "lapse", "guess", "guess_from",
+        "n_trials", "n_excluded", "sigmoid", "experiment")
 EXPERIMENTS = {"2ifc": ("2AFC", 0.5), "yesno": ("yes/no", None)}
 
 
@@ -114,13 +114,31 @@ def _counts(x, correct) -> np.ndarray:
     return np.c_[u, np.bincount(inv, k), np.bincount(inv)]
 
 
+def _psignifit_range(data_fit: np.ndarray, design, logx: bool) -> dict:
+    """psignifit's ``stimulus_range`` and ``width_min`` from the values the procedure could show
+    (``design``; with the data's), so that an adaptive procedure's data, bunched around the
+    threshold, get the same priors as a constant design over the same levels. Without a
+    design: {} (psignifit takes the data's range and smallest step, as for constant stimuli)."""
+    if design is None:
+        return {}
+    d = np.asarray(design, float)
+    d = d[np.isfinite(d) & (d > 0)] if logx else d[np.isfinite(d)]
+    vals = np.unique(np.r_[np.log(d) if logx else d, data_fit[:, 0]])
+    if len(vals) < 2:
+        return {}
+    return {"stimulus_range": (float(vals[0]), float(vals[-1])),
+            "width_min": float(np.diff(vals).min())}
+
+
 def fit_psychometric(x, correct, experiment: str = "2ifc", sigmoid: str = "weibull",
-                     ci: float = 0.95) -> dict:
+                     ci: float = 0.95, guess: float | None = None, design=None) -> dict:
     """Fit one participant-condition cell; returns :data:`KEYS` (plain floats and ints).
 
     ``x``: each trial's stimulus value (for 2IFC the distance |reference - level|);
     ``correct``: each trial's answer (correct / "yes"); ``experiment``: "2ifc" (guess rate
-    0.5, fixed) or "yesno" (guess rate fitted)."""
+    0.5, fixed) or "yesno" (guess rate ``guess`` fixed, e.g. the false-alarm rate measured on
+    the noise trials; None: fitted, psignifit's yes/no prior); ``design``: every stimulus
+    value the procedure could show (the priors' range; :func:`_psignifit_range`)."""
     import psignifit
 
     if experiment not in EXPERIMENTS:
@@ -136,11 +154,16 @@ def fit_psychometric(x, correct, experiment: str = "2ifc", sigmoid: str = "weibu
     if len(data_fit) < 2:
         raise AnalysisError(f"psychometric fit: {len(data_fit)} stimulus value(s) to fit "
                             "(above 0 for the Weibull); expected at least 2")
-    kind, guess = EXPERIMENTS[experiment]
+    kind, fixed_guess = EXPERIMENTS[experiment]
+    opts = _psignifit_range(data_fit, design, logx)
+    if kind == "yes/no" and guess is not None:
+        if not 0 <= guess < 1:
+            raise AnalysisError(f"psychometric fit: guess = {guess!r}; expected 0 <= guess < 1")
+        opts["fixed_parameters"] = {"gamma": float(guess)}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")         # psignifit's advice on the design, not errors
         res = psignifit.psignifit(data_fit, sigmoid=sigmoid, experiment_type=kind,
-                                  confP=(ci, 0.9, 0.68), verbose=False)
+                                  confP=(ci, 0.9, 0.68), verbose=False, **opts)
     est = res.parameter_estimate
     lo, hi = res.confidence_intervals["threshold"][str(ci)]
     back = math.exp if logx else float
@@ -149,7 +172,8 @@ def fit_psychometric(x, correct, experiment: str = "2ifc", sigmoid: str = "weibu
             "ci_high": float(back(hi)), "slope": float(1.0 / scale) if logx else
             float(res.slope_at_proportion_correct(np.array(0.5), unscaled=True)),
             "width": float(est["width"]), "lapse": float(est["lambda"]),
-            "guess": float(est["gamma"]), "n_trials": n_trials,
+            "guess": float(est["gamma"]), "guess_from": "task" if fixed_guess is not None else
+            "false_alarms" if guess is not None else "fitted", "n_trials": n_trials,
             "n_excluded": int(data[excluded, 2].sum()), "sigmoid": sigmoid,
             "experiment": experiment}
 

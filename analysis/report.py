@@ -257,7 +257,7 @@ def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict
     from analysis.tasks import task_results
 
     tt = task_trials(data.trials)
-    task_res, tables = task_results(tt, data.task, data.procedure)
+    task_res, tables = task_results(tt, data.task, data.procedure, data.files)
     notes = list(data.notes)
     if data.excluded:
         notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))
@@ -935,6 +935,8 @@ def task_blocks(res: dict) -> list[tuple]:
         B.extend(_sdt_blocks(res))
     if res.get("psychometric"):
         B.extend(_psychometric_blocks(res))
+        from analysis.tasks import recovery_blocks
+        B.extend(recovery_blocks(res))
     if res.get("staircase"):
         B.extend(_staircase_blocks(res))
     if res.get("quest_plus"):

@@ -207,82 +207,105 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
         study = study_of_manifest(ranks.source)[0]
     recorded = study                # written into session.json only where there is one
     study = study or paper_study()
-    conds = study["conditions"]
-    names = _names(conds)
-    grades = grade_range(study)
     if n_participants < 1:
         raise AnalysisError(f"--participants {n_participants}: expected at least 1")
     model = model or ObserverModel()
     eff = resolve_effect(effect, model)
-    des = design(ranks)
-    skill_of, rank_of = ranks.skill_of(), ranks.rank_of()
-    skill_a = des["team_a"].map(skill_of).to_numpy(float)
-    skill_b = des["team_b"].map(skill_of).to_numpy(float)
-    data_dir = Path(data_dir)
     ids = [f"{prefix}{i + 1:02d}" for i in range(n_participants)]
     for pid in ids:
-        if (data_dir / pid).exists():
-            raise AnalysisError(f"{data_dir / pid}: already exists; simulate into an empty data "
-                                f"directory (never overwrites)")
-    clips = _clip_info(ranks)
+        _refuse_existing(Path(data_dir) / pid)
+    ctx = _RatingDesign(ranks, study["conditions"], grade_range(study))
     rng = np.random.default_rng(seed)
-    S, k = len(des), len(names)
-    frames = int(clips.get("_frames", 400))
     t0 = _dt.datetime(2026, 1, 1, 9, 0, tzinfo=_dt.timezone.utc) + _dt.timedelta(days=int(seed) % 365)
-    lat_main = latent_grades(rng, n_participants, skill_a, skill_b, eff, model, conditions=conds)
-    lat_prac = latent_grades(rng, n_participants, skill_a, skill_b, eff, model, conditions=conds)
+    lat = [ctx.latent(rng, n_participants, eff, model) for _ in ("main", "practice")]
+    meta = {"seed": int(seed), "status": "complete", "simulated": True,
+            "effect_both_minus_none": eff, "model": asdict(model), "ranks_source": ranks.source,
+            "teams": {t: int(r) for t, r in ctx.rank_of.items()}}
+    if recorded is not None:
+        meta["study"] = recorded
+    if ranks.manifest_sha256 is not None:       # the set, as a lab session records it
+        meta["stimuli"] = _stimuli_record(ranks)
     written = []
     for i, pid in enumerate(ids):
-        rows = []
-        pool = [(s, c) for s in range(S) for c in range(k)]
+        rows = ctx.session_rows(pid, rng, practice, lat[1][i], lat[0][i], t0)
+        written.append(_write_session(Path(data_dir) / pid, rows, defaults.SESSION_TRIAL_COLUMNS,
+                                      {"participant": pid, **meta}))
+    return written
+
+
+def _refuse_existing(folder: Path) -> None:
+    if folder.exists():
+        raise AnalysisError(f"{folder}: already exists; simulate into an empty data directory "
+                            f"(never overwrites)")
+
+
+def _write_session(out: Path, rows: list[dict], columns, meta: dict) -> Path:
+    """trials.csv (``columns``) and session.json of one simulated participant, in a new folder."""
+    _refuse_existing(out)
+    out.mkdir(parents=True)
+    path = out / defaults.TRIALS_FILE
+    pd.DataFrame(rows, columns=list(columns)).to_csv(path, index=False)
+    (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+class _RatingDesign:
+    """The rating task's sequences, conditions, teams and clips, for :func:`simulate_sessions`."""
+
+    def __init__(self, ranks: Ranks, conds, grades):
+        self.conds, self.names, self.grades = conds, _names(conds), grades
+        self.des = design(ranks)
+        skill_of, self.rank_of = ranks.skill_of(), ranks.rank_of()
+        self.skill_a = self.des["team_a"].map(skill_of).to_numpy(float)
+        self.skill_b = self.des["team_b"].map(skill_of).to_numpy(float)
+        self.clips = _clip_info(ranks)
+        self.frames = int(self.clips.get("_frames", 400))
+
+    def latent(self, rng, n: int, eff: float, model: ObserverModel) -> np.ndarray:
+        return latent_grades(rng, n, self.skill_a, self.skill_b, eff, model, conditions=self.conds)
+
+    def session_rows(self, pid: str, rng, practice: int, lat_prac, lat_main, t0) -> list[dict]:
+        """Practice trials drawn from the pool, then every cell once, in a random order."""
+        pool = [(s, c) for s in range(len(self.des)) for c in range(len(self.names))]
         prac = [pool[j] for j in rng.choice(len(pool), size=min(practice, len(pool)), replace=False)]
         main = [pool[j] for j in rng.permutation(len(pool))]
-        clock = 0.0    # seconds since the session start
-        for phase, cells, lat in (("practice", prac, lat_prac[i]), ("main", main, lat_main[i])):
+        rows: list[dict] = []
+        clock = [0.0]    # seconds since the session start
+        for phase, cells, lat in (("practice", prac, lat_prac), ("main", main, lat_main)):
             for phase_trial, (s, c) in enumerate(cells, start=1):
-                la, lb = lat[s, c, 0], lat[s, c, 1]
-                ga, gb = to_grades(la, grades), to_grades(lb, grades)
-                choice = "A" if (ga > gb or (ga == gb and la >= lb)) else "B"
-                cond = names[c]
-                sid = des["sequence_id"].iloc[s]
-                ta, tb = des["team_a"].iloc[s], des["team_b"].iloc[s]
-                reviews = int(rng.poisson(0.3))
-                rts = rng.lognormal(np.log([2.0, 3.0, 2.5]), 0.4)
-                dur = (frames - 1) / 20.0
-                start = clock
-                onset = start + 1.0
-                clock = onset + dur * (1 + reviews) + float(rts.sum()) + 0.5
-                file = f"videos/{sid}_{cond}.mp4"
-                rows.append({
-                    "participant": pid, "session": "1", "trial": len(rows) + 1, "phase": phase,
-                    "phase_trial": phase_trial, "sequence_id": sid, "condition": cond,
-                    "team_a": ta, "team_b": tb, "rank_a": rank_of[ta], "rank_b": rank_of[tb],
-                    "choice": choice, "grade_a": int(ga), "grade_b": int(gb), "reviews": reviews,
-                    "rt_choice_s": f"{rts[0]:.4f}", "rt_grade_a_s": f"{rts[1]:.4f}",
-                    "rt_grade_b_s": f"{rts[2]:.4f}",
-                    "device_choice": "keys", "device_grade_a": "keys", "device_grade_b": "keys",
-                    "clip_onset_s": f"{onset:.4f}", "clip_onset_utc": _utc(t0, onset),
-                    "clip_duration_s": f"{dur:.4f}", "frames_expected": frames,
-                    "frames_shown": frames, "frames_dropped": 0, "flips": frames,
-                    "stimulus_file": file, "stimulus_sha256": clips.get(file, ""),
-                    "trial_start_utc": _utc(t0, start), "trial_end_utc": _utc(t0, clock),
-                    "run": 1, "simulated": 1, "speed": 1.0, "interruptions": 0,
-                })
-        out = data_dir / pid
-        out.mkdir(parents=True)
-        path = out / defaults.TRIALS_FILE
-        pd.DataFrame(rows, columns=list(defaults.SESSION_TRIAL_COLUMNS)).to_csv(path, index=False)
-        meta = {"participant": pid, "seed": int(seed), "status": "complete", "simulated": True,
-                "effect_both_minus_none": eff, "model": asdict(model),
-                "ranks_source": ranks.source,
-                "teams": {t: int(r) for t, r in rank_of.items()}}
-        if recorded is not None:
-            meta["study"] = recorded
-        if ranks.manifest_sha256 is not None:       # the set, as a lab session records it
-            meta["stimuli"] = _stimuli_record(ranks)
-        (out / "session.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-        written.append(path)
-    return written
+                rows.append(self.row(pid, rng, len(rows) + 1, phase, phase_trial, s, c, lat,
+                                     clock, t0))
+        return rows
+
+    def row(self, pid, rng, trial, phase, phase_trial, s, c, lat, clock, t0) -> dict:
+        """One trial's row; ``clock`` (a one-item list) moves on by the trial's duration."""
+        la, lb = lat[s, c, 0], lat[s, c, 1]
+        ga, gb = to_grades(la, self.grades), to_grades(lb, self.grades)
+        choice = "A" if (ga > gb or (ga == gb and la >= lb)) else "B"
+        cond, sid = self.names[c], self.des["sequence_id"].iloc[s]
+        ta, tb = self.des["team_a"].iloc[s], self.des["team_b"].iloc[s]
+        reviews = int(rng.poisson(0.3))
+        rts = rng.lognormal(np.log([2.0, 3.0, 2.5]), 0.4)
+        dur = (self.frames - 1) / 20.0
+        start = clock[0]
+        onset = start + 1.0
+        clock[0] = onset + dur * (1 + reviews) + float(rts.sum()) + 0.5
+        file = f"videos/{sid}_{cond}.mp4"
+        return {
+            "participant": pid, "session": "1", "trial": trial, "phase": phase,
+            "phase_trial": phase_trial, "sequence_id": sid, "condition": cond,
+            "team_a": ta, "team_b": tb, "rank_a": self.rank_of[ta], "rank_b": self.rank_of[tb],
+            "choice": choice, "grade_a": int(ga), "grade_b": int(gb), "reviews": reviews,
+            "rt_choice_s": f"{rts[0]:.4f}", "rt_grade_a_s": f"{rts[1]:.4f}",
+            "rt_grade_b_s": f"{rts[2]:.4f}",
+            "device_choice": "keys", "device_grade_a": "keys", "device_grade_b": "keys",
+            "clip_onset_s": f"{onset:.4f}", "clip_onset_utc": _utc(t0, onset),
+            "clip_duration_s": f"{dur:.4f}", "frames_expected": self.frames,
+            "frames_shown": self.frames, "frames_dropped": 0, "flips": self.frames,
+            "stimulus_file": file, "stimulus_sha256": self.clips.get(file, ""),
+            "trial_start_utc": _utc(t0, start), "trial_end_utc": _utc(t0, clock[0]),
+            "run": 1, "simulated": 1, "speed": 1.0, "interruptions": 0,
+        }
 
 
 # --- detection and discrimination tasks (issue 23) ---------------------------------------------

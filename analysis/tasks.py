@@ -77,17 +77,47 @@ def quest_plus_summary(tt: pd.DataFrame) -> dict:
     return out
 
 
-def psychometric_fits(tt: pd.DataFrame, task: str) -> tuple[dict, dict]:
+def design_distances(task: dict, procedure: dict | None) -> list[float] | None:
+    """Every distance |reference - level| the procedure could show (None without levels)."""
+    levels = (procedure or {}).get("levels")
+    if not levels:
+        return None
+    ref = float(task.get("reference", 1.0))
+    return sorted({round(abs(ref - float(x)), 10) for x in levels})
+
+
+def false_alarm_rate(g: pd.DataFrame) -> float | None:
+    """A yes/no cell's observed false-alarm rate (answers 'reduced' on the reference, distance
+    0), the lower asymptote of P('reduced' | distance); None without reference trials."""
+    noise = g.loc[~g["signal"], "response"]
+    return float(noise.mean()) if len(noise) else None
+
+
+def psychometric_fits(tt: pd.DataFrame, task: str, procedure: dict | None = None,
+                      reference: float = 1.0, true: dict | None = None) -> tuple[dict, dict]:
     """psignifit fits per participant and condition: (fits, {participant: {condition: why
-    not}}) — a cell that cannot be fitted (e.g. one level only) is named, not fatal."""
+    not}}) — a cell that cannot be fitted (e.g. one level only) is named, not fatal.
+
+    One fit per cell. yesno: the guess rate fixed to the cell's false-alarm rate
+    (:func:`false_alarm_rate`; fitted where the cell has no reference trial). The priors'
+    range is the procedure's distances (:func:`design_distances`), not only those shown.
+    ``true``: {participant: observer parameters} of simulated participants: their fits gain
+    ``true_threshold``."""
+    design = design_distances({"reference": reference}, procedure)
     fits, failed = {}, {}
     for (p, c), g in tt.groupby(["participant", "condition"], sort=True):
+        guess = false_alarm_rate(g) if task == "yesno" else None
         try:
-            fits.setdefault(str(p), {})[str(c)] = fit_psychometric(
-                g["distance"], g["correct"], experiment=task)
+            f = fit_psychometric(g["distance"], g["correct"], experiment=task, guess=guess,
+                                 design=design)
         except AnalysisError as exc:
             failed.setdefault(str(p), {})[str(c)] = str(exc)
-    return {p: v for p, v in fits.items() if v}, failed
+            continue
+        obs = (true or {}).get(str(p))
+        if obs is not None:
+            f["true_threshold"] = float(obs["threshold"])
+        fits.setdefault(str(p), {})[str(c)] = f
+    return fits, failed
 
 
 def psychometric_group(fits: dict) -> dict:
@@ -122,27 +152,113 @@ def _sdt(tt: pd.DataFrame, tables: dict) -> dict:
     return out
 
 
-def task_results(tt: pd.DataFrame, task: dict, procedure: dict | None) -> tuple[dict, dict]:
-    """The task's keys of results.json and its tables (``task_trials``, ``sdt``)."""
+def task_results(tt: pd.DataFrame, task: dict, procedure: dict | None,
+                 files: list[dict] | None = None) -> tuple[dict, dict]:
+    """The task's keys of results.json and its tables (``task_trials``, ``sdt``); ``files``:
+    the trials.csv files read (``{"participant", "path"}``), whose session.json may name a
+    simulated participant's observer (:func:`true_observers`)."""
     kind = task["kind"]
     res: dict = {"task": task, "procedure": procedure}
     tables: dict = {"task_trials": tt}
     if kind == "yesno":
         res.update(_sdt(tt, tables))
     if kind == "2ifc" or tt.loc[tt["signal"], "distance"].round(9).nunique() >= 2:
-        fits, failed = psychometric_fits(tt, kind)
+        fits, failed = psychometric_fits(tt, kind, procedure, float(task.get("reference", 1.0)),
+                                         true_observers(files or []))
         res["psychometric"] = fits
         res["psychometric_failed"] = failed
         res["psychometric_group"] = psychometric_group(fits)
         res["psychometric_method"] = (
-            "psignifit 4 (Schuett et al. 2016), Weibull fitted on log distance, default priors, "
-            "beta-binomial overdispersion; threshold where the function is halfway between the "
-            "guess rate and 1 - lapse (2ifc: guess 0.5 fixed, about 75 % correct; yesno: P("
-            "'reduced'), guess = false-alarm rate fitted); 95 % credible intervals; distance 0 "
-            "carries no information under the Weibull (n_excluded)")
+            "psignifit 4 (Schuett et al. 2016), one fit per participant and condition, Weibull "
+            "fitted on log distance, default priors over the procedure's distances (stimulus "
+            "range and smallest step of its levels), beta-binomial overdispersion; threshold "
+            "where the function is halfway between the guess rate and 1 - lapse (2ifc: guess "
+            "0.5 fixed, about 75 % correct; yesno: P('reduced'), guess fixed to the cell's "
+            "false-alarm rate on the reference trials, fitted where there are none: guess_from)"
+            "; 95 % credible intervals; distance 0 carries no information under the Weibull "
+            "(n_excluded); true_threshold: a simulated participant's observer (session.json)")
+        rec = recovery(fits)
+        if rec:
+            res["psychometric_recovery"] = rec
     n_last = int((procedure or {}).get("estimate_reversals") or ESTIMATE_REVERSALS)
     if (tt["procedure"] == "staircase").any():
         res["staircase"] = staircase_summary(tt, n_last)
     if (tt["procedure"] == "quest_plus").any():
         res["quest_plus"] = quest_plus_summary(tt)
     return res, tables
+
+
+# -- simulated participants: the true thresholds beside the recovered ones --------------------
+def _observer_of(info: dict) -> dict | None:
+    """The observer parameters a session.json records for a simulated participant: `vrc
+    simulate`'s ``observer_model``, else the last run's (`vrc session run --simulate`), else
+    the last run's ``--observer`` spec; None for a person's session."""
+    from analysis.psychometric import parse_observer
+    runs = [r for r in info.get("runs") or [] if isinstance(r, dict)]
+    if not (info.get("simulated") or any(r.get("simulated") for r in runs)):
+        return None
+    for cand in [info] + runs[::-1]:
+        m = cand.get("observer_model")
+        if isinstance(m, dict) and isinstance(m.get("threshold"), (int, float)):
+            return {k: float(m[k]) for k in ("threshold", "slope", "lapse", "guess") if k in m}
+        spec = cand.get("observer")
+        if isinstance(spec, str) and spec.strip():
+            try:
+                o = parse_observer(spec)
+            except AnalysisError:
+                continue
+            return {"threshold": o.threshold, "slope": o.slope, "lapse": o.lapse}
+    return None
+
+
+def true_observers(files: list[dict]) -> dict:
+    """{participant: observer parameters} of the simulated participants among ``files``
+    (the session.json beside each trials.csv; unreadable or a person's: left out)."""
+    import json
+    from pathlib import Path
+    out = {}
+    for f in files:
+        try:
+            info = json.loads((Path(f["path"]).parent / "session.json").read_text("utf-8"))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        obs = _observer_of(info) if isinstance(info, dict) else None
+        if obs is not None:
+            out[str(f["participant"])] = obs
+    return out
+
+
+def recovery(fits: dict) -> dict:
+    """``psychometric_recovery``: of the fits with a ``true_threshold``, how many 95 %
+    intervals cover it ({n, covered})."""
+    cells = [f for cc in fits.values() for f in cc.values() if "true_threshold" in f]
+    return {"n": len(cells), "covered": sum(f["ci_low"] <= f["true_threshold"] <= f["ci_high"]
+                                            for f in cells)} if cells else {}
+
+
+def recovery_sentence(p: str, c: str, f: dict, fmt=lambda v: f"{v:.2f}") -> str:
+    """'sim02, condition corner: true 0.35, recovered 0.34 (95 % CI 0.28-0.41): covered.'"""
+    t = f["true_threshold"]
+    hit = "covered" if f["ci_low"] <= t <= f["ci_high"] else "NOT covered"
+    return (f"{p}, condition {c}: true {fmt(t)}, recovered {fmt(f['threshold'])} (95 % CI "
+            f"{fmt(f['ci_low'])}-{fmt(f['ci_high'])}): {hit}.")
+
+
+def recovery_blocks(res: dict) -> list[tuple]:
+    """The report's section on simulated participants: each true threshold beside the
+    recovered one (the report's blocks: h2, p, ul, table)."""
+    fits = res.get("psychometric") or {}
+    rec = res.get("psychometric_recovery")
+    if not rec:
+        return []
+    cells = [(p, c, f) for p, cc in fits.items() for c, f in cc.items() if "true_threshold" in f]
+    rows = [[p, c, f"{f['true_threshold']:.2f}", f"{f['threshold']:.2f}",
+             f"{f['ci_low']:.2f}-{f['ci_high']:.2f}",
+             "yes" if f["ci_low"] <= f["true_threshold"] <= f["ci_high"] else "no"]
+            for p, c, f in cells]
+    return [("h2", "Simulated observers: true and recovered thresholds"),
+            ("p", f"{rec['covered']} of {rec['n']} fitted 95 % intervals cover the threshold "
+                  "of the simulated observer (its psychometric function, from session.json)."),
+            ("ul", [recovery_sentence(p, c, f) for p, c, f in cells]),
+            ("table", ["participant", "condition", "true", "recovered", "95 % CI", "covered"],
+             rows)]
