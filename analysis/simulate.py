@@ -312,8 +312,9 @@ class _RatingDesign:
 #: The procedures' columns after the session's (docs/trials.md), as the lab writes them.
 TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
                 "response", "estimate")
-#: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none.
-YESNO_GUESS = 0.1
+#: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none: 0, as the
+#: session's observer (experiment/procedures/observer.py), so that one spec is one observer.
+YESNO_GUESS = 0.0
 
 
 def task_observer(spec: str, task: str):
@@ -405,51 +406,52 @@ def write_task_session(data_dir: str | Path, pid: str, study: dict, rows: list[d
                        meta: dict | None = None) -> Path:
     """Write ``DATA_DIR/<pid>/trials.csv`` (the session's columns, then the procedure's) and
     session.json with the study; never over an existing folder."""
-    out = Path(data_dir) / pid
-    if out.exists():
-        raise AnalysisError(f"{out}: already exists; simulate into an empty data directory "
-                            f"(never overwrites)")
-    out.mkdir(parents=True)
-    path = out / defaults.TRIALS_FILE
     cols = [*defaults.SESSION_TRIAL_COLUMNS,
             *(c for c in TASK_COLUMNS if c not in defaults.SESSION_TRIAL_COLUMNS)]
-    pd.DataFrame(rows, columns=cols).to_csv(path, index=False)
     info = {"participant": pid, "status": "complete", "simulated": True, "study": study,
             **(meta or {})}
-    (out / "session.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
-    return path
+    return _write_session(Path(data_dir) / pid, rows, cols, info)
 
 
 def simulate_task_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks,
                            study: dict, observers, *, seed: int = defaults.SIM_SEED,
-                           practice: int = 2, prefix: str = "sim") -> list[Path]:
-    """Sessions of a 2ifc / yesno study with the method of constant stimuli, answered by
-    simulated observers (:func:`task_observer`; ``observers``: one spec, or one per
-    participant, cycled). Seeded: the same seed gives the same files. Staircases and QUEST+
-    choose each trial from the answers: `vrc session run --simulate --observer` runs them."""
+                           practice: int = 2, prefix: str = "sim",
+                           procedures=None) -> list[Path]:
+    """Sessions of a 2ifc / yesno study answered by simulated observers
+    (:func:`task_observer`; ``observers``: one spec, or one per participant, cycled). Seeded:
+    the same seed gives the same files.
+
+    The method of constant stimuli is drawn here (:func:`constant_picks`). Staircases and
+    QUEST+ choose each trial from the answers: ``procedures`` is the session's own procedure
+    maker, ``procedures(study, sequences, seed, participant)`` -> an object with
+    ``next_trial()`` (a pick with condition, sequence_id, level, distance, stair_id,
+    test_interval; None when done), ``add_response(0/1)`` and ``estimate(stair_id)``
+    (`vrc simulate` passes ``experiment.procedures.make_procedure``: the trials a lab session
+    with these answers would show); it may serve the constant method too."""
     from analysis.study import procedure_of, task_of
     task, proc = task_of(study)["kind"], procedure_of(study)
     if task not in ("2ifc", "yesno") or proc is None:
         raise AnalysisError(f"the study's task is {task!r}: expected 2ifc or yesno with a "
                             f"[procedure] to simulate its observers")
-    if proc.get("kind") != "constant":
-        raise AnalysisError(f"[procedure] kind = {proc.get('kind')!r}: vrc simulate writes "
-                            f"constant-stimuli sessions; staircases and QUEST+ choose trials "
-                            f"from the answers: run them with vrc session run --simulate "
-                            f"--observer")
+    if proc.get("kind") != "constant" and procedures is None:
+        raise AnalysisError(f"[procedure] kind = {proc.get('kind')!r}: staircases and QUEST+ "
+                            f"choose trials from the answers: simulate them with vrc simulate "
+                            f"or vrc session run --simulate --observer")
     if n_participants < 1:
         raise AnalysisError(f"--participants {n_participants}: expected at least 1")
     specs = [observers] if isinstance(observers, str) else list(observers)
-    ref = float(task_of(study).get("reference", 1.0))
+    for i in range(n_participants):
+        _refuse_existing(Path(data_dir) / f"{prefix}{i + 1:02d}")
     seqs = design(ranks)["sequence_id"].tolist()
     rng = np.random.default_rng(seed)
     paths = []
     for i in range(n_participants):
         pid, spec = f"{prefix}{i + 1:02d}", specs[i % len(specs)]
         obs = task_observer(spec, task)
-        picks = constant_picks(study, seqs, rng)
-        dist = np.array([abs(ref - p["level"]) for p in picks])
-        resp = obs.respond(dist, rng).astype(int)
+        if procedures is None:
+            picks, resp = _constant_session(study, seqs, obs, rng)
+        else:
+            picks, resp = adaptive_session(procedures(study, seqs, int(seed), pid), obs, rng)
         rows = task_rows(pid, study, picks, resp, ranks, rng, practice)
         meta = {"seed": int(seed), "observer": spec, "observer_model": asdict(obs),
                 "ranks_source": ranks.source}
@@ -457,3 +459,27 @@ def simulate_task_sessions(data_dir: str | Path, n_participants: int, ranks: Ran
             meta["stimuli"] = _stimuli_record(ranks)
         paths.append(write_task_session(data_dir, pid, study, rows, meta))
     return paths
+
+
+def _constant_session(study: dict, seqs: list[str], obs, rng) -> tuple[list[dict], list[int]]:
+    from analysis.study import task_of
+    ref = float(task_of(study).get("reference", 1.0))
+    picks = constant_picks(study, seqs, rng)
+    dist = np.array([abs(ref - p["level"]) for p in picks])
+    return picks, [int(r) for r in obs.respond(dist, rng)]
+
+
+def adaptive_session(proc, obs, rng) -> tuple[list[dict], list[int]]:
+    """Run a procedure to its end with a simulated observer answering each pick (one
+    ``rng.random()`` per trial): the picks (as :func:`task_rows` takes them, with the running
+    estimate after the answer) and the answers."""
+    picks, resp = [], []
+    while (pick := proc.next_trial()) is not None:
+        r = int(rng.random() < float(obs.p_correct(pick.distance)))
+        proc.add_response(r)
+        picks.append({"condition": pick.condition, "sequence_id": pick.sequence_id,
+                      "level": float(pick.level), "stair_id": pick.stair_id,
+                      "test_interval": pick.test_interval,
+                      "estimate": proc.estimate(pick.stair_id)})
+        resp.append(r)
+    return picks, resp

@@ -753,6 +753,9 @@ def run_session(cfg: SessionConfig, log=print) -> SessionResult:
                     "lang": cfg.lang, "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
                     "first_trial": upcoming, "observer": cfg.observer,
                     "trials_done": 0, "notes": notes, "screen": screen}
+        if plan is not None and plan.observer is not None:     # the simulated function itself
+            import dataclasses
+            run_info["observer_model"] = dataclasses.asdict(plan.observer)
         info["runs"].append(run_info)
         info["status"] = "in_progress"
         info["software"] = _software()

@@ -89,3 +89,43 @@ def test_figure(tmp_path):
     png = [p for p in paths if p.suffix == ".png"][0]
     img = np.asarray(Image.open(png).convert("RGB"))
     assert img.shape[1] > 1000 and img.std() > 10
+
+
+def test_yesno_guess_fixed_to_the_false_alarm_rate_as_psignifit_fits_it():
+    """yes/no: the guess rate held at the false-alarm rate measured on the reference trials
+    (distance 0, left out of the Weibull fit) — psignifit's own fit with ``fixed_parameters``
+    on the same counts gives the same numbers."""
+    import warnings
+
+    import psignifit
+    d = simulate_2ifc(WeibullObserver(0.35, 3.0, 0.02, 0.1), [0, .25, .5, .75, 1.0], 40,
+                      reference=1.0, seed=2)
+    fa = float(d.correct[d.distance == 0].mean())
+    f = fit_psychometric(d.distance, d.correct, experiment="yesno", guess=fa)
+    assert f["guess"] == fa and f["guess_from"] == "false_alarms" and f["n_excluded"] == 40
+    assert f["ci_low"] <= 0.35 <= f["ci_high"], f
+    k = d[d.distance > 0].groupby("distance").correct.agg(["sum", "count"])
+    data = np.c_[np.log(k.index.to_numpy()), k["sum"], k["count"]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = psignifit.psignifit(data, sigmoid="weibull", experiment_type="yes/no",
+                                  fixed_parameters={"gamma": fa}, verbose=False)
+    assert f["threshold"] == pytest.approx(math.exp(ref.parameter_estimate["threshold"]))
+    lo, hi = ref.confidence_intervals["threshold"]["0.95"]
+    assert (f["ci_low"], f["ci_high"]) == pytest.approx((math.exp(lo), math.exp(hi)))
+    with pytest.raises(AnalysisError, match="guess = 1.0"):
+        fit_psychometric(d.distance, d.correct, experiment="yesno", guess=1.0)
+
+
+def test_priors_over_the_procedures_distances():
+    """The priors' range: the procedure's distances (an adaptive procedure shows only some);
+    for the levels shown it is psignifit's own default (the data's range and smallest step)."""
+    from analysis.psychometric import _psignifit_range
+    shown = np.log(np.array([[0.2], [0.3], [0.5]]))          # the fitted (log) values
+    assert _psignifit_range(shown, None, True) == {}
+    same = _psignifit_range(shown, [0.0, 0.2, 0.3, 0.5], True)
+    assert same["stimulus_range"] == pytest.approx((math.log(0.2), math.log(0.5)))
+    assert same["width_min"] == pytest.approx(np.diff(shown[:, 0]).min())
+    wide = _psignifit_range(shown, np.round(np.linspace(0, 1, 11), 10), True)
+    assert wide["stimulus_range"] == pytest.approx((math.log(0.1), 0.0))
+    assert wide["width_min"] == pytest.approx(math.log(1 / 0.9))

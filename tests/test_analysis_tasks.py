@@ -90,10 +90,15 @@ def test_2ifc_end_to_end_writes_the_psychometric_keys(twoifc):
 
 def test_2ifc_parameter_recovery_seeded(twoifc):
     """The seeded case (seed 0): each observer's 95 % interval covers its true threshold."""
-    _, r = twoifc
+    out, r = twoifc
     for p, true in TRUE.items():
         f = r["psychometric"][p]["corner"]
         assert f["ci_low"] <= true <= f["ci_high"], (p, f)
+        assert f["true_threshold"] == true          # from vrc simulate's session.json
+        assert (f"{p}, condition corner: true {true:.2f}, recovered {f['threshold']:.2f} (95 % "
+                f"CI {f['ci_low']:.2f}-{f['ci_high']:.2f}): covered.") in \
+            (out / "report.md").read_text()
+    assert r["psychometric_recovery"] == {"n": 2, "covered": 2}
 
 
 def test_2ifc_report_sentences(twoifc):
@@ -127,6 +132,9 @@ def test_yesno_end_to_end_writes_sdt_and_psychometric(yesno):
         for k in PSY_KEYS:                      # four reduced levels: a psychometric fit too
             assert k in r["psychometric"][p]["corner"]
         assert r["psychometric"][p]["corner"]["experiment"] == "yesno"
+        # the guess rate is the false-alarm rate on the reference trials, as in sdt
+        assert r["psychometric"][p]["corner"]["guess"] == s["false_alarms"]
+        assert r["psychometric"][p]["corner"]["guess_from"] == "false_alarms"
     g = r["sdt_group"]["corner"]["d_prime"]
     assert g["n"] == 2 and g["ci_low"] < g["mean"] < g["ci_high"]
 
@@ -235,14 +243,28 @@ def test_a_bad_response_is_one_line_naming_file_and_line(tmp_path):
         analyze(tmp_path / "data", ranks, tmp_path / "out")
 
 
-def test_simulate_refuses_an_adaptive_study_and_analyze_a_mix_of_tasks(tmp_path, capsys):
+def test_simulate_runs_the_sessions_procedures_and_analyze_refuses_a_mix_of_tasks(tmp_path):
+    """vrc simulate on a QUEST+ study: the session's own procedure, answered trial by trial
+    (the rows replay through experiment.procedures.rebuild: the trials a lab session with
+    these answers shows); the analysis names each observer's true threshold."""
+    from experiment.procedures import rebuild
     teams = _teams(tmp_path)
-    assert main(["simulate", str(tmp_path / "q"), "-n", "1", "--teams", str(teams), "--study",
-                 str(STUDIES / "detail_threshold_2ifc.toml"), "--observer",
-                 OBSERVERS[0]]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "quest_plus" in err and "vrc session run --simulate --observer" in err
-    assert "\n" not in err and not (tmp_path / "q").exists()
+    assert main(["simulate", str(tmp_path / "q"), "-n", "2", "--teams", str(teams), "--study",
+                 str(STUDIES / "detail_threshold_2ifc.toml"), "--observer", *OBSERVERS,
+                 "--seed", "4"]) == 0
+    for p, true in TRUE.items():
+        info = json.loads((tmp_path / "q" / p / "session.json").read_text())
+        assert info["observer_model"]["threshold"] == true
+        rows = pd.read_csv(tmp_path / "q" / p / "trials.csv", dtype=str,
+                           keep_default_na=False).to_dict("records")
+        main_rows = [r for r in rows if r["phase"] == "main"]
+        assert len(main_rows) == 60 and {r["procedure"] for r in main_rows} == {"quest_plus"}
+        proc = rebuild(info["study"], [f"s{i:02d}" for i in range(1, 13)], 4, p, rows)
+        assert proc.next_trial() is None            # all 60 replayed, none refused
+        assert float(main_rows[-1]["estimate"]) == pytest.approx(proc.estimate("corner"))
+    r = analyze(tmp_path / "q", read_ranks(teams=teams), tmp_path / "out_q")
+    assert {p: r["psychometric"][p]["corner"]["true_threshold"] for p in TRUE} == TRUE
+    assert r["psychometric_recovery"]["n"] == 2
     ranks = read_ranks(teams=teams)
     _hand_sessions(tmp_path / "data", ranks)
     assert main(["simulate", str(tmp_path / "data"), "-n", "1", "--teams", str(teams),

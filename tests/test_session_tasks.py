@@ -231,3 +231,40 @@ def test_levels_as_clips_of_one_condition(set_2ifc, tmp_path):
     (dst / "manifest.json").write_text(json.dumps(man, indent=1))
     with pytest.raises(Exception, match="a second clip for s01/d0"):
         load_stimulus_set(dst, check_hashes=False)
+
+
+# -- parameter recovery through the real window (issue 23, Tests) -------------------------------
+TRUE_THRESHOLD = 0.5        # a distance the set holds (level 0.5 against the reference 1.0)
+RECOVERY = {"constant": "repeats = 2", "staircase": "trials = 30", "quest_plus": "trials = 30"}
+
+
+@pytest.mark.parametrize("procedure", list(RECOVERY))
+def test_parameter_recovery_through_the_window(set_2ifc, tmp_path, xdisplay, procedure):
+    """A seeded simulated observer of known threshold answers every trial through the window;
+    `vrc analyze` recovers the threshold: its 95 % interval covers the true one, which
+    session.json records and results.json and the report show beside it."""
+    import json
+
+    from vrc.cli import main
+    stim = _with_study(set_2ifc, tmp_path / "set", TASK_2IFC.replace("true", "false"),
+                       f'[procedure]\nkind = "{procedure}"\naxis = "detail"\n'
+                       f'levels = [0.0, 0.5]\n{RECOVERY[procedure]}\n')
+    spec = f"weibull:threshold={TRUE_THRESHOLD},slope=3,lapse=0.02"
+    res = _run(stim, tmp_path / "data", "P1", "--practice", "0", "--observer", spec,
+               timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    info = json.loads((tmp_path / "data" / "P1" / "session.json").read_text())
+    assert info["runs"][-1]["observer_model"] == {"threshold": 0.5, "slope": 3.0,
+                                                  "lapse": 0.02, "guess": 0.5}
+    assert main(["analyze", str(tmp_path / "data"), "--stimuli", str(stim), "--out",
+                 str(tmp_path / "out")]) == 0
+    r = json.loads((tmp_path / "out" / "results.json").read_text())
+    (cond, f), = r["psychometric"]["P1"].items()
+    assert f["n_trials"] == len([x for x in _rows(tmp_path / "data" / "P1")
+                                 if x["phase"] == "main"])
+    assert f["true_threshold"] == TRUE_THRESHOLD
+    assert f["ci_low"] <= TRUE_THRESHOLD <= f["ci_high"], f
+    assert r["psychometric_recovery"] == {"n": 1, "covered": 1}
+    assert (f"P1, condition {cond}: true 0.50, recovered {f['threshold']:.2f} (95 % CI "
+            f"{f['ci_low']:.2f}-{f['ci_high']:.2f}): covered.") in \
+        (tmp_path / "out" / "report.md").read_text()

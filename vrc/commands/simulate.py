@@ -16,10 +16,11 @@ points; 'paper' (default) = the effect that reproduces the paper's F(3, 21) = 3.
 Sequences come from the stimulus set (--stimuli DIR: team A = defender, team B = attacker) or are
 the 12 ordered pairs of the teams in --teams teams.csv.
 --observer "weibull:threshold=T,slope=B,lapse=L" (one, or one per participant, cycled) simulates
-a 2ifc or yesno study instead (its [task] and [procedure] from --study FILE or the --stimuli set;
-the method of constant stimuli): 2ifc P(correct) of the distance |reference - level|, yesno
-P("reduced") with guess= the false-alarm rate (default 0.1); analysis/simulate.py. Staircases
-and QUEST+ choose trials from the answers: run them with vrc session run --simulate --observer."""
+a 2ifc or yesno study instead (its [task] and [procedure] from --study FILE or the --stimuli set):
+2ifc P(correct) of the distance |reference - level|, yesno P("reduced") with guess= the
+false-alarm rate (default 0), the observer of 'vrc session run --simulate --observer'; the
+method of constant stimuli is drawn by analysis/simulate.py, staircases and QUEST+ are the
+session's own (experiment.procedures), answered trial by trial, without a window."""
 
 
 def add_arguments(parser) -> None:
@@ -76,8 +77,12 @@ def _run_task(args, ranks, seed: int) -> int:
             raise AnalysisError("--observer: no study; give --study FILE or a --stimuli set "
                                 "built from a 2ifc or yesno study")
     practice = 2 if args.practice is None else args.practice
+    procedures = None
+    if (study.get("procedure") or {}).get("kind") in ("staircase", "quest_plus"):
+        from experiment.procedures import make_procedure as procedures
     paths = simulate_task_sessions(args.data_dir, args.participants, ranks, study, args.observer,
-                                   seed=seed, practice=practice, prefix=args.prefix)
+                                   seed=seed, practice=practice, prefix=args.prefix,
+                                   procedures=procedures)
     print(f"wrote {len(paths)} simulated {study['task']['kind']} session(s) to {args.data_dir} "
           f"(seed {seed}, observer(s) {', '.join(args.observer)})")
     return 0
