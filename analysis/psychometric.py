@@ -41,6 +41,12 @@ from analysis.errors import AnalysisError
 KEYS = ("threshold", "ci_low", "ci_high", "slope", "width", "lapse", "guess", "guess_from",
         "n_trials", "n_excluded", "sigmoid", "experiment")
 EXPERIMENTS = {"2ifc": ("2AFC", 0.5), "yesno": ("yes/no", None)}
+#: psignifit's grid steps for the threshold (its default 40). psignifit reads the percentile
+#: interval off the cumulative sum of the marginal posterior at the grid points, which puts
+#: both bounds about half a step too low (2-3 % of a threshold at 40 steps over 11 levels 0.1
+#: apart: the misses of a 0.2 threshold in the recovery runs were such near-misses); 160 steps
+#: make that shift a quarter as large, at about 1.6 times the fit's time.
+THRESHOLD_GRID_STEPS = 160
 
 
 # -- the simulated observer ----------------------------------------------------------------
@@ -156,6 +162,7 @@ def fit_psychometric(x, correct, experiment: str = "2ifc", sigmoid: str = "weibu
                             "(above 0 for the Weibull); expected at least 2")
     kind, fixed_guess = EXPERIMENTS[experiment]
     opts = _psignifit_range(data_fit, design, logx)
+    opts["grid_steps"] = {"threshold": THRESHOLD_GRID_STEPS}
     if kind == "yes/no" and guess is not None:
         if not 0 <= guess < 1:
             raise AnalysisError(f"psychometric fit: guess = {guess!r}; expected 0 <= guess < 1")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from analysis.errors import AnalysisError
-from analysis.psychometric import (WeibullObserver, fit_psychometric, parse_observer,
-                                   psychometric_results, simulate_2ifc)
+from analysis.psychometric import (THRESHOLD_GRID_STEPS, WeibullObserver, fit_psychometric,
+                                   parse_observer, psychometric_results, simulate_2ifc)
 
 LEVELS = np.linspace(0.0, 1.0, 11)
 
@@ -109,7 +109,8 @@ def test_yesno_guess_fixed_to_the_false_alarm_rate_as_psignifit_fits_it():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ref = psignifit.psignifit(data, sigmoid="weibull", experiment_type="yes/no",
-                                  fixed_parameters={"gamma": fa}, verbose=False)
+                                  fixed_parameters={"gamma": fa}, verbose=False,
+                                  grid_steps={"threshold": THRESHOLD_GRID_STEPS})
     assert f["threshold"] == pytest.approx(math.exp(ref.parameter_estimate["threshold"]))
     lo, hi = ref.confidence_intervals["threshold"]["0.95"]
     assert (f["ci_low"], f["ci_high"]) == pytest.approx((math.exp(lo), math.exp(hi)))
