@@ -6,8 +6,10 @@ function is halfway between the guess rate and 1 - lapse, i.e. where the unscale
 stimulus is the distance |reference - level| on the procedure's axis (50 % correct at 0).
 
 **Fits** (:func:`fit_psychometric`): psignifit 4 (Schütt et al. 2016; PyPI ``psignifit``), a
-Bayesian fit on a grid with its default priors, the beta-binomial overdispersion ``eta`` and
-95 % credible intervals from the marginal posteriors. The default sigmoid is the Weibull
+Bayesian fit on a grid with its default priors (their range: the procedure's stimulus values
+where given), the beta-binomial overdispersion ``eta`` and 95 % credible intervals from the
+marginal posteriors, the threshold's grid :data:`THRESHOLD_GRID_STEPS` fine. In yes/no the
+guess rate may be fixed (the false-alarm rate measured on the reference trials). The default sigmoid is the Weibull
 (``"weibull"``: psignifit fits it as a Gumbel on the logarithm of the stimulus, which is done
 here; stimulus values <= 0 carry no information under it, their function value being the
 guess rate, and are left out of the fit, counted in ``n_trials`` and ``n_excluded``). Any

@@ -8,8 +8,11 @@ observers saw (issue 23, item 6; docs/results.md):
   (distance > 0, every reduced level pooled), an answer "reduced" (response 1) is a "yes";
   ``sdt_group``: the means over participants with t-based 95 % CIs.
 - ``psychometric`` (2ifc, and yesno with two or more reduced levels): psignifit 4 fits of
-  P(correct) (2ifc) or P("reduced") (yesno) against the distance |reference - level|
-  (:mod:`analysis.psychometric`); ``psychometric_group``: the mean threshold per condition.
+  P(correct) (2ifc) or P("reduced") (yesno, the guess rate fixed to the false-alarm rate)
+  against the distance |reference - level| (:mod:`analysis.psychometric`), one per
+  participant and condition, priors over the procedure's distances; ``psychometric_group``:
+  the mean threshold per condition; simulated participants' fits gain ``true_threshold``
+  (their observer, from session.json) and ``psychometric_recovery`` counts the covered ones.
 - ``staircase``: per staircase (``stair_id``) the reversals of its sequence of distances and
   the mean of the last ``estimate_reversals`` of them; ``quest_plus``: per condition the
   posterior estimate the session wrote on its last row (``estimate``).

@@ -130,3 +130,19 @@ def test_priors_over_the_procedures_distances():
     wide = _psignifit_range(shown, np.round(np.linspace(0, 1, 11), 10), True)
     assert wide["stimulus_range"] == pytest.approx((math.log(0.1), 0.0))
     assert wide["width_min"] == pytest.approx(math.log(1 / 0.9))
+
+
+def test_the_observers_threshold_and_slope_are_psignifits():
+    """Noise-free answers (the expected counts of 100 000 trials per level) of the observer:
+    psignifit recovers its threshold and slope, so the observer's Weibull (halfway between
+    guess and 1 - lapse at the threshold, slope = shape) is psignifit's."""
+    obs = WeibullObserver(0.35, 3.0, 0.02)
+    x = np.round(np.linspace(0.1, 1.0, 10), 10)
+    n = 100_000
+    k = np.round(obs.p_correct(x) * n).astype(int)
+    xs = np.repeat(x, n)
+    correct = np.concatenate([np.r_[np.ones(a), np.zeros(n - a)] for a in k])
+    f = fit_psychometric(xs, correct, experiment="2ifc")
+    assert f["threshold"] == pytest.approx(0.35, rel=0.01), f
+    assert f["slope"] == pytest.approx(3.0, rel=0.05) and f["lapse"] == pytest.approx(0.02, abs=0.005)
+    assert f["ci_low"] <= 0.35 <= f["ci_high"]
