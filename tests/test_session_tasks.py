@@ -234,8 +234,11 @@ def test_levels_as_clips_of_one_condition(set_2ifc, tmp_path):
 
 
 # -- parameter recovery through the real window (issue 23, Tests) -------------------------------
-TRUE_THRESHOLD = 0.5        # a distance the set holds (level 0.5 against the reference 1.0)
-RECOVERY = {"constant": "repeats = 2", "staircase": "trials = 30", "quest_plus": "trials = 30"}
+# (procedure settings, the observer's true threshold: a distance between the set's 0.5 and
+# 1.0). QUEST+ over two levels puts all 30 trials at distance 0.5 for a threshold of exactly
+# 0.5 (nothing to fit a function to); at 0.6 it uses both.
+RECOVERY = {"constant": ("repeats = 2", 0.5), "staircase": ("trials = 30", 0.5),
+            "quest_plus": ("trials = 30", 0.6)}
 
 
 @pytest.mark.parametrize("procedure", list(RECOVERY))
@@ -246,15 +249,16 @@ def test_parameter_recovery_through_the_window(set_2ifc, tmp_path, xdisplay, pro
     import json
 
     from vrc.cli import main
+    settings, true = RECOVERY[procedure]
     stim = _with_study(set_2ifc, tmp_path / "set", TASK_2IFC.replace("true", "false"),
                        f'[procedure]\nkind = "{procedure}"\naxis = "detail"\n'
-                       f'levels = [0.0, 0.5]\n{RECOVERY[procedure]}\n')
-    spec = f"weibull:threshold={TRUE_THRESHOLD},slope=3,lapse=0.02"
+                       f'levels = [0.0, 0.5]\n{settings}\n')
+    spec = f"weibull:threshold={true},slope=3,lapse=0.02"
     res = _run(stim, tmp_path / "data", "P1", "--practice", "0", "--observer", spec,
                timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     info = json.loads((tmp_path / "data" / "P1" / "session.json").read_text())
-    assert info["runs"][-1]["observer_model"] == {"threshold": 0.5, "slope": 3.0,
+    assert info["runs"][-1]["observer_model"] == {"threshold": true, "slope": 3.0,
                                                   "lapse": 0.02, "guess": 0.5}
     assert main(["analyze", str(tmp_path / "data"), "--stimuli", str(stim), "--out",
                  str(tmp_path / "out")]) == 0
@@ -262,9 +266,9 @@ def test_parameter_recovery_through_the_window(set_2ifc, tmp_path, xdisplay, pro
     (cond, f), = r["psychometric"]["P1"].items()
     assert f["n_trials"] == len([x for x in _rows(tmp_path / "data" / "P1")
                                  if x["phase"] == "main"])
-    assert f["true_threshold"] == TRUE_THRESHOLD
-    assert f["ci_low"] <= TRUE_THRESHOLD <= f["ci_high"], f
+    assert f["true_threshold"] == true
+    assert f["ci_low"] <= true <= f["ci_high"], f
     assert r["psychometric_recovery"] == {"n": 1, "covered": 1}
-    assert (f"P1, condition {cond}: true 0.50, recovered {f['threshold']:.2f} (95 % CI "
+    assert (f"P1, condition {cond}: true {true:.2f}, recovered {f['threshold']:.2f} (95 % CI "
             f"{f['ci_low']:.2f}-{f['ci_high']:.2f}): covered.") in \
         (tmp_path / "out" / "report.md").read_text()
