@@ -82,6 +82,10 @@ def run(args) -> int:
     import tempfile
     import time
 
+    from analysis.errors import AnalysisError
+    if args.runs < 1 or not all(t > 0 for t in args.thresholds) or args.slope <= 0:
+        raise AnalysisError("--runs, --thresholds, --slope: expected runs >= 1, thresholds > 0 "
+                            "and slope > 0")
     print(f"study {args.study}, slope {args.slope}, lapse {args.lapse}, {args.runs} runs per "
           f"cell, seed {args.seed}" + (", priors over the data's range" if args.data_range
                                        else ", priors over the procedure's levels"))
