@@ -91,10 +91,11 @@ def parse_observer(spec: str) -> WeibullObserver:
         raise AnalysisError(f"{where}: expected at least threshold= and slope=")
     obs = WeibullObserver(vals["threshold"], vals["slope"], vals.get("lapse", 0.0),
                           vals.get("guess", 0.5))
-    if not (obs.threshold > 0 and obs.slope > 0 and 0 <= obs.lapse < 1 and 0 <= obs.guess < 1
+    # the session's limits (experiment/procedures/observer.py): one spec, one observer
+    if not (obs.threshold > 0 and obs.slope > 0 and 0 <= obs.lapse < 0.5 and 0 <= obs.guess < 1
             and obs.guess + obs.lapse < 1):
-        raise AnalysisError(f"{where}: expected threshold > 0, slope > 0, 0 <= lapse, guess and "
-                            "guess + lapse < 1")
+        raise AnalysisError(f"{where}: expected threshold > 0, slope > 0, 0 <= lapse < 0.5, "
+                            "0 <= guess and guess + lapse < 1")
     return obs
 
 
