@@ -29,6 +29,8 @@ def task_blocks(res: dict) -> list[tuple]:
         B.extend(_sdt_blocks(res))
     if res.get("psychometric"):
         B.extend(_psychometric_blocks(res))
+        from analysis.tasks import recovery_blocks
+        B.extend(recovery_blocks(res))
     if res.get("staircase"):
         B.extend(_staircase_blocks(res))
     if res.get("quest_plus"):

@@ -223,7 +223,7 @@ def compute_task(data_dir, data, ranks: Ranks, presentation: dict) -> tuple[dict
     from analysis.tasks import task_results
 
     tt = task_trials(data.trials)
-    task_res, tables = task_results(tt, data.task, data.procedure)
+    task_res, tables = task_results(tt, data.task, data.procedure, data.files)
     notes = list(data.notes)
     if data.excluded:
         notes.append("excluded on request: " + ", ".join(sorted(data.excluded)))

@@ -794,6 +794,9 @@ def _begin_run(s: _Run, log) -> None:
                   "texts": str(cfg.texts_dir) if cfg.texts_dir else "built-in",
                   "first_trial": s.upcoming, "observer": cfg.observer,
                   "trials_done": 0, "notes": s.notes, "screen": s.screen}
+    if s.plan is not None and s.plan.observer is not None:     # the simulated function itself
+        import dataclasses
+        s.run_info["observer_model"] = dataclasses.asdict(s.plan.observer)
     info["runs"].append(s.run_info)
     info["status"] = "in_progress"
     info["software"] = _software()

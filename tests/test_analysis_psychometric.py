@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from analysis.errors import AnalysisError
-from analysis.psychometric import (WeibullObserver, fit_psychometric, parse_observer,
-                                   psychometric_results, simulate_2ifc)
+from analysis.psychometric import (THRESHOLD_GRID_STEPS, WeibullObserver, fit_psychometric,
+                                   parse_observer, psychometric_results, simulate_2ifc)
 
 LEVELS = np.linspace(0.0, 1.0, 11)
 
@@ -89,3 +89,60 @@ def test_figure(tmp_path):
     png = [p for p in paths if p.suffix == ".png"][0]
     img = np.asarray(Image.open(png).convert("RGB"))
     assert img.shape[1] > 1000 and img.std() > 10
+
+
+def test_yesno_guess_fixed_to_the_false_alarm_rate_as_psignifit_fits_it():
+    """yes/no: the guess rate held at the false-alarm rate measured on the reference trials
+    (distance 0, left out of the Weibull fit) — psignifit's own fit with ``fixed_parameters``
+    on the same counts gives the same numbers."""
+    import warnings
+
+    import psignifit
+    d = simulate_2ifc(WeibullObserver(0.35, 3.0, 0.02, 0.1), [0, .25, .5, .75, 1.0], 40,
+                      reference=1.0, seed=2)
+    fa = float(d.correct[d.distance == 0].mean())
+    f = fit_psychometric(d.distance, d.correct, experiment="yesno", guess=fa)
+    assert f["guess"] == fa and f["guess_from"] == "false_alarms" and f["n_excluded"] == 40
+    assert f["ci_low"] <= 0.35 <= f["ci_high"], f
+    k = d[d.distance > 0].groupby("distance").correct.agg(["sum", "count"])
+    data = np.c_[np.log(k.index.to_numpy()), k["sum"], k["count"]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = psignifit.psignifit(data, sigmoid="weibull", experiment_type="yes/no",
+                                  fixed_parameters={"gamma": fa}, verbose=False,
+                                  grid_steps={"threshold": THRESHOLD_GRID_STEPS})
+    assert f["threshold"] == pytest.approx(math.exp(ref.parameter_estimate["threshold"]))
+    lo, hi = ref.confidence_intervals["threshold"]["0.95"]
+    assert (f["ci_low"], f["ci_high"]) == pytest.approx((math.exp(lo), math.exp(hi)))
+    with pytest.raises(AnalysisError, match="guess = 1.0"):
+        fit_psychometric(d.distance, d.correct, experiment="yesno", guess=1.0)
+
+
+def test_priors_over_the_procedures_distances():
+    """The priors' range: the procedure's distances (an adaptive procedure shows only some);
+    for the levels shown it is psignifit's own default (the data's range and smallest step)."""
+    from analysis.psychometric import _psignifit_range
+    shown = np.log(np.array([[0.2], [0.3], [0.5]]))          # the fitted (log) values
+    assert _psignifit_range(shown, None, True) == {}
+    same = _psignifit_range(shown, [0.0, 0.2, 0.3, 0.5], True)
+    assert same["stimulus_range"] == pytest.approx((math.log(0.2), math.log(0.5)))
+    assert same["width_min"] == pytest.approx(np.diff(shown[:, 0]).min())
+    wide = _psignifit_range(shown, np.round(np.linspace(0, 1, 11), 10), True)
+    assert wide["stimulus_range"] == pytest.approx((math.log(0.1), 0.0))
+    assert wide["width_min"] == pytest.approx(math.log(1 / 0.9))
+
+
+def test_the_observers_threshold_and_slope_are_psignifits():
+    """Noise-free answers (the expected counts of 100 000 trials per level) of the observer:
+    psignifit recovers its threshold and slope, so the observer's Weibull (halfway between
+    guess and 1 - lapse at the threshold, slope = shape) is psignifit's."""
+    obs = WeibullObserver(0.35, 3.0, 0.02)
+    x = np.round(np.linspace(0.1, 1.0, 10), 10)
+    n = 100_000
+    k = np.round(obs.p_correct(x) * n).astype(int)
+    xs = np.repeat(x, n)
+    correct = np.concatenate([np.r_[np.ones(a), np.zeros(n - a)] for a in k])
+    f = fit_psychometric(xs, correct, experiment="2ifc")
+    assert f["threshold"] == pytest.approx(0.35, rel=0.01), f
+    assert f["slope"] == pytest.approx(3.0, rel=0.05) and f["lapse"] == pytest.approx(0.02, abs=0.005)
+    assert f["ci_low"] <= 0.35 <= f["ci_high"]
