@@ -1,5 +1,5 @@
 """Procedures of 2ifc and yesno studies (experiment.procedures) and their study keys
-(stimuli.stimset.tasks): parsing and refusals, the constant method's plan, resume equivalence
+(formats.tasks): parsing and refusals, the constant method's plan, resume equivalence
 of every procedure against an uninterrupted run with the same simulated answers, the level
 check, and the recorded histories the online twin's port will be tested against
 (tests/fixtures/procedures/; rewrite them with VRC_REGEN_FIXTURES=1).
@@ -393,7 +393,7 @@ def test_the_session_and_the_analysis_read_the_tables_from_a_manifest_study():
 
 
 def test_docs_explain_every_key_and_column():
-    from stimuli.stimset import tasks
+    from formats import tasks
     doc = (ROOT / "docs" / "study.md").read_text(encoding="utf-8")
     keys = set(tasks._TASK_KEYS) | {k for ks in tasks._PROC_KEYS.values() for k in ks}
     assert not [k for k in keys if f"`{k}`" not in doc]

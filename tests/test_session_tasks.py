@@ -79,7 +79,7 @@ def _with_study(src: Path, dst: Path, task: str, procedure: str) -> Path:
     import shutil
     import tomllib
 
-    from stimuli.stimset.tasks import parse_task_procedure
+    from formats.tasks import parse_task_procedure
     shutil.copytree(src, dst)
     man = json.loads((dst / "manifest.json").read_text())
     t, p = parse_task_procedure(tomllib.loads(task + "\n" + procedure))

@@ -5,15 +5,16 @@
 pre-rendered levels of one axis (``kind = "constant" | "staircase" | "quest_plus"``,
 ``axis = "detail" | "fps"``). :func:`parse_task` and :func:`parse_procedure` return plain dicts
 with every default filled in (what ``settings.study`` of the manifest and
-``session.json["study"]`` hold), or raise a one-line :class:`StimuliError` naming the file, the
-key and what was expected. ``experiment.procedures`` resolves the same defaults for a study dict
-(tests/test_procedures.py checks that the two agree).
+``session.json["study"]`` hold), or raise a one-line :class:`FormatError` naming the file, the
+key and what was expected. The defaults are defined here once (:data:`TASK_DEFAULTS`,
+:func:`staircase_defaults`, :func:`quest_plus_defaults`): ``experiment.procedures`` fills the
+same ones into a study dict from elsewhere (tests/test_procedures.py checks that they agree).
 """
 from __future__ import annotations
 
 import math
 
-from stimuli.errors import StimuliError
+from formats.errors import FormatError
 
 TASKS = ("rating", "2ifc", "yesno")
 PROCEDURES = ("constant", "staircase", "quest_plus")
@@ -32,9 +33,32 @@ _PROC_KEYS = {
     "quest_plus": _COMMON + ("trials", "start", "thresholds", "slopes", "lapses", "guess",
                              "threshold_prior", "slope_prior", "lapse_prior"),
 }
-_SLOPES = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
-_LAPSES = [0.0, 0.01, 0.02, 0.04]
-_YESNO_GUESS = [0.0, 0.05, 0.1, 0.2]
+#: The defaults of a 2ifc or yesno [task] (blank_ms in a 2ifc task only).
+TASK_DEFAULTS = {"blank_ms": 500, "question": None, "confidence": False, "confidence_points": 4}
+#: The defaults of every [procedure] and of the constant method.
+PROCEDURE_DEFAULTS = {"axis": "detail", "repeats": 1, "trials": 50}
+#: The defaults of a staircase (max_trials: twice the trials; reversals: one per step size).
+STAIRCASE_DEFAULTS = {"n_up": 1, "n_down": 3, "stairs": 1, "estimate_reversals": 6,
+                      "step_unit": "index", "apply_initial_rule": True, "start": None}
+#: QUEST+'s default grids (the thresholds: 20 steps up to the farthest level).
+SLOPES = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+LAPSES = [0.0, 0.01, 0.02, 0.04]
+YESNO_GUESS = [0.0, 0.05, 0.1, 0.2]
+
+
+def default_step_sizes(step_unit: str) -> list:
+    """A staircase's step sizes where the study gives none."""
+    return [2, 1] if step_unit == "index" else [0.2, 0.1]
+
+
+def default_thresholds(max_distance: float) -> list[float]:
+    """QUEST+'s threshold grid where the study gives none: 20 steps up to the farthest level."""
+    return [round(max_distance * (k + 1) / 20, 10) for k in range(20)]
+
+
+def default_guess(task_kind: str) -> list[float]:
+    """QUEST+'s guess rates: 0.5 in a 2ifc task, a grid in a yesno task."""
+    return [0.5] if task_kind == "2ifc" else list(YESNO_GUESS)
 
 
 def _show(v) -> str:
@@ -52,20 +76,20 @@ def _int(v) -> bool:
 
 
 def _fail(at: str, key: str, value, expected: str):
-    raise StimuliError(f"{at} {key} = {_show(value)}: expected {expected}")
+    raise FormatError(f"{at} {key} = {_show(value)}: expected {expected}")
 
 
 def _table(data: dict, name: str, where: str) -> dict | None:
     t = data.get(name)
     if t is not None and not isinstance(t, dict):
-        raise StimuliError(f"{where}{name} = {_show(t)}: expected a table [{name}]")
+        raise FormatError(f"{where}{name} = {_show(t)}: expected a table [{name}]")
     return t
 
 
 def _unknown(t: dict, keys, at: str, what: str) -> None:
     for k in t:
         if k not in keys:
-            raise StimuliError(f"{at} unknown key {k!r}{what}; expected one of {', '.join(keys)}")
+            raise FormatError(f"{at} unknown key {k!r}{what}; expected one of {', '.join(keys)}")
 
 
 # ---------------------------------------------------------------------------------------
@@ -85,7 +109,7 @@ def parse_task(data: dict, where: str = "", axis: str = "detail") -> dict | None
     if kind == "rating":
         extra = [k for k in t if k != "kind"]
         if extra:
-            raise StimuliError(f"{at} {extra[0]} = {_show(t[extra[0]])}: the rating task takes no "
+            raise FormatError(f"{at} {extra[0]} = {_show(t[extra[0]])}: the rating task takes no "
                                f"{extra[0]}; expected kind = \"2ifc\" or \"yesno\" with it")
         return out
     lo, hi = AXIS_RANGE[axis]
@@ -95,7 +119,7 @@ def parse_task(data: dict, where: str = "", axis: str = "detail") -> dict | None
     out["reference"] = None if ref is None else float(ref) if axis == "detail" else ref
     if axis == "fps" and ref is not None and not _int(ref):
         _fail(at, "reference", ref, "a whole number of frames per second")
-    ms = t.get("blank_ms", 500)
+    ms = t.get("blank_ms", TASK_DEFAULTS["blank_ms"])
     if not _num(ms) or not 0 <= ms <= 10000:
         _fail(at, "blank_ms", ms, "milliseconds 0 ... 10000 between the two clips")
     if kind == "2ifc":
@@ -103,10 +127,10 @@ def parse_task(data: dict, where: str = "", axis: str = "detail") -> dict | None
     elif "blank_ms" in t:
         _fail(at, "blank_ms", ms, "no blank_ms in a yesno task (one clip per trial)")
     out["question"] = _question(t.get("question"), at)
-    conf = t.get("confidence", False)
+    conf = t.get("confidence", TASK_DEFAULTS["confidence"])
     if not isinstance(conf, bool):
         _fail(at, "confidence", conf, "true or false (a confidence rating after each answer)")
-    pts = t.get("confidence_points", 4)
+    pts = t.get("confidence_points", TASK_DEFAULTS["confidence_points"])
     if not _int(pts) or not 2 <= pts <= 10:
         _fail(at, "confidence_points", pts, "a whole number 2 ... 10")
     out["confidence"] = conf
@@ -143,7 +167,7 @@ def parse_procedure(data: dict, task: dict | None, where: str = "") -> dict | No
     p = _table(data, "procedure", where)
     if p is None:
         if task is not None and task["kind"] != "rating":
-            raise StimuliError(f"{where}[task] kind = {_show(task['kind'])}: no [procedure]; "
+            raise FormatError(f"{where}[task] kind = {_show(task['kind'])}: no [procedure]; "
                                "expected a [procedure] table with the levels to test")
         return None
     at = f"{where}[procedure]"
@@ -152,9 +176,9 @@ def parse_procedure(data: dict, task: dict | None, where: str = "") -> dict | No
         _fail(at, "kind", kind, " or ".join(f'"{k}"' for k in PROCEDURES))
     _unknown(p, _PROC_KEYS[kind], at, f" for kind = {_show(kind)}")
     if task is None or task["kind"] == "rating":
-        raise StimuliError(f"{at} kind = {_show(kind)}: the rating task has no procedure; expected "
+        raise FormatError(f"{at} kind = {_show(kind)}: the rating task has no procedure; expected "
                            '[task] kind = "2ifc" or "yesno"')
-    axis = p.get("axis", "detail")
+    axis = p.get("axis", PROCEDURE_DEFAULTS["axis"])
     if axis not in AXES:
         _fail(at, "axis", axis, " or ".join(f'"{a}"' for a in AXES))
     levels = _levels(p.get("levels"), axis, at)
@@ -164,7 +188,7 @@ def parse_procedure(data: dict, task: dict | None, where: str = "") -> dict | No
         task["reference"] = ref
     out = {"kind": kind, "axis": axis, "levels": levels}
     if kind == "constant":
-        rep = p.get("repeats", 1)
+        rep = p.get("repeats", PROCEDURE_DEFAULTS["repeats"])
         if not _int(rep) or not 1 <= rep <= 100:
             _fail(at, "repeats", rep, "a whole number 1 ... 100 (trials per level, sequence and "
                   "condition)")
@@ -174,7 +198,7 @@ def parse_procedure(data: dict, task: dict | None, where: str = "") -> dict | No
     if any(x < ref for x in levels) and any(x > ref for x in levels):
         _fail(at, "levels", levels, f"levels on one side of the reference {ref:g} (an adaptive "
               "procedure steps along the distance from it)")
-    trials = p.get("trials", 50)
+    trials = p.get("trials", PROCEDURE_DEFAULTS["trials"])
     if not _int(trials) or not 1 <= trials <= 1000:
         _fail(at, "trials", trials, "a whole number 1 ... 1000 (trials per condition)")
     out["trials"] = trials
@@ -208,9 +232,9 @@ def _level_in(v, levels, at: str, key: str):
 
 def _staircase(p: dict, levels: list, trials: int, at: str) -> dict:
     out = {}
-    for k, d, lo, hi in (("n_up", 1, 1, 10), ("n_down", 3, 1, 10), ("stairs", 1, 1, 8),
-                         ("estimate_reversals", 6, 1, 100)):
-        v = p.get(k, d)
+    for k, lo, hi in (("n_up", 1, 10), ("n_down", 1, 10), ("stairs", 1, 8),
+                      ("estimate_reversals", 1, 100)):
+        v = p.get(k, STAIRCASE_DEFAULTS[k])
         if not _int(v) or not lo <= v <= hi:
             _fail(at, k, v, f"a whole number {lo} ... {hi}")
         out[k] = v
@@ -218,12 +242,12 @@ def _staircase(p: dict, levels: list, trials: int, at: str) -> dict:
     if not _int(cap) or not trials <= cap <= 2000:
         _fail(at, "max_trials", cap, f"a whole number {trials} (trials) ... 2000")
     out["max_trials"] = cap
-    unit = p.get("step_unit", "index")
+    unit = p.get("step_unit", STAIRCASE_DEFAULTS["step_unit"])
     if unit not in ("index", "value"):
         _fail(at, "step_unit", unit, '"index" (steps over the list of levels) or "value" '
               "(steps in axis units, snapped to the nearest level)")
     out["step_unit"] = unit
-    steps = p.get("step_sizes", [2, 1] if unit == "index" else [0.2, 0.1])
+    steps = p.get("step_sizes", default_step_sizes(unit))
     steps = steps if isinstance(steps, list) else [steps]
     if not steps or not all((_int(s) if unit == "index" else _num(s)) and s > 0 for s in steps):
         _fail(at, "step_sizes", p.get("step_sizes"), "a positive step or a list of them (whole "
@@ -239,7 +263,7 @@ def _staircase(p: dict, levels: list, trials: int, at: str) -> dict:
     if not any(b[0] - 1e-9 <= x <= b[1] + 1e-9 for x in levels):
         _fail(at, "bounds", b, "bounds that hold at least one of the levels")
     out["bounds"] = [float(x) for x in b]
-    rule = p.get("apply_initial_rule", True)
+    rule = p.get("apply_initial_rule", STAIRCASE_DEFAULTS["apply_initial_rule"])
     if not isinstance(rule, bool):
         _fail(at, "apply_initial_rule", rule, "true or false (1-up/1-down until the first reversal)")
     out["apply_initial_rule"] = rule
@@ -269,11 +293,10 @@ def _grid(p: dict, key: str, default: list, lo: float, hi: float, at: str) -> li
 def _quest_plus(p: dict, levels: list, max_dist: float, task: str, at: str) -> dict:
     if max_dist <= 0:
         _fail(at, "levels", levels, "levels other than the reference")
-    default_t = [round(max_dist * (k + 1) / 20, 10) for k in range(20)]
-    out = {"thresholds": _grid(p, "thresholds", default_t, 1e-9, 1e9, at),
-           "slopes": _grid(p, "slopes", _SLOPES, 1e-3, 100.0, at),
-           "lapses": _grid(p, "lapses", _LAPSES, 0.0, 0.5, at),
-           "guess": _grid(p, "guess", [0.5] if task == "2ifc" else _YESNO_GUESS, 0.0, 0.99, at)}
+    out = {"thresholds": _grid(p, "thresholds", default_thresholds(max_dist), 1e-9, 1e9, at),
+           "slopes": _grid(p, "slopes", SLOPES, 1e-3, 100.0, at),
+           "lapses": _grid(p, "lapses", LAPSES, 0.0, 0.5, at),
+           "guess": _grid(p, "guess", default_guess(task), 0.0, 0.99, at)}
     for k, grid in (("threshold_prior", "thresholds"), ("slope_prior", "slopes"),
                     ("lapse_prior", "lapses")):
         w = p.get(k)
@@ -293,21 +316,3 @@ def parse_task_procedure(data: dict, where: str = "") -> tuple[dict | None, dict
     """``([task], [procedure])`` of a study file's tables, resolved and checked together."""
     task = parse_task(data, where, procedure_axis(data))
     return task, parse_procedure(data, task, where)
-
-
-def _toml(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + "}"
-    s = str(v).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-    return f'"{s}"'
-
-
-def table_toml(name: str, table: dict) -> list[str]:
-    """A resolved [task] or [procedure] as TOML lines (None values left out: their defaults)."""
-    return [f"[{name}]"] + [f"{k} = {_toml(v)}" for k, v in table.items() if v is not None]
