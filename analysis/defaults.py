@@ -5,29 +5,23 @@ definition. Change a value here, not in the modules that use it.
 """
 from __future__ import annotations
 
+from formats.conditions import PAPER_CONDITIONS, PAPER_FEATURES, PAPER_LABELS
+from formats.study import PAPER_SESSION
+
 #: The four animation levels, in the paper's order (1 none, 2 running only, 3 kicking only, 4 both).
-CONDITIONS: tuple[str, ...] = ("none", "run", "kick", "both")
+CONDITIONS: tuple[str, ...] = PAPER_CONDITIONS
 
 #: Labels for tables and figures.
-CONDITION_LABELS: dict[str, str] = {
-    "none": "no animation",
-    "run": "running only",
-    "kick": "kicking only",
-    "both": "running + kicking",
-}
+CONDITION_LABELS: dict[str, str] = PAPER_LABELS
 
 #: The paper's conditions as features (the 2 x 2 running x kicking design): used by the factorial
 #: ANOVA when neither session.json["study"] nor the manifest's settings.study gives the features.
 CONDITION_FEATURES: dict[str, dict[str, bool]] = {
-    "none": {"run": False, "kick": False},
-    "run": {"run": True, "kick": False},
-    "kick": {"run": False, "kick": True},
-    "both": {"run": True, "kick": True},
-}
+    n: {"run": run, "kick": kick} for n, (run, kick) in PAPER_FEATURES.items()}
 
 #: Grade scale of the paper: 0 = pitifully poor skill ... 12 = exceedingly adept.
-GRADE_MIN: float = 0.0
-GRADE_MAX: float = 12.0
+GRADE_MIN: float = float(PAPER_SESSION["grade_min"])
+GRADE_MAX: float = float(PAPER_SESSION["grade_max"])
 
 #: Columns every trials.csv must have (more are allowed and kept).
 REQUIRED_COLUMNS: tuple[str, ...] = (

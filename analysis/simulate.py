@@ -202,9 +202,9 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
 
     Returns the paths of the written trials.csv files.
     """
-    from analysis.study import grade_range, paper_study, study_of_manifest
+    from analysis.study import grade_range, paper_study, study_of_manifest_file
     if study is None and Path(ranks.source).name == "manifest.json":
-        study = study_of_manifest(ranks.source)[0]
+        study = study_of_manifest_file(ranks.source)[0]
     recorded = study                # written into session.json only where there is one
     study = study or paper_study()
     conds = study["conditions"]

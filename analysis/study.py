@@ -16,14 +16,18 @@ from pathlib import Path
 
 from analysis import defaults
 from analysis.errors import AnalysisError
+from formats.study import paper_study_dict
+from formats.tasks import TASKS
 
 
 def paper_study(conditions=None) -> dict:
-    """The paper's study (or its ``conditions`` only, for an older set that named them)."""
-    names = list(conditions) if conditions else list(defaults.CONDITIONS)
-    return {"name": "virtual-robocup",
-            "conditions": [{"name": n, **defaults.CONDITION_FEATURES.get(n, {})} for n in names],
-            "session": {"grade_min": int(defaults.GRADE_MIN), "grade_max": int(defaults.GRADE_MAX)}}
+    """The paper's study (or its ``conditions`` only, for an older set that named them): the
+    names, features and grade scale of :func:`formats.study.paper_study_dict`."""
+    d = paper_study_dict(conditions)
+    return {"name": d["name"],
+            "conditions": [{k: v for k, v in c.items() if k in ("name", "run", "kick")
+                            and v is not None} for c in d["conditions"]],
+            "session": {k: d["session"][k] for k in ("grade_min", "grade_max")}}
 
 
 def _read_json(path: Path) -> dict | None:
@@ -56,7 +60,7 @@ def check_study(study, where: str) -> dict:
     return study
 
 
-def study_of_manifest(manifest_path: str | Path) -> tuple[dict | None, str]:
+def study_of_manifest_file(manifest_path: str | Path) -> tuple[dict | None, str]:
     """``settings.study`` of a manifest (or its ``settings.conditions``), and where from."""
     m = _read_json(Path(manifest_path))
     if m is None:
@@ -79,14 +83,10 @@ def study_for_file(trials_path: str | Path, manifest_path: str | Path | None = N
         if info is not None and isinstance(info.get("study"), dict):
             return check_study(info["study"], str(sp)), str(sp)
     if manifest_path is not None and Path(manifest_path).name == "manifest.json":
-        st, src = study_of_manifest(manifest_path)
+        st, src = study_of_manifest_file(manifest_path)
         if st is not None:
             return st, src
     return paper_study(), "the paper's design (no study recorded)"
-
-
-#: The tasks of a study (docs/study.md [task]): the paper's rating, 2ifc and yesno detection.
-TASKS = ("rating", "2ifc", "yesno")
 
 
 def task_of(study: dict) -> dict:

@@ -5,25 +5,27 @@ setting that changes a trial is written into the participant's ``session.json``.
 """
 from __future__ import annotations
 
+from formats.conditions import PAPER_CONDITIONS, PAPER_FEATURES
+from formats.study import PAPER_SESSION
+
 # --- procedure (the paper, section 5) ----------------------------------------------------------
 #: The four animation levels in the paper's order (1 none, 2 running only, 3 kicking only, 4 both).
 #: These are the paper's study; a stimulus set built from a study file brings its own
 #: (``settings.study``, read by experiment.study), and the session follows the set.
-CONDITIONS: tuple[str, ...] = ("none", "run", "kick", "both")
+CONDITIONS: tuple[str, ...] = PAPER_CONDITIONS
 #: The paper's conditions as (running animation, kicking animation).
-CONDITION_FEATURES: dict[str, tuple[bool, bool]] = {
-    "none": (False, False), "run": (True, False), "kick": (False, True), "both": (True, True)}
+CONDITION_FEATURES: dict[str, tuple[bool, bool]] = PAPER_FEATURES
 #: Practice trials drawn at random from the pool before the main trials ("about 10").
-PRACTICE_TRIALS: int = 10
+PRACTICE_TRIALS: int = PAPER_SESSION["practice"]
 #: A break screen after every N main trials (0 = no breaks).
-BREAK_EVERY: int = 16
+BREAK_EVERY: int = PAPER_SESSION["break_every"]
 #: Experiment seed; the trial order of a participant comes from this and the participant ID.
 EXPERIMENT_SEED: int = 20261212
 #: Seconds of the ready screen shown before each clip.
 READY_S: float = 1.0
 #: Grade scale: 0 = pitifully poor skill ... 12 = exceedingly adept.
-GRADE_MIN: int = 0
-GRADE_MAX: int = 12
+GRADE_MIN: int = PAPER_SESSION["grade_min"]
+GRADE_MAX: int = PAPER_SESSION["grade_max"]
 #: Most reviews ("watch again") a participant may ask for per trial (None = no limit).
 MAX_REVIEWS: int | None = None
 #: Language of the texts on screen (a folder under experiment/texts/).

@@ -14,11 +14,10 @@ from pathlib import Path
 from experiment import defaults
 from experiment.errors import SessionError
 from experiment.study import condition_names, study_of
-
-FORMAT = "vrc-stimulus-set"
-FORMAT_VERSION = 1
-_CLIP_KEYS = ("file", "sequence_id", "condition", "frames", "fps", "width", "height", "sha256")
-_SEQ_KEYS = ("sequence_id", "attacker", "defender", "attacker_rank", "defender_rank")
+from formats.errors import FormatError
+from formats.manifest import FORMAT, FORMAT_VERSION, manifest_problems, read_manifest
+from formats.manifest import REQUIRED_CLIP_KEYS as _CLIP_KEYS
+from formats.manifest import REQUIRED_SEQUENCE_KEYS as _SEQ_KEYS
 
 
 def sha256_file(path: Path) -> str:
@@ -89,31 +88,19 @@ class StimulusSet:
 
 
 def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], StimulusSet | None]:
+    """Every problem of the set at ``folder`` (one line each) and the set of its good clips."""
     folder = Path(folder)
     mpath = folder / "manifest.json"
     if not folder.is_dir():
         return [f"{folder}: not a folder (expected a stimulus set from `vrc stimuli build`)"], None
-    if not mpath.is_file():
-        return [f"{mpath}: missing (expected a stimulus set from `vrc stimuli build`)"], None
-    raw = mpath.read_bytes()
     try:
-        man = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        return [f"{mpath}: line {exc.lineno}: not valid JSON ({exc.msg})"], None
-    if not isinstance(man, dict) or man.get("format") != FORMAT:
-        return [f"{mpath}: 'format' is {man.get('format') if isinstance(man, dict) else None!r}, "
-                f"expected {FORMAT!r}"], None
-    if man.get("format_version") != FORMAT_VERSION:
-        return [f"{mpath}: format_version {man.get('format_version')!r}, expected "
-                f"{FORMAT_VERSION}"], None
-    problems: list[str] = []
-    seqs = {}
-    for i, s in enumerate(man.get("sequences", [])):
-        miss = [k for k in _SEQ_KEYS if k not in s]
-        if miss:
-            problems.append(f"{mpath}: sequences[{i}] lacks {', '.join(miss)}")
-            continue
-        seqs[s["sequence_id"]] = s
+        man, raw = read_manifest(mpath)
+    except FormatError as exc:
+        return [str(exc)], None
+    checked = manifest_problems(man, str(mpath))
+    problems = list(checked.problems)
+    seqs = {s["sequence_id"]: s for i, s in enumerate(_listed(man, "sequences"))
+            if i not in checked.bad_sequences}
     if not seqs:
         problems.append(f"{mpath}: no sequences")
     # the conditions come from the set's study (settings.study; an older set: the paper's)
@@ -126,56 +113,14 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
         problems.append(str(exc))
         cond_names = list(defaults.CONDITIONS)
     clips: list[Clip] = []
-    seen: set[tuple[str, str]] = set()
-    for i, c in enumerate(man.get("clips", [])):
-        miss = [k for k in _CLIP_KEYS if k not in c]
-        if miss:
-            problems.append(f"{mpath}: clips[{i}] lacks {', '.join(miss)}")
+    seen: set[tuple] = set()
+    for i, c in enumerate(_listed(man, "clips")):
+        if i in checked.bad_clips:
             continue
-        where = f"{mpath}: clips[{i}] ({c['file']})"
-        if c["condition"] not in cond_names:
-            problems.append(f"{where}: condition {c['condition']!r}, expected one of "
-                            f"{', '.join(cond_names)} (the set's study)")
-            continue
-        seq = seqs.get(c["sequence_id"])
-        if seq is None:
-            problems.append(f"{where}: sequence_id {c['sequence_id']!r} is not in 'sequences'")
-            continue
-        # a set built at several levels of detail or fps holds one clip per level
-        lkey = (c["sequence_id"], c["condition"]) + (
-            (str(c.get("detail", 1.0)), str(c.get("fps"))) if levelled else ())
-        if lkey in seen:
-            problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
-            continue
-        seen.add(lkey)
-        det = c.get("detail", 1.0)
-        if isinstance(det, bool) or not isinstance(det, (int, float)) or not 0 <= det <= 1:
-            problems.append(f"{where}: 'detail' is {det!r}, expected a number 0 ... 1")
-            continue
-        bad = _bad_numbers(c, seq)
-        if bad:
-            problems.append(f"{where}: {bad}")
-            continue
-        path = (folder / str(c["file"])).resolve()
-        if not path.is_relative_to(folder.resolve()):
-            problems.append(f"{where}: the path leads outside the set's folder; expected a path "
-                            f"inside it (e.g. videos/<sequence>_<condition>.mp4)")
-            continue
-        if not path.is_file():
-            problems.append(f"{where}: file missing ({path})")
-            continue
-        if check_hashes:
-            digest = sha256_file(path)
-            if digest != c["sha256"]:
-                problems.append(f"{where}: sha256 {digest[:12]}... does not match the manifest's "
-                                f"{str(c['sha256'])[:12]}... (file changed or damaged)")
-                continue
-        clips.append(Clip(sequence_id=c["sequence_id"], condition=c["condition"], path=path,
-                          file=c["file"], frames=int(c["frames"]), fps=float(c["fps"]),
-                          width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
-                          team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
-                          rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"]),
-                          detail=float(det)))
+        clip = _clip(folder, f"{mpath}: clips[{i}] ({c['file']})", c, seqs, cond_names,
+                     levelled, seen, check_hashes, problems)
+        if clip is not None:
+            clips.append(clip)
     if not man.get("clips"):
         problems.append(f"{mpath}: no clips")
     sset = StimulusSet(folder=folder.resolve(), manifest=man,
@@ -183,21 +128,51 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
     return problems, sset
 
 
-def _bad_numbers(c: dict, seq: dict) -> str | None:
-    """What is wrong with a clip's (and its sequence's) numeric fields, or None."""
-    for obj, key, kind in ((c, "frames", int), (c, "width", int), (c, "height", int),
-                           (c, "fps", float), (seq, "attacker_rank", int),
-                           (seq, "defender_rank", int)):
-        v = obj[key]
-        ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and v > 0
-              and (kind is float or float(v).is_integer()))
-        if not ok:
-            what = "a whole number > 0" if kind is int else "a number > 0"
-            place = "" if obj is c else f"its sequence {seq['sequence_id']}'s "
-            return f"{place}{key!r} is {v!r}, expected {what}"
-    if not (isinstance(c["sha256"], str) and len(c["sha256"]) == 64):
-        return f"'sha256' is {c['sha256']!r}, expected 64 hex digits"
-    return None
+def _listed(man: dict, key: str) -> list:
+    """``man[key]`` where it is a list (the schema reported it otherwise)."""
+    v = man.get(key)
+    return v if isinstance(v, list) else []
+
+
+def _clip(folder: Path, where: str, c: dict, seqs: dict, cond_names: list, levelled: bool,
+          seen: set, check_hashes: bool, problems: list[str]) -> Clip | None:
+    """One structurally sound clip entry as a :class:`Clip`, or None (its problem appended):
+    its condition in the study, its sequence in the set, once, inside the folder, unchanged."""
+    if c["condition"] not in cond_names:
+        problems.append(f"{where}: condition {c['condition']!r}, expected one of "
+                        f"{', '.join(cond_names)} (the set's study)")
+        return None
+    seq = seqs.get(c["sequence_id"])
+    if seq is None:
+        problems.append(f"{where}: sequence_id {c['sequence_id']!r} is not in 'sequences'")
+        return None
+    # a set built at several levels of detail or fps holds one clip per level
+    lkey = (c["sequence_id"], c["condition"]) + (
+        (str(c.get("detail", 1.0)), str(c.get("fps"))) if levelled else ())
+    if lkey in seen:
+        problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
+        return None
+    seen.add(lkey)
+    path = (folder / str(c["file"])).resolve()
+    if not path.is_relative_to(folder.resolve()):
+        problems.append(f"{where}: the path leads outside the set's folder; expected a path "
+                        f"inside it (e.g. videos/<sequence>_<condition>.mp4)")
+        return None
+    if not path.is_file():
+        problems.append(f"{where}: file missing ({path})")
+        return None
+    if check_hashes:
+        digest = sha256_file(path)
+        if digest != c["sha256"]:
+            problems.append(f"{where}: sha256 {digest[:12]}... does not match the manifest's "
+                            f"{str(c['sha256'])[:12]}... (file changed or damaged)")
+            return None
+    return Clip(sequence_id=c["sequence_id"], condition=c["condition"], path=path,
+                file=c["file"], frames=int(c["frames"]), fps=float(c["fps"]),
+                width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
+                team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
+                rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"]),
+                detail=float(c.get("detail", 1.0)))
 
 
 class ClipChanged(SessionError):

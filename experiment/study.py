@@ -10,26 +10,17 @@ from __future__ import annotations
 
 from experiment import defaults
 from experiment.errors import SessionError
+from formats.conditions import FEATURE_KEYS
+from formats.study import PAPER_SESSION, paper_study_dict
 
-#: The keys of a condition table the session reads.
-CONDITION_KEYS = ("name", "run", "kick", "camera", "fps", "view_span")
+#: The keys of a condition table the session reads (formats.conditions).
+CONDITION_KEYS = ("name",) + FEATURE_KEYS[:5]
 
 
 def paper_study(conditions=None) -> dict:
-    """The paper's study as a study dict (what an old set without ``settings.study`` means)."""
-    names = list(conditions) if conditions else list(defaults.CONDITIONS)
-    conds = []
-    for n in names:
-        run, kick = defaults.CONDITION_FEATURES.get(n, (None, None))
-        conds.append({"name": n, "run": run, "kick": kick, "camera": "corner", "fps": 20,
-                      "view_span": None})
-    return {"name": "virtual-robocup", "description": "the paper's study (an older set without "
-            "settings.study)", "conditions": conds,
-            "session": {"practice": defaults.PRACTICE_TRIALS,
-                        "break_every": defaults.BREAK_EVERY,
-                        "grade_min": defaults.GRADE_MIN, "grade_max": defaults.GRADE_MAX,
-                        "anchor_low": None, "anchor_high": None},
-            "source": "paper (default)"}
+    """The paper's study as a study dict (what an old set without ``settings.study`` means;
+    :func:`formats.study.paper_study_dict`)."""
+    return paper_study_dict(conditions)
 
 
 def study_of(manifest: dict, where: str = "manifest.json") -> dict:
@@ -78,11 +69,8 @@ def condition_names(study: dict) -> list[str]:
 
 def session_setting(study: dict, key: str):
     """A [session] value of the study, else the paper's default."""
-    fallback = {"practice": defaults.PRACTICE_TRIALS, "break_every": defaults.BREAK_EVERY,
-                "grade_min": defaults.GRADE_MIN, "grade_max": defaults.GRADE_MAX,
-                "anchor_low": None, "anchor_high": None}
     v = (study.get("session") or {}).get(key)
-    return fallback[key] if v is None else v
+    return PAPER_SESSION[key] if v is None else v
 
 
 def grade_range(study: dict) -> tuple[int, int]:

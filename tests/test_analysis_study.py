@@ -9,7 +9,7 @@ import pytest
 from analysis.errors import AnalysisError
 from analysis.load import load_trials, read_teams_csv
 from analysis.simulate import simulate_sessions
-from analysis.study import grade_range, paper_study, study_for_file, study_of_manifest
+from analysis.study import grade_range, paper_study, study_for_file, study_of_manifest_file
 
 STUDY = {"name": "t", "conditions": [{"name": "still", "run": False, "kick": False},
                                      {"name": "moving", "run": True, "kick": True},
@@ -64,9 +64,9 @@ def test_the_sessions_study_gives_conditions_and_grade_scale(tmp_path, ranks):
 def test_the_manifest_gives_the_study_when_the_session_has_none(tmp_path):
     man = tmp_path / "manifest.json"
     man.write_text(json.dumps({"settings": {"study": STUDY}}))
-    assert study_of_manifest(man)[0] == STUDY
+    assert study_of_manifest_file(man)[0] == STUDY
     man.write_text(json.dumps({"settings": {"conditions": ["none", "both"]}}))
-    st, src = study_of_manifest(man)
+    st, src = study_of_manifest_file(man)
     assert [c["name"] for c in st["conditions"]] == ["none", "both"] and "conditions" in src
     (tmp_path / "P1").mkdir()
     assert study_for_file(tmp_path / "P1" / "trials.csv", man)[0] == st

@@ -1,17 +1,17 @@
 """The task and procedure of a study dict, with every default resolved (docs/study.md).
 
 ``experiment`` does not import ``stimuli``: the build checked the study file
-(``stimuli/stimset/tasks.py``) and wrote the resolved tables into ``settings.study``. A study
+(``formats/tasks.py``) and wrote the resolved tables into ``settings.study``. A study
 dict from elsewhere (a test, an older set, a hand-made dict) gets the same defaults here;
 tests/test_procedures.py checks that the two agree on every example study.
 """
 from __future__ import annotations
 
 from experiment.errors import SessionError
+from formats.tasks import (AXES, LAPSES, PROCEDURE_DEFAULTS, PROCEDURES, SLOPES,
+                           STAIRCASE_DEFAULTS, TASK_DEFAULTS, TASKS, default_guess,
+                           default_step_sizes, default_thresholds)
 
-TASKS = ("rating", "2ifc", "yesno")
-PROCEDURES = ("constant", "staircase", "quest_plus")
-AXES = ("detail", "fps")
 #: The default question of each task, per session language.
 QUESTIONS = {
     "2ifc": {"en": "In which clip did the players move more naturally?",
@@ -19,9 +19,6 @@ QUESTIONS = {
     "yesno": {"en": "Was the animation complete or reduced?",
               "de": "War die Animation vollständig oder reduziert?"},
 }
-_SLOPES = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
-_LAPSES = [0.0, 0.01, 0.02, 0.04]
-_YESNO_GUESS = [0.0, 0.05, 0.1, 0.2]
 
 
 def task_of(study: dict) -> dict:
@@ -36,11 +33,9 @@ def task_of(study: dict) -> dict:
     proc = study.get("procedure") or {}
     if t.get("reference") is None:
         t["reference"] = 1.0 if proc.get("axis", "detail") == "detail" else max(proc["levels"])
-    if kind == "2ifc":
-        t.setdefault("blank_ms", 500)
-    t.setdefault("question", None)
-    t.setdefault("confidence", False)
-    t.setdefault("confidence_points", 4)
+    for k, v in TASK_DEFAULTS.items():
+        if k != "blank_ms" or kind == "2ifc":
+            t.setdefault(k, v)
     return t
 
 
@@ -60,7 +55,7 @@ def procedure_of(study: dict) -> dict | None:
     p = dict(p)
     if p.get("kind") not in PROCEDURES:
         raise SessionError(f"{where} kind = {p.get('kind')!r}: expected one of {', '.join(PROCEDURES)}")
-    if p.setdefault("axis", "detail") not in AXES:
+    if p.setdefault("axis", PROCEDURE_DEFAULTS["axis"]) not in AXES:
         raise SessionError(f"{where} axis = {p['axis']!r}: expected detail or fps")
     levels = p.get("levels")
     if not isinstance(levels, list) or len(levels) < 2 or len(set(levels)) != len(levels):
@@ -70,17 +65,17 @@ def procedure_of(study: dict) -> dict | None:
         raise SessionError(f"{where}: the rating task has no procedure; expected [task] kind "
                            "2ifc or yesno")
     if p["kind"] == "constant":
-        p.setdefault("repeats", 1)
+        p.setdefault("repeats", PROCEDURE_DEFAULTS["repeats"])
         return p
-    p.setdefault("trials", 50)
+    p.setdefault("trials", PROCEDURE_DEFAULTS["trials"])
     if p["kind"] == "staircase":
         _staircase_defaults(p)
     else:
         dmax = max(abs(x - task["reference"]) for x in levels)
-        p.setdefault("thresholds", [round(dmax * (k + 1) / 20, 10) for k in range(20)])
-        p.setdefault("slopes", list(_SLOPES))
-        p.setdefault("lapses", list(_LAPSES))
-        p.setdefault("guess", [0.5] if task["kind"] == "2ifc" else list(_YESNO_GUESS))
+        p.setdefault("thresholds", default_thresholds(dmax))
+        p.setdefault("slopes", list(SLOPES))
+        p.setdefault("lapses", list(LAPSES))
+        p.setdefault("guess", default_guess(task["kind"]))
         for k in ("thresholds", "slopes", "lapses", "guess"):
             p[k] = [float(x) for x in (p[k] if isinstance(p[k], list) else [p[k]])]
         for k in ("threshold_prior", "slope_prior", "lapse_prior", "start"):
@@ -89,11 +84,10 @@ def procedure_of(study: dict) -> dict | None:
 
 
 def _staircase_defaults(p: dict) -> None:
-    for k, v in (("max_trials", 2 * p["trials"]), ("stairs", 1), ("n_up", 1), ("n_down", 3),
-                 ("step_unit", "index"), ("apply_initial_rule", True),
-                 ("estimate_reversals", 6), ("start", None)):
+    p.setdefault("max_trials", 2 * p["trials"])
+    for k, v in STAIRCASE_DEFAULTS.items():
         p.setdefault(k, v)
-    p.setdefault("step_sizes", [2, 1] if p["step_unit"] == "index" else [0.2, 0.1])
+    p.setdefault("step_sizes", default_step_sizes(p["step_unit"]))
     if not isinstance(p["step_sizes"], list):
         p["step_sizes"] = [p["step_sizes"]]
     p.setdefault("reversals", len(p["step_sizes"]))

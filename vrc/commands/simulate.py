@@ -61,7 +61,7 @@ def _run_task(args, ranks, seed: int) -> int:
     """--observer: sessions of a 2ifc / yesno study (analysis.simulate.simulate_task_sessions)."""
     from analysis.errors import AnalysisError
     from analysis.simulate import simulate_task_sessions
-    from analysis.study import study_of_manifest
+    from analysis.study import study_of_manifest_file
 
     if args.observer is None:
         raise AnalysisError("--study: give the observers with --observer \"weibull:threshold=T,"
@@ -70,7 +70,7 @@ def _run_task(args, ranks, seed: int) -> int:
         from stimuli.stimset.study import load_study
         study = load_study(args.study).to_dict()
     else:
-        study = study_of_manifest(ranks.source)[0] if ranks.source.endswith("manifest.json") \
+        study = study_of_manifest_file(ranks.source)[0] if ranks.source.endswith("manifest.json") \
             else None
         if study is None:
             raise AnalysisError("--observer: no study; give --study FILE or a --stimuli set "
