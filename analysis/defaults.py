@@ -5,6 +5,7 @@ definition. Change a value here, not in the modules that use it.
 """
 from __future__ import annotations
 
+from formats import trials as _trials
 from formats.conditions import PAPER_CONDITIONS, PAPER_FEATURES, PAPER_LABELS
 from formats.study import PAPER_SESSION
 
@@ -23,36 +24,15 @@ CONDITION_FEATURES: dict[str, dict[str, bool]] = {
 GRADE_MIN: float = float(PAPER_SESSION["grade_min"])
 GRADE_MAX: float = float(PAPER_SESSION["grade_max"])
 
-#: Columns every trials.csv must have (more are allowed and kept).
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "participant", "session", "trial", "phase", "sequence_id", "condition",
-    "team_a", "team_b", "choice", "grade_a", "grade_b", "reviews",
-)
-
-#: The full column list of the session's trials.csv, in order (mirrors experiment.store.TRIAL_COLUMNS,
-#: which analysis/ must not import; tests/test_analysis_simulate.py checks that they are equal).
-#: `vrc simulate` writes exactly these.
-SESSION_TRIAL_COLUMNS: tuple[str, ...] = (
-    "participant", "session", "trial", "phase", "phase_trial", "sequence_id", "condition",
-    "team_a", "team_b", "rank_a", "rank_b", "choice", "grade_a", "grade_b", "reviews",
-    "rt_choice_s", "rt_grade_a_s", "rt_grade_b_s", "device_choice", "device_grade_a",
-    "device_grade_b",
-    "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
-    "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
-    "trial_end_utc", "run", "simulated", "speed", "interruptions",
-    "frames_late", "max_flip_interval_ms", "refresh_hz",
-    "procedure", "axis", "intensity", "distance", "stair_id", "test_interval", "response",
-    "estimate", "answer", "rt_answer_s", "device_answer", "confidence", "rt_confidence_s",
-)
-
-#: Values of the ``phase`` column; only ``main`` trials enter the analysis.
-PHASES: tuple[str, ...] = ("practice", "main")
-
-#: Values of the ``choice`` column: A = team_a (the defending team), B = team_b (the attackers).
-CHOICES: tuple[str, ...] = ("A", "B")
-
+#: Columns every trials.csv must have (more are allowed and kept), the full column list of the
+#: session's trials.csv in order (`vrc simulate` writes exactly these), the values of ``phase``
+#: (only ``main`` trials enter the analysis) and of ``choice``: defined in formats.trials.
+REQUIRED_COLUMNS: tuple[str, ...] = _trials.REQUIRED_COLUMNS
+SESSION_TRIAL_COLUMNS: tuple[str, ...] = _trials.TRIAL_COLUMNS
+PHASES: tuple[str, ...] = _trials.PHASES
+CHOICES: tuple[str, ...] = _trials.CHOICES
 #: File name of one participant's trials inside DATA_DIR/<participant>/.
-TRIALS_FILE: str = "trials.csv"
+TRIALS_FILE: str = _trials.TRIALS_FILE
 
 #: Significance level for the ANOVA, the post-hoc tests and the confidence intervals.
 ALPHA: float = 0.05

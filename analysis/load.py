@@ -17,6 +17,7 @@ import pandas as pd
 from analysis import defaults, sets
 from analysis.errors import AnalysisError
 from analysis.study import condition_names, grade_range, procedure_of, study_for_file, task_of
+from formats.trials import PROCEDURE_COLUMNS
 
 
 @dataclass
@@ -405,9 +406,8 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
     return df if task == "rating" else _check_task_rows(path, df, task)
 
 
-#: The procedures' columns of trials.csv (docs/trials.md; experiment.procedures COLUMNS).
-TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
-                "response", "estimate")
+#: The procedures' columns of trials.csv (docs/trials.md).
+TASK_COLUMNS = PROCEDURE_COLUMNS
 PROCEDURES = ("constant", "staircase", "quest_plus")
 
 

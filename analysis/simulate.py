@@ -32,6 +32,7 @@ import pandas as pd
 from analysis import defaults
 from analysis.errors import AnalysisError
 from analysis.load import Ranks
+from formats.trials import PROCEDURE_COLUMNS
 
 
 @dataclass
@@ -287,8 +288,7 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
 
 # --- detection and discrimination tasks (issue 23) ---------------------------------------------
 #: The procedures' columns after the session's (docs/trials.md), as the lab writes them.
-TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
-                "response", "estimate")
+TASK_COLUMNS = PROCEDURE_COLUMNS
 #: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none.
 YESNO_GUESS = 0.1
 

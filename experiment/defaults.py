@@ -5,6 +5,8 @@ setting that changes a trial is written into the participant's ``session.json``.
 """
 from __future__ import annotations
 
+from formats import frames as _frames
+from formats import trials as _trials
 from formats.conditions import PAPER_CONDITIONS, PAPER_FEATURES
 from formats.study import PAPER_SESSION
 
@@ -39,9 +41,9 @@ TASK: str = "skill"
 # --- data -------------------------------------------------------------------------------------
 #: Where participant folders go (relative to the current directory unless absolute).
 DATA_DIR: str = "data/sessions"
-TRIALS_FILE: str = "trials.csv"
+TRIALS_FILE: str = _trials.TRIALS_FILE
 SESSION_FILE: str = "session.json"
-FRAMES_FILE: str = "frames.csv"
+FRAMES_FILE: str = _frames.FRAMES_FILE
 DEBRIEF_FILE: str = "debrief.json"
 #: PsychoPy's own ExperimentHandler output goes into this sub-folder at the end of a run.
 PSYCHOPY_DIR: str = "psychopy"

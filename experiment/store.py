@@ -30,37 +30,10 @@ from pathlib import Path
 
 from experiment import defaults
 from experiment.errors import SessionError
+from formats.frames import FRAME_COLUMNS
+from formats.trials import TEXT_COLUMNS, TRIAL_COLUMNS
 
-#: Columns of trials.csv, in order (docs/trials.md explains each).
-TRIAL_COLUMNS: tuple[str, ...] = (
-    "participant", "session", "trial", "phase", "phase_trial", "sequence_id", "condition",
-    "team_a", "team_b", "rank_a", "rank_b", "choice", "grade_a", "grade_b", "reviews",
-    "rt_choice_s", "rt_grade_a_s", "rt_grade_b_s", "device_choice", "device_grade_a",
-    "device_grade_b",
-    "clip_onset_s", "clip_onset_utc", "clip_duration_s", "frames_expected", "frames_shown",
-    "frames_dropped", "flips", "stimulus_file", "stimulus_sha256", "trial_start_utc",
-    "trial_end_utc", "run", "simulated", "speed", "interruptions",
-    "frames_late", "max_flip_interval_ms", "refresh_hz",
-    # 2ifc and yesno studies (issue 23): the procedure's columns, then the answer's
-    "procedure", "axis", "intensity", "distance", "stair_id", "test_interval", "response",
-    "estimate", "answer", "rt_answer_s", "device_answer", "confidence", "rt_confidence_s",
-)
-
-#: Columns of frames.csv.
-FRAME_COLUMNS: tuple[str, ...] = (
-    "participant", "trial", "run", "viewing", "flip", "flip_time_s", "pts_s", "video_frame",
-    "new_frame", "scheduled_frame", "late",
-)
-
-
-#: Columns of trials.csv that hold text (names, labels, devices, files, times), not statistics:
-#: their cells are escaped against spreadsheet formula injection (:func:`escape_cell`).
-TEXT_COLUMNS: frozenset[str] = frozenset({
-    "participant", "session", "phase", "sequence_id", "condition", "team_a", "team_b", "choice",
-    "device_choice", "device_grade_a", "device_grade_b", "clip_onset_utc", "stimulus_file",
-    "stimulus_sha256", "trial_start_utc", "trial_end_utc",
-    "procedure", "axis", "stair_id", "answer", "device_answer",
-})
+#: Columns of trials.csv and frames.csv, and which hold text: defined in formats (docs/trials.md).
 #: Columns read as they are (statistics, numbers): never unescaped.
 _STAT_COLUMNS: frozenset[str] = frozenset(TRIAL_COLUMNS) - TEXT_COLUMNS
 

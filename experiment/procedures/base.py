@@ -20,10 +20,10 @@ import numpy as np
 
 from experiment.design import participant_seed
 from experiment.errors import SessionError
+from formats.trials import PROCEDURE_COLUMNS
 
 #: The trial-row columns a procedure fills (docs/trials.md: written by procedure-based tasks).
-COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
-           "response", "estimate")
+COLUMNS = PROCEDURE_COLUMNS
 
 
 @dataclass(frozen=True)
