@@ -82,11 +82,11 @@ def _study_dict(study_file: Path | None, sset: StimulusSet) -> dict:
     (its manifest's settings.study; the paper's for an older set)."""
     if study_file is None:
         return sset.study
-    from stimuli.errors import StimuliError
-    from stimuli.stimset import load_study
+    from formats.errors import FormatError
+    from formats.study import load_study      # experiment does not import stimuli
     try:
         study = load_study(study_file)
-    except StimuliError as exc:
+    except FormatError as exc:
         raise SessionError(str(exc)) from None
     d = study.to_dict() if hasattr(study, "to_dict") else (
         asdict(study) if is_dataclass(study) else dict(study))

@@ -7,11 +7,9 @@ all four; the body direction too, except while a kick animation turns the body t
 """
 from __future__ import annotations
 
+from formats.conditions import PAPER_CONDITIONS as CONDITIONS
+from formats.conditions import PAPER_FEATURES as _FLAGS
 from stimuli.errors import StimuliError
-
-CONDITIONS = ("none", "run", "kick", "both")
-_FLAGS = {"none": (False, False), "run": (True, False), "kick": (False, True),
-          "both": (True, True)}
 
 
 def condition_flags(condition: str) -> tuple[bool, bool]:

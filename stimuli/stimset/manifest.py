@@ -11,21 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
+from formats.errors import FormatError
+from formats.manifest import (CLIP_KEYS, FORMAT, FORMAT_VERSION, MANIFEST, SEQUENCE_KEYS,
+                              TEAM_KEYS)
+from formats.manifest import read_manifest as _read_manifest
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 
-FORMAT = "vrc-stimulus-set"
-FORMAT_VERSION = 1
-MANIFEST = "manifest.json"
 STATE_DIR = ".build"
-SEQUENCE_KEYS = ["sequence_id", "log", "start_cycle", "end_cycle", "attacker", "defender",
-                 "attacker_side", "attacker_rank", "defender_rank", "ends_in_goal", "goal_cycle",
-                 "ball_progress_m"]
-#: Keys every entry of ``clips`` has (others: ``view_span``, ``sound`` where they apply).
-CLIP_KEYS = ("file", "sequence_id", "condition", "frames", "fps", "width", "height",
-             "duration_s", "sha256", "frames_sha256", "frames_format", "kicks", "camera")
-TEAM_KEYS = ["team", "rank", "games", "wins", "draws", "losses", "goals_for", "goals_against",
-             "points"]
+# the format's name, version and keys are defined once, in formats.manifest (docs/manifest.md)
+__all__ = ["FORMAT", "FORMAT_VERSION", "MANIFEST", "SEQUENCE_KEYS", "CLIP_KEYS", "TEAM_KEYS",
+           "STATE_DIR"]
 
 
 def json_default(o):
@@ -89,17 +85,12 @@ def write_manifest(out: Path, manifest: dict) -> None:
 
 
 def read_manifest(out) -> dict:
-    """The manifest of the set in ``out`` (StimuliError naming the file where unreadable)."""
-    path = Path(out) / MANIFEST
+    """The manifest of the set in ``out`` (:func:`formats.manifest.read_manifest`; a one-line
+    StimuliError naming the file where unreadable)."""
     try:
-        m = json.loads(path.read_text())
-    except OSError as exc:
-        raise StimuliError(f"{path}: cannot read ({exc.strerror or exc})") from exc
-    except ValueError as exc:
-        raise StimuliError(f"{path}: not valid JSON ({exc})") from exc
-    if not isinstance(m, dict) or m.get("format") != FORMAT:
-        raise StimuliError(f"{path}: not a stimulus-set manifest (format {FORMAT!r} expected)")
-    return m
+        return _read_manifest(Path(out) / MANIFEST)[0]
+    except FormatError as exc:
+        raise StimuliError(str(exc)) from None
 
 
 def records(df, cols) -> list[dict]:
