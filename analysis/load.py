@@ -17,7 +17,7 @@ import pandas as pd
 from analysis import defaults, sets
 from analysis.errors import AnalysisError
 from analysis.study import condition_names, grade_range, procedure_of, study_for_file, task_of
-from formats.trials import PROCEDURE_COLUMNS
+from formats.trials import PROCEDURE_COLUMNS, missing_columns
 
 
 @dataclass
@@ -335,7 +335,7 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
     under (:func:`analysis.study.study_for_file`; the paper's by default). A ``task`` other
     than "rating" (2ifc, yesno) has no choice or grades to check, shows a sequence more than
     once, and its main rows must carry the procedure's columns (:func:`_check_task_rows`)."""
-    missing = [c for c in defaults.REQUIRED_COLUMNS if c not in df.columns]
+    missing = missing_columns(df.columns, defaults.REQUIRED_COLUMNS)
     if missing:
         raise AnalysisError(f"{path}: missing column(s) {', '.join(missing)}; expected at least "
                             f"{','.join(defaults.REQUIRED_COLUMNS)}")
@@ -346,52 +346,67 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
         df[col] = df[col].astype(str).str.strip()
     df["source_file"] = str(path)
     df["source_line"] = [_line(i) for i in range(len(df))]
+    _check_labels(path, df, rank_of, conditions)
+    _check_numbers(path, df, grades, task)
+    _check_duplicates(path, df, task)
+    return df if task == "rating" else _check_task_rows(path, df, task)
 
-    def fail(i: int, msg: str):
-        raise AnalysisError(f"{path}, line {_line(i)}: {msg}")
 
+def _fail(path: Path, i: int, msg: str):
+    raise AnalysisError(f"{path}, line {_line(i)}: {msg}")
+
+
+def _check_labels(path: Path, df: pd.DataFrame, rank_of: dict[str, int], conditions) -> None:
+    """One participant per file; known phases, conditions and teams; two different teams."""
     ids = df["participant"]
     for i, v in enumerate(ids):
         if not v:
-            fail(i, "empty participant")
+            _fail(path, i, "empty participant")
         if v != ids.iloc[0]:
-            fail(i, f"participant {v!r} differs from {ids.iloc[0]!r} on line 2 "
-                    f"(one participant per trials.csv)")
+            _fail(path, i, f"participant {v!r} differs from {ids.iloc[0]!r} on line 2 "
+                           f"(one participant per trials.csv)")
     for i, v in enumerate(df["phase"]):
         if v not in defaults.PHASES:
-            fail(i, f"phase {v!r}; expected one of {', '.join(defaults.PHASES)}")
+            _fail(path, i, f"phase {v!r}; expected one of {', '.join(defaults.PHASES)}")
     for i, v in enumerate(df["condition"]):
         if v not in conditions:
-            fail(i, f"unknown condition {v!r}; expected one of {', '.join(conditions)}")
+            _fail(path, i, f"unknown condition {v!r}; expected one of {', '.join(conditions)}")
     for col in ("team_a", "team_b"):
         for i, v in enumerate(df[col]):
             if v not in rank_of:
-                fail(i, f"{col} {v!r} is not a team of the ranks file "
-                        f"(known: {', '.join(sorted(rank_of))})")
+                _fail(path, i, f"{col} {v!r} is not a team of the ranks file "
+                               f"(known: {', '.join(sorted(rank_of))})")
     same = np.flatnonzero((df["team_a"] == df["team_b"]).to_numpy())
     if len(same):
-        fail(same[0], f"team_a and team_b are both {df['team_a'].iloc[same[0]]!r}")
+        _fail(path, same[0], f"team_a and team_b are both {df['team_a'].iloc[same[0]]!r}")
+
+
+def _check_numbers(path: Path, df: pd.DataFrame, grades, task: str) -> None:
+    """The choice and the grades (rating task), the trial number and the reviews, typed in place."""
     if task != "rating":
         for col in ("grade_a", "grade_b"):       # no grades in a detection task
             df[col] = pd.to_numeric(df[col], errors="coerce").astype(float)
     for i, v in enumerate(df["choice"] if task == "rating" else ()):
         if v not in defaults.CHOICES:
-            fail(i, f"choice {v!r}; expected A or B")
+            _fail(path, i, f"choice {v!r}; expected A or B")
     for col in ("grade_a", "grade_b") if task == "rating" else ():
         num = pd.to_numeric(df[col], errors="coerce")
         for i in np.flatnonzero((num.isna() | (num < grades[0]) | (num > grades[1]) |
                                  (num != np.round(num))).to_numpy())[:1]:
-            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a whole number from "
-                    f"{grades[0]:g} to {grades[1]:g} (the scale has no steps between)")
+            _fail(path, i, f"{col} = {df[col].iloc[i]!r}; expected a whole number from "
+                           f"{grades[0]:g} to {grades[1]:g} (the scale has no steps between)")
         df[col] = num.astype(float)
     if task != "rating":                         # a detection task may offer no review
         df["reviews"] = df["reviews"].replace("", "0")
     for col, lo in (("trial", 0), ("reviews", 0)):
         num = pd.to_numeric(df[col], errors="coerce")
         for i in np.flatnonzero((num.isna() | (num < lo) | (num != np.round(num))).to_numpy())[:1]:
-            fail(i, f"{col} = {df[col].iloc[i]!r}; expected a whole number >= {lo}")
+            _fail(path, i, f"{col} = {df[col].iloc[i]!r}; expected a whole number >= {lo}")
         df[col] = num.astype(int)
-    # Duplicated trials: the same trial number twice in a phase, or a main sequence x condition twice.
+
+
+def _check_duplicates(path: Path, df: pd.DataFrame, task: str) -> None:
+    """The same trial number twice in a phase, or (rating) a main sequence x condition twice."""
     for keys, what in ((["phase", "trial"], "trial number"),
                        (["sequence_id", "condition"], "sequence and condition")
                        )[:1 if task != "rating" else 2]:
@@ -403,7 +418,6 @@ def _check_file(path: Path, df: pd.DataFrame, rank_of: dict[str, int],
             a, b = first["source_line"].iloc[0], first["source_line"].iloc[1]
             vals = ", ".join(f"{k} {first[k].iloc[0]}" for k in keys)
             raise AnalysisError(f"{path}, line {b}: duplicated {what} ({vals}) already on line {a}")
-    return df if task == "rating" else _check_task_rows(path, df, task)
 
 
 #: The procedures' columns of trials.csv (docs/trials.md).
@@ -494,14 +508,8 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
     scales: list[tuple[float, float]] = []
     tasks: list[tuple] = []             # (task, path, procedure) per file
     for path in paths:
-        study, _ = study_for_file(path, ranks.source)
+        study, df = _read_file(path, ranks, rank_of, tasks)
         names = condition_names(study)
-        kind = task_of(study)["kind"]
-        if tasks and kind != tasks[0][0]["kind"]:
-            raise AnalysisError(f"{path}: a {kind} study, but {tasks[0][1]} was a "
-                                f"{tasks[0][0]['kind']} study; analyse each study on its own")
-        tasks.append((task_of(study), path, procedure_of(study)))
-        df = _check_file(path, _read_csv(path), rank_of, names, grade_range(study), kind)
         pid = df["participant"].iloc[0]
         if pid in seen:
             raise AnalysisError(f"{path}: participant {pid!r} also has data in {seen[pid]}")
@@ -532,6 +540,19 @@ def load_trials(data_dir: str | Path, ranks: Ranks, exclude=(),
                    other)
     data.task, _, data.procedure = tasks[0]
     return data
+
+
+def _read_file(path: Path, ranks: Ranks, rank_of: dict, tasks: list) -> tuple[dict, pd.DataFrame]:
+    """The study one trials.csv was collected under and the file, checked under it; every
+    file must be of the first file's task (``tasks``: (task, path, procedure) per file read)."""
+    study, _ = study_for_file(path, ranks.source)
+    kind = task_of(study)["kind"]
+    if tasks and kind != tasks[0][0]["kind"]:
+        raise AnalysisError(f"{path}: a {kind} study, but {tasks[0][1]} was a "
+                            f"{tasks[0][0]['kind']} study; analyse each study on its own")
+    tasks.append((task_of(study), path, procedure_of(study)))
+    return study, _check_file(path, _read_csv(path), rank_of, condition_names(study),
+                              grade_range(study), kind)
 
 
 def _check_sets(paths: list[Path], ranks: Ranks, allow: bool, exclude: list[str]) -> dict:
