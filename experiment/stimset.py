@@ -15,15 +15,10 @@ from experiment import defaults
 from experiment.errors import SessionError
 from experiment.study import condition_names, study_of
 from formats.errors import FormatError
+from formats.files import sha256_file
 from formats.manifest import FORMAT, FORMAT_VERSION, manifest_problems, read_manifest
 from formats.manifest import REQUIRED_CLIP_KEYS as _CLIP_KEYS
 from formats.manifest import REQUIRED_SEQUENCE_KEYS as _SEQ_KEYS
-
-
-def sha256_file(path: Path) -> str:
-    """Hex sha256 of a file, read in 1 MiB chunks."""
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 @dataclass(frozen=True)

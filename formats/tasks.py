@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 from formats.errors import FormatError
+from formats.options import check_option
 
 TASKS = ("rating", "2ifc", "yesno")
 PROCEDURES = ("constant", "staircase", "quest_plus")
@@ -88,8 +89,7 @@ def _table(data: dict, name: str, where: str) -> dict | None:
 
 def _unknown(t: dict, keys, at: str, what: str) -> None:
     for k in t:
-        if k not in keys:
-            raise FormatError(f"{at} unknown key {k!r}{what}; expected one of {', '.join(keys)}")
+        check_option(k, keys, f"{at} unknown key", sep=f"{what};")
 
 
 # ---------------------------------------------------------------------------------------

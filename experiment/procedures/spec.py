@@ -11,6 +11,7 @@ from experiment.errors import SessionError
 from formats.tasks import (AXES, LAPSES, PROCEDURE_DEFAULTS, PROCEDURES, SLOPES,
                            STAIRCASE_DEFAULTS, TASK_DEFAULTS, TASKS, default_guess,
                            default_step_sizes, default_thresholds)
+from formats.options import check_option
 
 #: The default question of each task, per session language.
 QUESTIONS = {
@@ -25,9 +26,7 @@ def task_of(study: dict) -> dict:
     """The study's ``[task]`` resolved; the paper's rating task where it has none."""
     t = dict(study.get("task") or {"kind": "rating"})
     kind = t.setdefault("kind", "rating")
-    if kind not in TASKS:
-        raise SessionError(f"study {study.get('name', '?')}: [task] kind = {kind!r}: expected "
-                           f"one of {', '.join(TASKS)}")
+    check_option(kind, TASKS, f"study {study.get('name', '?')}: [task] kind =", error=SessionError)
     if kind == "rating":
         return t
     proc = study.get("procedure") or {}
@@ -53,8 +52,7 @@ def procedure_of(study: dict) -> dict | None:
         return None
     where = f"study {study.get('name', '?')}: [procedure]"
     p = dict(p)
-    if p.get("kind") not in PROCEDURES:
-        raise SessionError(f"{where} kind = {p.get('kind')!r}: expected one of {', '.join(PROCEDURES)}")
+    check_option(p.get("kind"), PROCEDURES, f"{where} kind =", error=SessionError)
     if p.setdefault("axis", PROCEDURE_DEFAULTS["axis"]) not in AXES:
         raise SessionError(f"{where} axis = {p['axis']!r}: expected detail or fps")
     levels = p.get("levels")

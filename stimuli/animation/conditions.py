@@ -9,13 +9,11 @@ from __future__ import annotations
 
 from formats.conditions import PAPER_CONDITIONS as CONDITIONS
 from formats.conditions import PAPER_FEATURES as _FLAGS
+from formats.options import check_option
 from stimuli.errors import StimuliError
 
 
 def condition_flags(condition: str) -> tuple[bool, bool]:
     """(running animation on, kicking animation on) for a condition name."""
-    try:
-        return _FLAGS[condition]
-    except KeyError:
-        raise StimuliError(f"unknown animation condition {condition!r}; expected one of "
-                           f"{', '.join(CONDITIONS)}") from None
+    return _FLAGS[check_option(condition, CONDITIONS, "unknown animation condition", sep=";",
+                               error=StimuliError)]

@@ -5,9 +5,9 @@ import json
 from pathlib import Path
 
 from formats.errors import FormatError
+from formats.files import sha256_file
 from formats.manifest import MANIFEST, manifest_problems, read_manifest
 from formats.study import clip_frames
-from stimuli.digest import sha256_file
 from stimuli.errors import StimuliError
 from stimuli.render import defaults as D
 from stimuli.stimset.manifest import STATE_DIR
