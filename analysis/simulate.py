@@ -32,6 +32,7 @@ import pandas as pd
 from analysis import defaults
 from analysis.errors import AnalysisError
 from analysis.load import Ranks
+from formats.trials import PROCEDURE_COLUMNS
 
 
 @dataclass
@@ -202,9 +203,9 @@ def simulate_sessions(data_dir: str | Path, n_participants: int, ranks: Ranks, *
 
     Returns the paths of the written trials.csv files.
     """
-    from analysis.study import grade_range, paper_study, study_of_manifest
+    from analysis.study import grade_range, paper_study, study_of_manifest_file
     if study is None and Path(ranks.source).name == "manifest.json":
-        study = study_of_manifest(ranks.source)[0]
+        study = study_of_manifest_file(ranks.source)[0]
     recorded = study                # written into session.json only where there is one
     study = study or paper_study()
     if n_participants < 1:
@@ -310,8 +311,7 @@ class _RatingDesign:
 
 # --- detection and discrimination tasks (issue 23) ---------------------------------------------
 #: The procedures' columns after the session's (docs/trials.md), as the lab writes them.
-TASK_COLUMNS = ("procedure", "axis", "intensity", "distance", "stair_id", "test_interval",
-                "response", "estimate")
+TASK_COLUMNS = PROCEDURE_COLUMNS
 #: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none: 0, as the
 #: session's observer (experiment/procedures/observer.py), so that one spec is one observer.
 YESNO_GUESS = 0.0
