@@ -45,13 +45,18 @@ class Clip:
     rank_a: int
     rank_b: int
     detail: float = 1.0  # the manifest's clip `detail` (graded animation; 1 = full, older sets)
+    set_level: float | None = None   # the clip's `level` on the set's [procedure] axis, if any
+    level_axis: str | None = None    # that axis ("detail" or "fps")
 
     @property
     def key(self) -> tuple[str, str]:
         return (self.sequence_id, self.condition)
 
     def level(self, axis: str) -> float:
-        """The clip's level on a procedure's axis (``detail`` or ``fps``)."""
+        """The clip's level on a procedure's axis: the manifest's ``level`` where the set was
+        built at the levels of that axis, else its ``detail`` or ``fps``."""
+        if self.set_level is not None and axis == self.level_axis:
+            return float(self.set_level)
         return float(self.detail) if axis == "detail" else float(self.fps)
 
 
@@ -117,11 +122,12 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
     if not seqs:
         problems.append(f"{mpath}: no sequences")
     # the conditions come from the set's study (settings.study; an older set: the paper's)
-    levelled = False      # a set of a [procedure] study may hold one clip per level
+    levelled, axis = False, None   # a set of a [procedure] study may hold one clip per level
     try:
         set_study = study_of(man, str(mpath))
         cond_names = condition_names(set_study)
         levelled = set_study.get("procedure") is not None
+        axis = (set_study.get("procedure") or {}).get("axis")
     except SessionError as exc:
         problems.append(str(exc))
         cond_names = list(defaults.CONDITIONS)
@@ -152,6 +158,10 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
         if isinstance(det, bool) or not isinstance(det, (int, float)) or not 0 <= det <= 1:
             problems.append(f"{where}: 'detail' is {det!r}, expected a number 0 ... 1")
             continue
+        bad = _bad_level(c, axis if levelled else None)
+        if bad:
+            problems.append(f"{where}: {bad}")
+            continue
         bad = _bad_numbers(c, seq)
         if bad:
             problems.append(f"{where}: {bad}")
@@ -175,12 +185,26 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
                           width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
                           team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
                           rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"]),
-                          detail=float(det)))
+                          detail=float(det), set_level=c.get("level") if levelled else None,
+                          level_axis=axis if levelled else None))
     if not man.get("clips"):
         problems.append(f"{mpath}: no clips")
     sset = StimulusSet(folder=folder.resolve(), manifest=man,
                        manifest_sha256=hashlib.sha256(raw).hexdigest(), clips=clips)
     return problems, sset
+
+
+def _bad_level(c: dict, axis: str | None) -> str | None:
+    """What is wrong with a clip's ``level`` (the build's, on the set's [procedure] axis: it
+    must be the clip's detail or fps there), or None."""
+    if "level" not in c or axis is None:
+        return None
+    lv, own = c["level"], c.get("detail", 1.0) if axis == "detail" else c.get("fps")
+    if isinstance(lv, bool) or not isinstance(lv, (int, float)) or lv != lv:
+        return f"'level' is {lv!r}, expected a number (the clip's {axis})"
+    if isinstance(own, (int, float)) and abs(float(lv) - float(own)) > 1e-9:
+        return f"'level' is {lv!r} but its {axis} is {own!r}; expected the same"
+    return None
 
 
 def _bad_numbers(c: dict, seq: dict) -> str | None:

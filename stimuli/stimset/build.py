@@ -284,6 +284,20 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
     jobs = default_jobs() if jobs is None else int(jobs)
     if jobs < 1:
         raise StimuliError(f"--jobs {jobs}: expected at least 1")
+    logs, out = _check_inputs(logs, out_dir)
+    lock = FolderLock(out, f"{M.STATE_DIR}/{LOCK}", "`vrc stimuli build`")
+    lock.acquire()
+    try:
+        manifest = _build_locked(st, logs, out, jobs, progress, executor)
+    except BaseException:
+        lock.release(tidy=True)       # a fresh folder that failed: nothing left behind
+        raise
+    lock.release()
+    return manifest
+
+
+def _check_inputs(logs, out_dir) -> tuple[list[Path], Path]:
+    """The logs and the output folder, checked before anything is read or made."""
     logs = [Path(p) for p in logs]
     if not logs:
         raise StimuliError("no logs given: expected at least one game log")
@@ -301,15 +315,7 @@ def build_stimulus_set(logs, out_dir, *, study=None, cycles: int | None = None, 
         raise StimuliError(f"{out}: {why}; a stimulus set needs a folder of its own "
                            f"(choose another --out; nothing was changed)")
     _check_writable(out)
-    lock = FolderLock(out, f"{M.STATE_DIR}/{LOCK}", "`vrc stimuli build`")
-    lock.acquire()
-    try:
-        manifest = _build_locked(st, logs, out, jobs, progress, executor)
-    except BaseException:
-        lock.release(tidy=True)       # a fresh folder that failed: nothing left behind
-        raise
-    lock.release()
-    return manifest
+    return logs, out
 
 
 def _build_locked(st: Study, logs: list[Path], out: Path, jobs: int, progress: bool,
@@ -356,7 +362,7 @@ def _build_locked(st: Study, logs: list[Path], out: Path, jobs: int, progress: b
     pending = _write_pending(out, [j for j, _ in todo])   # with an interrupted build's
     _render(todo, out, records, len(all_jobs), jobs, progress, executor)
 
-    clips = [records[j.name] for j in all_jobs]
+    clips = _clip_entries(st, all_jobs, records)
     for c in clips:       # the keys docs/manifest.md promises (experiment/ and analysis/ read them)
         missing = [k for k in M.CLIP_KEYS if k not in c]
         if missing:
@@ -367,23 +373,88 @@ def _build_locked(st: Study, logs: list[Path], out: Path, jobs: int, progress: b
     return manifest
 
 
+def required_levels(st: Study) -> list:
+    """Every level the study's [procedure] can ask for: its ``levels`` and a 2ifc task's
+    reference (what ``experiment.procedures.required_levels`` reads from ``settings.study``);
+    empty without a [procedure]."""
+    if st.procedure is None:
+        return []
+    out = list(st.procedure["levels"])
+    ref = (st.task or {}).get("reference")
+    if st.task["kind"] == "2ifc" and not any(abs(float(ref) - float(x)) < 1e-9 for x in out):
+        out.append(ref)
+    return out
+
+
+#: With the other axis, the features of the conditions that are the levels of one procedure
+#: condition (the session groups a set's conditions by the same: experiment.stimset.level_groups)
+LEVEL_FEATURES = ("run", "kick", "camera", "view_span")
+
+
+def level_clips(st: Study) -> dict[str, list]:
+    """{condition: the levels the build adds to it as clips of their own}.
+
+    The conditions that differ only on the procedure's axis are one procedure condition; each
+    of them holds its own level (its ``detail`` or ``fps``). Every level the procedure can ask
+    for (:func:`required_levels`) that none of them holds becomes a clip of the first of them,
+    ``<sequence>_<condition>_<axis><level>``: a study of one condition gets one clip per level.
+    """
+    if st.procedure is None:
+        return {}
+    axis = st.procedure["axis"]
+    other = "fps" if axis == "detail" else "detail"
+    groups: dict[tuple, list[dict]] = {}
+    for c in st.to_dict()["conditions"]:      # resolved, as settings.study gives them
+        key = tuple(str(c.get(k)) for k in LEVEL_FEATURES) + (
+            str(c.get(other, 1.0 if other == "detail" else None)),)
+        groups.setdefault(key, []).append(c)
+    need = required_levels(st)
+    out = {}
+    for members in groups.values():
+        held = [float(c.get(axis, 1.0)) for c in members]
+        out[members[0]["name"]] = [x for x in need
+                                   if not any(abs(float(x) - h) < 1e-9 for h in held)]
+    return out
+
+
 def _clip_jobs(st: Study, table, logs: list[Path], jobs: int) -> list[ClipJob]:
-    """One job per sequence and condition, in the manifest's order."""
+    """One job per sequence and condition, each followed by its condition's added levels
+    (:func:`level_clips`), in the manifest's order. The jobs of one sequence, levels included,
+    go to one worker together (executors.sequence_units): their shared layer is drawn once."""
     by_name = {p.name: p for p in logs}
     threads = max(1, (os.cpu_count() or 1) // jobs) if jobs > 1 else None
     (width, height) = st.resolution
+    extra = level_clips(st)
+    axis = st.procedure["axis"] if st.procedure else None
     out = []
     for row in table.itertuples(index=False):
         defender_side = "l" if row.attacker_side == "r" else "r"
         for cond in st.conditions:
-            out.append(ClipJob(
+            own = ClipJob(
                 log_path=str(by_name[row.log]), log=row.log, sequence_id=row.sequence_id,
                 condition=cond.name, start_cycle=int(row.start_cycle), cycles=int(st.cycles),
                 defender_side=defender_side, width=width, height=height,
                 camera=st.camera_of(cond), antialias=st.antialias, preset=st.preset,
                 crf=int(st.crf), sound=st.sound, mux_sound=st.mux_sound, threads=threads,
                 fps=st.fps_of(cond), view_span=st.view_span_of(cond),
-                animation=animation_of(cond), detail=float(cond.detail)))
+                animation=animation_of(cond), detail=float(cond.detail))
+            out.append(own)
+            for lv in extra.get(cond.name, []):
+                at = {"detail": float(lv)} if axis == "detail" else {"fps": int(lv)}
+                out.append(replace(own, axis=axis, **at))
+    return out
+
+
+def _clip_entries(st: Study, jobs: list[ClipJob], records: dict) -> list[dict]:
+    """The clips' records in the jobs' order; in a [procedure] study each with its ``level``
+    on the axis (its detail or fps: the condition's own clip too), which the session reads."""
+    axis = st.procedure["axis"] if st.procedure else None
+    out = []
+    for j in jobs:
+        rec = records[j.name]
+        if axis is not None:
+            rec = {**rec, "level": replace(j, axis=axis).level}
+        out.append(rec)
     return out
 
 

@@ -43,12 +43,22 @@ class ClipJob:
     view_span: float | None = None    # corner/broadcast zoom: metres across (None: default)
     animation: str | None = None      # the engine's condition (none/run/kick/both); None: condition
     detail: float = 1.0               # graded animation detail (0 neutral pose .. 1 full)
+    # a [procedure]'s axis ("detail" or "fps") on a clip the build adds to its condition at one
+    # of the levels (named <sequence>_<condition>_<axis><level>); None: the condition's own clip
+    axis: str | None = None
     # the clip's file name without .mp4 (None: its name); a rebuild writes a clip of the live
     # set's under another (<name>-2): the old set stays whole until the manifest is swapped
     file_stem: str | None = None
 
     @property
+    def level(self) -> float | int:
+        """The clip's level on ``axis`` (its detail or fps; the detail where axis is None)."""
+        return int(self.fps) if self.axis == "fps" else float(self.detail)
+
+    @property
     def name(self) -> str:
+        if self.axis is not None:
+            return f"{self.sequence_id}_{self.condition}_{self.axis}{self.level:.10g}"
         return f"{self.sequence_id}_{self.condition}"
 
     @property
@@ -62,6 +72,8 @@ class ClipJob:
         d.pop("threads")
         if d["detail"] == 1.0:
             d.pop("detail")           # full detail: the same keys (and clips) as before
+        if d["axis"] is None:
+            d.pop("axis")             # a condition's own clip: the same keys as before
         d.pop("file_stem")          # where it is written does not change its bytes
         d["log_sha256"] = log_sha256
         d["software"] = software

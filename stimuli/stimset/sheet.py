@@ -10,12 +10,13 @@ from stimuli.stimset.manifest import STATE_DIR
 
 
 def contact_sheet(out: Path, clips: list[dict]) -> str:
-    """One thumbnail per clip (rows: sequences, columns: conditions) -> contact_sheet.png."""
+    """One thumbnail per clip (rows: sequences, columns: conditions, and a [procedure] set's
+    levels of each) -> contact_sheet.png."""
     from PIL import Image, ImageDraw, ImageFont
 
     from stimuli.video import frame_at
     seqs = list(dict.fromkeys(c["sequence_id"] for c in clips))
-    conds = list(dict.fromkeys(c["condition"] for c in clips))
+    conds = list(dict.fromkeys((c["condition"], c.get("level")) for c in clips))
     tw = D.THUMB_WIDTH
     th = max(1, round(tw * clips[0]["height"] / clips[0]["width"])) if clips else 180
     pad, label = 6, 18
@@ -34,10 +35,11 @@ def contact_sheet(out: Path, clips: list[dict]) -> str:
         except OSError:
             img = Image.fromarray(frame_at(out / c["file"], c["frames"] // 2))
         img = img.resize((tw, th))
-        i, j = seqs.index(c["sequence_id"]), conds.index(c["condition"])
+        i, j = seqs.index(c["sequence_id"]), conds.index((c["condition"], c.get("level")))
         x, y = pad + j * (tw + pad), pad + i * (th + label + pad)
-        draw.text((x + 2, y + 1), f"{c['sequence_id']}  {c['condition']}", fill=(235, 235, 235),
-                  font=font)
+        lv = "" if c.get("level") is None else f" {c['level']:g}"
+        draw.text((x + 2, y + 1), f"{c['sequence_id']}  {c['condition']}{lv}",
+                  fill=(235, 235, 235), font=font)
         sheet.paste(img, (x, y + label))
     path = out / "contact_sheet.png"
     tmp = path.with_name("contact_sheet.tmp.png")

@@ -57,6 +57,7 @@ def verify_stimulus_set(out_dir, *, check_hashes: bool = True) -> list[str]:
     study = settings.get("study") if isinstance(settings.get("study"), dict) else {}
     cond_fps = {c.get("name"): c.get("fps") for c in study.get("conditions", [])
                 if isinstance(c, dict)}
+    axis = (study.get("procedure") or {}).get("axis")
     clips = m.get("clips", [])
     have = {(c.get("sequence_id"), c.get("condition")) for c in clips}
     for s in m.get("sequences", []):
@@ -86,9 +87,9 @@ def verify_stimulus_set(out_dir, *, check_hashes: bool = True) -> list[str]:
         if key[0] not in seq_ids or key[1] not in conds:
             problems.append(f"{where}: an extra clip: sequence {key[0]!r}, condition "
                             f"{key[1]!r} is not in the manifest's sequences x conditions")
-        elif key in seen:
+        elif key + (c.get("level"),) in seen:      # a [procedure] set: a clip per level
             problems.append(f"{where}: a second clip for {key[0]}/{key[1]}")
-        seen.add(key)
+        seen.add(key + (c.get("level"),))
         listed.add(p.resolve())
         for k in ("file", "video"):
             if (c.get("sound") or {}).get(k):
@@ -106,7 +107,8 @@ def verify_stimulus_set(out_dir, *, check_hashes: bool = True) -> list[str]:
         if info["frames"] != c.get("frames"):
             problems.append(f"{rel}: {info['frames']} frames, the manifest says {c.get('frames')}")
         fps = c.get("fps", set_fps) or set_fps
-        if c.get("condition") in cond_fps and fps != cond_fps[c.get("condition")]:
+        if c.get("condition") in cond_fps and fps != cond_fps[c.get("condition")] and not (
+                c.get("level") == fps and axis == "fps"):      # a clip at an fps level
             problems.append(f"{rel}: {fps} frames/s in the manifest, but its condition "
                             f"{c.get('condition')} has {cond_fps[c.get('condition')]}")
         want_frames = clip_frames(cycles, fps) if _whole(fps) else 0
