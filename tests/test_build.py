@@ -203,3 +203,155 @@ def test_fps_renders_the_motion_at_k_over_fps(built, tmp_path):
     b = frame_at(built[0] / clip["file"], 0).astype(int)
     assert np.abs(a - b).mean() < 2.0                        # the same picture (codec noise only)
     assert clip["frames_sha256"] != c20[clip["file"]]["frames_sha256"]
+
+
+# ---------------------------------------------------------------------------------------
+# A [procedure] study: every sequence at every level (issue 23 item 4). One game of two teams
+# (2 sequences), 2 s, 160x90: small enough for a few seconds' build.
+# ---------------------------------------------------------------------------------------
+LEVEL_STUDY = """[study]
+name = "levels-test"
+[sequences]
+cycles = 20
+[render]
+resolution = "160x90"
+antialias = "none"
+[[conditions]]
+name = "corner"
+run = true
+kick = true
+[session]
+practice = 1
+break_every = 0
+[task]
+kind = "2ifc"
+reference = 1.0
+[procedure]
+kind = "quest_plus"
+axis = "detail"
+levels = [0.0, 0.5]
+trials = 4
+"""
+LEVEL_KW = dict(jobs=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def levelled(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("levels")
+    study = tmp / "study.toml"
+    study.write_text(LEVEL_STUDY)
+    out = tmp / "set"
+    return out, build_stimulus_set(LOGS[:1], out, study=study, **LEVEL_KW), study
+
+
+def _videos(out: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted((out / "videos").iterdir())}
+
+
+@pytest.mark.gl
+def test_a_procedure_study_is_built_at_every_level(levelled):
+    """The levels 0, 0.5 and the 2ifc reference 1.0 of both sequences: the condition's own
+    clip (1.0) and one clip per added level, each with its `level`; the session finds them."""
+    from experiment.procedures import check_levels
+    from experiment.stimset import LevelClips, load_stimulus_set
+    out, m, _ = levelled
+    assert verify_stimulus_set(out) == []
+    assert len(m["sequences"]) == 2 and len(m["clips"]) == 6
+    for q in m["sequences"]:
+        sid = q["sequence_id"]
+        clips = [c for c in m["clips"] if c["sequence_id"] == sid]
+        assert [(c["file"], c["level"], c["detail"]) for c in clips] == [
+            (f"videos/{sid}_corner.mp4", 1.0, 1.0),
+            (f"videos/{sid}_corner_detail0.mp4", 0.0, 0.0),
+            (f"videos/{sid}_corner_detail0.5.mp4", 0.5, 0.5)]
+        assert all(c["condition"] == "corner" and c["frames"] == 40 for c in clips)
+        assert len({c["frames_sha256"] for c in clips}) == 3        # three different motions
+    sset = load_stimulus_set(out)
+    lc = LevelClips(sset, sset.study, "detail")
+    assert lc.levels() == {"corner": [0.0, 0.5, 1.0]}
+    assert lc.clip("corner", "s02", 0.5).file == "videos/s02_corner_detail0.5.mp4"
+    check_levels(lc.procedure_study(sset.study), lc.levels(), "set")
+    # the contact sheet has a column per level
+    from PIL import Image
+    assert Image.open(out / "contact_sheet.png").width > 3 * 160
+
+
+def test_the_levels_of_a_sequence_are_one_job():
+    """All levels of a sequence go to one worker (one render of their shared layer): 11
+    levels x 12 sequences are 12 units of work, not 132."""
+    from stimuli.stimset.build import _clip_jobs, level_clips, resolve_study
+    from stimuli.stimset.executors import sequence_units
+    import pandas as pd
+    st = resolve_study(ROOT / "studies" / "detail_threshold_2ifc.toml")
+    assert level_clips(st) == {"corner": [x / 10 for x in range(10)]}     # 1.0: its own clip
+    table = pd.DataFrame({"log": [LOGS[0].name] * 12, "sequence_id": [f"s{k:02d}" for k in
+                                                                        range(1, 13)],
+                          "start_cycle": range(100, 1300, 100), "attacker_side": "l"})
+    jobs = _clip_jobs(st, table, LOGS, 2)
+    units = sequence_units([(j, "") for j in jobs])
+    assert len(jobs) == 132 and [len(u) for u in units] == [11] * 12
+    assert [j.name for j, _ in units[0]][:3] == ["s01_corner", "s01_corner_detail0",
+                                                 "s01_corner_detail0.1"]
+    # a condition's own clip keeps the key (and so the clip) it has in a study without levels
+    from dataclasses import replace
+    plain = _clip_jobs(replace(st, task=None, procedure=None), table, LOGS, 2)
+    assert len(plain) == 12 and plain[0].key("x", {}) == jobs[0].key("x", {})
+    assert jobs[1].key("x", {}) != replace(jobs[1], axis=None, detail=1.0).key("x", {})
+
+
+@pytest.mark.gl
+def test_a_level_the_set_lacks_is_refused_in_one_line(levelled, tmp_path):
+    out = _copy(levelled, tmp_path)
+    m = json.loads((out / "manifest.json").read_text())
+    m["settings"]["study"]["procedure"]["levels"] = [0.0, 0.25]
+    (out / "manifest.json").write_text(json.dumps(m, indent=1))
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}   # refused before a window
+    res = subprocess.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(out),
+                          "--participant", "P1", "--data", str(tmp_path / "data"),
+                          "--simulate"], capture_output=True, text=True, cwd=ROOT, env=env,
+                         timeout=120)
+    assert res.returncode == 2, res.stderr
+    (line,) = res.stderr.strip().splitlines()
+    assert str(out / "manifest.json") in line and "detail = 0.25" in line
+    assert "it holds 0, 0.5, 1" in line and not (tmp_path / "data").exists()
+
+
+@pytest.mark.gl
+def test_a_resumed_level_set_is_the_uninterrupted_one(levelled, tmp_path):
+    """An interrupted first build (no manifest yet, some clips missing, one cut short) and a
+    rebuild over a damaged set both end byte for byte as the uninterrupted build."""
+    out, m0, study = levelled
+    before = (out / "manifest.json").read_bytes()
+    cut = _copy(levelled, tmp_path)
+    (cut / "manifest.json").unlink()
+    for stem in ("s02_corner_detail0", "s02_corner_detail0.5"):
+        (cut / "videos" / f"{stem}.mp4").unlink()
+        (cut / ".build" / f"{stem}.json").unlink()
+    (cut / "videos" / "s01_corner_detail0.5.mp4").write_bytes(b"cut short")
+    keep = cut / "videos" / "s01_corner_detail0.mp4"
+    t_keep = keep.stat().st_mtime_ns
+    m1 = build_stimulus_set(LOGS[:1], cut, study=study, **LEVEL_KW)
+    assert keep.stat().st_mtime_ns == t_keep                       # finished: not rendered again
+    assert {k: v for k, v in m1.items() if k != "created"} == \
+        {k: v for k, v in m0.items() if k != "created"}
+    assert _videos(cut) == _videos(out) and verify_stimulus_set(cut) == []
+    # a rebuild over the whole set with one clip damaged keeps the manifest's bytes
+    resumed = (cut / "manifest.json").read_bytes()
+    (cut / "videos" / "s02_corner_detail0.mp4").write_bytes(b"junk")
+    build_stimulus_set(LOGS[:1], cut, study=study, **LEVEL_KW)
+    assert _videos(cut) == _videos(out) and (cut / "manifest.json").read_bytes() == resumed
+    assert (out / "manifest.json").read_bytes() == before
+
+
+@pytest.mark.gl
+def test_an_fps_procedure_gets_a_clip_per_frame_rate(tmp_path):
+    study = tmp_path / "fps.toml"
+    study.write_text(LEVEL_STUDY.replace('kind = "2ifc"\nreference = 1.0', 'kind = "yesno"')
+                     .replace('kind = "quest_plus"\naxis = "detail"\nlevels = [0.0, 0.5]\n'
+                              'trials = 4', 'kind = "constant"\naxis = "fps"\nlevels = [5, 10]'))
+    out = tmp_path / "set"
+    m = build_stimulus_set(LOGS[:1], out, study=study, **LEVEL_KW)
+    assert verify_stimulus_set(out) == []
+    got = [(c["file"], c["level"], c["fps"], c["frames"]) for c in m["clips"][:3]]
+    assert got == [("videos/s01_corner.mp4", 20, 20, 40), ("videos/s01_corner_fps5.mp4", 5, 5, 10),
+                   ("videos/s01_corner_fps10.mp4", 10, 10, 20)]

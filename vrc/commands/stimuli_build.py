@@ -81,7 +81,10 @@ def run(args) -> int:
                            mux_sound=args.mux_sound)
     s = m["settings"]
     conds = ", ".join(s["conditions"])
+    levels = sorted({c["level"] for c in m["clips"] if "level" in c})
+    at = (f" at {len(levels)} levels of {s['study']['procedure']['axis']} "
+          f"({', '.join(f'{x:g}' for x in levels)})" if levels else "")
     print(f"{len(m['clips'])} clips of {len(m['sequences'])} sequences x {len(s['conditions'])} "
-          f"conditions ({conds}) in {args.out} ({s['width']}x{s['height']}, {s['fps']} frames/s, "
+          f"conditions ({conds}){at} in {args.out} ({s['width']}x{s['height']}, {s['fps']} frames/s, "
           f"{s['frames']} frames each); manifest: {args.out}/manifest.json")
     return 0
