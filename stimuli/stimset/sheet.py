@@ -16,7 +16,9 @@ def contact_sheet(out: Path, clips: list[dict]) -> str:
 
     from stimuli.video import frame_at
     seqs = list(dict.fromkeys(c["sequence_id"] for c in clips))
-    conds = list(dict.fromkeys((c["condition"], c.get("level")) for c in clips))
+    names = list(dict.fromkeys(c["condition"] for c in clips))
+    conds = sorted(dict.fromkeys((c["condition"], c.get("level")) for c in clips),
+                   key=lambda k: (names.index(k[0]), k[1] if k[1] is not None else 0))
     tw = D.THUMB_WIDTH
     th = max(1, round(tw * clips[0]["height"] / clips[0]["width"])) if clips else 180
     pad, label = 6, 18
