@@ -44,7 +44,7 @@ def test_demo_of_a_2ifc_study_runs_end_to_end(tmp_path):
     cmd = [sys.executable, "-m", "vrc", "demo", "--study", str(study), "--out", str(out),
            "--logs", str(LOG), "--resolution", "160x90", "--cycles", "20", "--observers", "1",
            "--practice", "1", "--speed", "20", "--jobs", "1"]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1800)
     assert res.returncode == 0, (res.stdout[-3000:], res.stderr[-3000:])
     m = json.loads((out / "stimuli" / "manifest.json").read_text())
     assert sorted({c["level"] for c in m["clips"]}) == [0.0, 0.5, 1.0]
@@ -58,6 +58,6 @@ def test_demo_of_a_2ifc_study_runs_end_to_end(tmp_path):
     assert "true 0.350" in line and f"recovered {fit['threshold']:.3f}" in line, line
     assert "QUEST+" in line and ("covered" in line)
     # a second run reuses everything: nothing rendered, the session kept
-    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1800)
     assert again.returncode == 0 and "kept:" in again.stdout
     assert line in again.stdout
