@@ -1,5 +1,6 @@
 """`vrc demo --study` on a 2ifc study, end to end and as small as it goes: one game (2
-sequences), 2 s clips at 160x90, QUEST+ over detail 0 and 0.5 against the reference 1.0, one
+sequences), 2 s clips at 160x90, constant stimuli at detail 0 and 0.5 against the reference
+1.0 (8 trials: two distances, enough for a fit), one
 simulated observer of a known threshold through the real window (Xvfb), the analysis, and the
 printed true threshold beside the recovered one."""
 from __future__ import annotations
@@ -27,10 +28,10 @@ kind = "2ifc"
 reference = 1.0
 blank_ms = 0
 [procedure]
-kind = "quest_plus"
+kind = "constant"
 axis = "detail"
 levels = [0.0, 0.5]
-trials = 8
+repeats = 2
 """
 
 
@@ -49,14 +50,14 @@ def test_demo_of_a_2ifc_study_runs_end_to_end(tmp_path):
     m = json.loads((out / "stimuli" / "manifest.json").read_text())
     assert sorted({c["level"] for c in m["clips"]}) == [0.0, 0.5, 1.0]
     rows = (out / "sessions" / "P01" / "trials.csv").read_text().splitlines()
-    assert len(rows) == 1 + 1 + 8                       # header, practice, QUEST+'s 8 trials
+    assert len(rows) == 1 + 1 + 8           # header, practice, 2 levels x 2 sequences x 2
     info = json.loads((out / "sessions" / "P01" / "session.json").read_text())
     assert info["status"] == "complete"
     assert info["runs"][-1]["observer"] == "weibull:threshold=0.35,slope=3,lapse=0.02"
     fit = json.loads((out / "report" / "results.json").read_text())["psychometric"]["P01"]["corner"]
     line = next(x for x in res.stdout.splitlines() if x.strip().startswith("P01 corner:"))
     assert "true 0.350" in line and f"recovered {fit['threshold']:.3f}" in line, line
-    assert "QUEST+" in line and ("covered" in line)
+    assert line.endswith("covered") and "95 % CI" in line
     # a second run reuses everything: nothing rendered, the session kept
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1800)
     assert again.returncode == 0 and "kept:" in again.stdout

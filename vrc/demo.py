@@ -257,6 +257,14 @@ def true_threshold(folder: Path) -> float | None:
     return None
 
 
+def _quest_estimate(res: dict, participant: str, condition: str) -> float | None:
+    """QUEST+'s final posterior estimate of a participant's condition (results.json)."""
+    for q in ((res.get("quest_plus") or {}).get(participant) or {}).values():
+        if q.get("condition") == condition and q.get("estimate") is not None:
+            return float(q["estimate"])
+    return None
+
+
 def print_task_results(res: dict, sessions: Path, plan: Plan) -> None:
     """Each observer's true threshold beside the recovered one (psignifit, results.json's
     ``psychometric``) and, for QUEST+, the procedure's own final estimate."""
@@ -265,23 +273,24 @@ def print_task_results(res: dict, sessions: Path, plan: Plan) -> None:
           f"the real PsychoPy window)")
     print(f"thresholds   : distances |{ref:g} - {axis}| at psignifit's threshold "
           f"({'75 % correct' if plan.task['kind'] == '2ifc' else 'halfway up P(reduced)'})")
-    fits, qp = res.get("psychometric") or {}, res.get("quest_plus") or {}
+    fits, failed = res.get("psychometric") or {}, res.get("psychometric_failed") or {}
     covered = n = 0
-    for p in sorted(fits):
+    for p in sorted(set(fits) | set(failed)):
         true = true_threshold(sessions / p)
-        for c, f in sorted(fits[p].items()):
-            t = f.get("true_threshold", true)
-            hit = t is not None and f["ci_low"] <= t <= f["ci_high"]
-            n, covered = n + (t is not None), covered + hit
-            est = next((q["estimate"] for q in qp.get(p, {}).values()
-                        if q.get("condition") == c and q.get("estimate") is not None), None)
-            print(f"  {p} {c}: true {_num(t, '.3f')}, recovered {f['threshold']:.3f} (95 % CI "
-                  f"{f['ci_low']:.3f}-{f['ci_high']:.3f}, {f['n_trials']} trials)"
-                  f"{'' if est is None else f', QUEST+ {est:.3f}'}"
-                  f"{'' if t is None else ': covered' if hit else ': NOT covered'}")
-    for p, cells in sorted((res.get("psychometric_failed") or {}).items()):
-        for c, why in cells.items():
-            print(f"  {p} {c}: no fit ({why})")
+        for c in sorted(set(fits.get(p, {})) | set(failed.get(p, {}))):
+            f = fits.get(p, {}).get(c)
+            t = (f or {}).get("true_threshold", true)
+            est = _quest_estimate(res, p, c)
+            text = f"  {p} {c}: true {_num(t, '.3f')}, "
+            if f is None:
+                text += f"no fit ({failed[p][c]})"
+            else:
+                hit = t is not None and f["ci_low"] <= t <= f["ci_high"]
+                n, covered = n + (t is not None), covered + hit
+                text += (f"recovered {f['threshold']:.3f} (95 % CI {f['ci_low']:.3f}-"
+                         f"{f['ci_high']:.3f}, {f['n_trials']} trials)")
+                text += "" if t is None else ": covered" if hit else ": NOT covered"
+            print(text + ("" if est is None else f"; QUEST+ estimate {est:.3f}"))
     if n:
         print(f"recovery     : {covered} of {n} 95 % intervals cover the true threshold")
     for p, cells in sorted((res.get("sdt") or {}).items()):
