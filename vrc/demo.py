@@ -293,6 +293,8 @@ def print_task_results(res: dict, sessions: Path, plan: Plan) -> None:
             print(text + ("" if est is None else f"; QUEST+ estimate {est:.3f}"))
     if n:
         print(f"recovery     : {covered} of {n} 95 % intervals cover the true threshold")
+    if res.get("sdt"):
+        print("detection    : d' and c per observer (every reduced level pooled; results.json sdt)")
     for p, cells in sorted((res.get("sdt") or {}).items()):
         for c, s in cells.items():
             print(f"  {p} {c}: d' = {_num(s.get('d_prime'), '.2f')}, c = {_num(s.get('c'), '.2f')}"
