@@ -39,13 +39,18 @@ class Clip:
     rank_a: int
     rank_b: int
     detail: float = 1.0  # the manifest's clip `detail` (graded animation; 1 = full, older sets)
+    set_level: float | None = None   # the clip's `level` on the set's [procedure] axis, if any
+    level_axis: str | None = None    # that axis ("detail" or "fps")
 
     @property
     def key(self) -> tuple[str, str]:
         return (self.sequence_id, self.condition)
 
     def level(self, axis: str) -> float:
-        """The clip's level on a procedure's axis (``detail`` or ``fps``)."""
+        """The clip's level on a procedure's axis: the manifest's ``level`` where the set was
+        built at the levels of that axis, else its ``detail`` or ``fps``."""
+        if self.set_level is not None and axis == self.level_axis:
+            return float(self.set_level)
         return float(self.detail) if axis == "detail" else float(self.fps)
 
 
@@ -99,11 +104,12 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
     if not seqs:
         problems.append(f"{mpath}: no sequences")
     # the conditions come from the set's study (settings.study; an older set: the paper's)
-    levelled = False      # a set of a [procedure] study may hold one clip per level
+    levelled, axis = False, None   # a set of a [procedure] study may hold one clip per level
     try:
         set_study = study_of(man, str(mpath))
         cond_names = condition_names(set_study)
         levelled = set_study.get("procedure") is not None
+        axis = (set_study.get("procedure") or {}).get("axis")
     except SessionError as exc:
         problems.append(str(exc))
         cond_names = list(defaults.CONDITIONS)
@@ -113,7 +119,7 @@ def _problems_and_set(folder: Path, check_hashes: bool) -> tuple[list[str], Stim
         if i in checked.bad_clips:
             continue
         clip = _clip(folder, f"{mpath}: clips[{i}] ({c['file']})", c, seqs, cond_names,
-                     levelled, seen, check_hashes, problems)
+                     axis if levelled else None, seen, check_hashes, problems)
         if clip is not None:
             clips.append(clip)
     if not man.get("clips"):
@@ -129,10 +135,12 @@ def _listed(man: dict, key: str) -> list:
     return v if isinstance(v, list) else []
 
 
-def _clip(folder: Path, where: str, c: dict, seqs: dict, cond_names: list, levelled: bool,
+def _clip(folder: Path, where: str, c: dict, seqs: dict, cond_names: list, axis: str | None,
           seen: set, check_hashes: bool, problems: list[str]) -> Clip | None:
     """One structurally sound clip entry as a :class:`Clip`, or None (its problem appended):
-    its condition in the study, its sequence in the set, once, inside the folder, unchanged."""
+    its condition in the study, its sequence in the set, once (once per level where ``axis``,
+    the set's [procedure] axis, is given), its level its own, inside the folder, unchanged."""
+    levelled = axis is not None
     if c["condition"] not in cond_names:
         problems.append(f"{where}: condition {c['condition']!r}, expected one of "
                         f"{', '.join(cond_names)} (the set's study)")
@@ -148,6 +156,10 @@ def _clip(folder: Path, where: str, c: dict, seqs: dict, cond_names: list, level
         problems.append(f"{where}: a second clip for {c['sequence_id']}/{c['condition']}")
         return None
     seen.add(lkey)
+    bad = _bad_level(c, axis)
+    if bad:
+        problems.append(f"{where}: {bad}")
+        return None
     path = (folder / str(c["file"])).resolve()
     if not path.is_relative_to(folder.resolve()):
         problems.append(f"{where}: the path leads outside the set's folder; expected a path "
@@ -167,7 +179,21 @@ def _clip(folder: Path, where: str, c: dict, seqs: dict, cond_names: list, level
                 width=int(c["width"]), height=int(c["height"]), sha256=c["sha256"],
                 team_a=str(seq["defender"]), team_b=str(seq["attacker"]),
                 rank_a=int(seq["defender_rank"]), rank_b=int(seq["attacker_rank"]),
-                detail=float(c.get("detail", 1.0)))
+                detail=float(c.get("detail", 1.0)), set_level=c.get("level") if levelled else None,
+                level_axis=axis)
+
+
+def _bad_level(c: dict, axis: str | None) -> str | None:
+    """What is wrong with a clip's ``level`` (the build's, on the set's [procedure] axis: it
+    must be the clip's detail or fps there), or None."""
+    if "level" not in c or axis is None:
+        return None
+    lv, own = c["level"], c.get("detail", 1.0) if axis == "detail" else c.get("fps")
+    if isinstance(lv, bool) or not isinstance(lv, (int, float)) or lv != lv:
+        return f"'level' is {lv!r}, expected a number (the clip's {axis})"
+    if isinstance(own, (int, float)) and abs(float(lv) - float(own)) > 1e-9:
+        return f"'level' is {lv!r} but its {axis} is {own!r}; expected the same"
+    return None
 
 
 class ClipChanged(SessionError):

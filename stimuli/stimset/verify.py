@@ -92,6 +92,7 @@ def _check_clips(out: Path, m: dict, clips: list, bad: set, seq_ids: set, conds,
     study = settings.get("study") if isinstance(settings.get("study"), dict) else {}
     cond_fps = {c.get("name"): c.get("fps") for c in study.get("conditions", [])
                 if isinstance(c, dict)}
+    axis = (study.get("procedure") or {}).get("axis")
     root = out.resolve()
     listed: set[Path] = set()
     seen = set()
@@ -109,9 +110,9 @@ def _check_clips(out: Path, m: dict, clips: list, bad: set, seq_ids: set, conds,
         if key[0] not in seq_ids or key[1] not in conds:
             problems.append(f"{where}: an extra clip: sequence {key[0]!r}, condition "
                             f"{key[1]!r} is not in the manifest's sequences x conditions")
-        elif key in seen:
+        elif key + (c.get("level"),) in seen:      # a [procedure] set: a clip per level
             problems.append(f"{where}: a second clip for {key[0]}/{key[1]}")
-        seen.add(key)
+        seen.add(key + (c.get("level"),))
         listed.add(p.resolve())
         for k in ("file", "video"):
             if (c.get("sound") or {}).get(k):
@@ -122,7 +123,8 @@ def _check_clips(out: Path, m: dict, clips: list, bad: set, seq_ids: set, conds,
         if check_hashes and sha256_file(p) != c.get("sha256"):
             problems.append(f"{rel}: SHA-256 does not match the manifest (changed or damaged)")
         fps = c.get("fps", settings.get("fps", D.FPS)) or settings.get("fps", D.FPS)
-        if c.get("condition") in cond_fps and fps != cond_fps[c.get("condition")]:
+        if c.get("condition") in cond_fps and fps != cond_fps[c.get("condition")] and not (
+                c.get("level") == fps and axis == "fps"):      # a clip at an fps level
             problems.append(f"{rel}: {fps} frames/s in the manifest, but its condition "
                             f"{c.get('condition')} has {cond_fps[c.get('condition')]}")
         problems += _check_video(p, rel, c, fps, cycles)
