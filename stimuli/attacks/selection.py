@@ -139,20 +139,64 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
     s = settings or AttackSettings()
     n = check_cycles(cycles)
     games = _as_games(games)
+    _check_unique_logs(games)
+    table = _standings(games)
+    rank = dict(zip(table["team"], table["rank"]))
+    teams = sorted(rank, key=lambda t: (rank[t], t))
+    warnings: list[str] = []
+    windows = _ranked_windows(_candidates(games, n, s, warnings))
+    pairs = [(a, d) for a in teams for d in teams if a != d]
+    todo = _serving_order(pairs, windows)
+    warnings += _missing_pair_warnings(games, pairs, windows, n, s)
+    chosen = _pick(todo, windows, int(per_pair), warnings)
+    out = _selection_table(chosen, rank)
+    return Selection(table=out, standings=table, warnings=warnings, cycles=n, settings=s)
+
+
+def _check_unique_logs(games: list[Game]) -> None:
+    """Refuse two games with the same log file name (sequences are identified by it).
+
+    Parameters
+    ----------
+    games
+        The games.
+
+    Raises
+    ------
+    StimuliError
+        Naming the file names given more than once.
+    """
     logs = [Path(str(g.path)).name for g in games]
     dup = sorted({x for x in logs if logs.count(x) > 1})
     if dup:
         raise StimuliError(f"the same log file name is given twice: {', '.join(dup)}; "
                            "expected each game once (sequences are identified by the file name)")
-    table = _standings(games)
-    rank = dict(zip(table["team"], table["rank"]))
-    teams = sorted(rank, key=lambda t: (rank[t], t))
-    warnings: list[str] = []
+
+
+def _candidates(games: list[Game], n: int, s: AttackSettings, warnings: list) -> pd.DataFrame:
+    """The candidate windows of every game with two named teams.
+
+    Parameters
+    ----------
+    games
+        The games.
+    n
+        Window length in cycles.
+    s
+        The settings.
+    warnings
+        Gets one line per game skipped (unnamed teams) or too short.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows of :func:`score_windows` marked ``candidate``, all games together.
+    """
+    from stimuli.standings import unranked_reason
 
     scored = []
     for g in games:
         if not _named(g):
-            from stimuli.standings import unranked_reason
             warnings.append(f"{Path(str(g.path)).name}: {unranked_reason(g)}; skipped")
             continue
         w = score_windows(g, n, s)
@@ -160,48 +204,122 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
             warnings.append(f"{Path(str(g.path)).name}: shorter than {n} cycles; no window")
             continue
         scored.append(w[w["candidate"]])
-    cands = (pd.concat(scored, ignore_index=True) if scored
-             else pd.DataFrame(columns=["attacker", "defender"]))
+    return (pd.concat(scored, ignore_index=True) if scored
+            else pd.DataFrame(columns=["attacker", "defender"]))
 
-    pairs = [(a, d) for a in teams for d in teams if a != d]
-    met = {(a, d) for g in games if _named(g)
-           for a, d in (tuple(g.team_names), tuple(g.team_names)[::-1])}
-    per_pair_windows = {}
+
+def _ranked_windows(cands: pd.DataFrame) -> dict:
+    """Every ordered pair's candidates, best first (the module docstring's order 1-4).
+
+    Parameters
+    ----------
+    cands
+        From :func:`_candidates`.
+
+    Returns
+    -------
+    dict
+        ``{(attacker, defender): DataFrame}`` sorted steady roster first, then goal windows,
+        then score (higher first), then log name and start cycle.
+    """
+    ranked = {}
     for (a, d), grp in cands.groupby(["attacker", "defender"], sort=True):
         grp = grp.assign(_steady=grp["roster_changes"] == 0)
-        per_pair_windows[(a, d)] = grp.sort_values(
+        ranked[(a, d)] = grp.sort_values(
             ["_steady", "ends_in_goal", "score", "log", "start_cycle"],
             ascending=[False, False, False, True, True], kind="mergesort").drop(columns="_steady")
+    return ranked
 
+
+def _serving_order(pairs: list, windows: dict) -> list:
+    """The pairs with candidates, in the order they are served.
+
+    Parameters
+    ----------
+    pairs
+        All ordered pairs, by attacker then defender rank.
+    windows
+        From :func:`_ranked_windows`.
+
+    Returns
+    -------
+    list
+        Pairs with a goal window first, then the most constrained (fewest candidates, lowest
+        best score), then by the team names.
+    """
     def constraint(pair):
-        grp = per_pair_windows[pair]
+        grp = windows[pair]
         has_goal = bool(grp["ends_in_goal"].iloc[0])
         return (not has_goal, len(grp), float(grp["score"].iloc[0]), pair)
 
-    todo = sorted((p for p in pairs if p in per_pair_windows), key=constraint)
+    return sorted((p for p in pairs if p in windows), key=constraint)
+
+
+def _missing_pair_warnings(games: list[Game], pairs: list, windows: dict, n: int,
+                           s: AttackSettings) -> list[str]:
+    """One line for every ordered pair without a candidate, saying why.
+
+    Parameters
+    ----------
+    games
+        The games (which teams met).
+    pairs
+        All ordered pairs.
+    windows
+        From :func:`_ranked_windows`.
+    n, s
+        Window length and settings (named in the message).
+
+    Returns
+    -------
+    list of str
+        The warnings, in the order of ``pairs``.
+    """
+    met = {(a, d) for g in games if _named(g)
+           for a, d in (tuple(g.team_names), tuple(g.team_names)[::-1])}
+    out = []
     for a, d in pairs:
-        if (a, d) in per_pair_windows:
+        if (a, d) in windows:
             continue
         if (a, d) not in met:
-            warnings.append(f"{a} -> {d}: the two teams never met in these games; no sequence")
+            out.append(f"{a} -> {d}: the two teams never met in these games; no sequence")
         else:
-            warnings.append(f"{a} -> {d}: no window of {n} cycles of continuous play in which "
-                            f"{a} moves the ball >= {s.min_progress_m:g} m toward {d}'s goal; "
-                            "no sequence")
+            out.append(f"{a} -> {d}: no window of {n} cycles of continuous play in which "
+                       f"{a} moves the ball >= {s.min_progress_m:g} m toward {d}'s goal; "
+                       "no sequence")
+    return out
 
+
+def _pick(todo: list, windows: dict, want: int, warnings: list) -> list[dict]:
+    """Serve the pairs in rounds: each takes its best window that overlaps none taken.
+
+    Parameters
+    ----------
+    todo
+        The pairs in serving order (:func:`_serving_order`).
+    windows
+        From :func:`_ranked_windows`.
+    want
+        Windows per pair (rounds).
+    warnings
+        Gets a line for every pair left without a (further) window, and for every chosen
+        window in which players leave or join the field.
+
+    Returns
+    -------
+    list of dict
+        The chosen rows, in the order chosen.
+    """
     taken: dict[str, list[tuple[int, int]]] = {}
     chosen = []
-    want = int(per_pair)
     got = {pair: 0 for pair in todo}
     for rnd in range(want):
         for pair in todo:
             if got[pair] < rnd:         # this pair ran out of windows in an earlier round
                 continue
-            pick = None
-            for row in per_pair_windows[pair].itertuples(index=False):
-                if not _overlaps(row.start_cycle, row.end_cycle, taken.get(row.log, [])):
-                    pick = row
-                    break
+            pick = next((row for row in windows[pair].itertuples(index=False)
+                         if not _overlaps(row.start_cycle, row.end_cycle, taken.get(row.log, []))),
+                        None)
             if pick is None:
                 if rnd == 0:
                     warnings.append(f"{pair[0]} -> {pair[1]}: every usable window overlaps a "
@@ -218,20 +336,35 @@ def select_sequences(games, cycles: int = defaults.CYCLES,
             taken.setdefault(pick.log, []).append((pick.start_cycle, pick.end_cycle))
             chosen.append(pick._asdict())
             got[pair] += 1
+    return chosen
 
+
+def _selection_table(chosen: list[dict], rank: dict) -> pd.DataFrame:
+    """The chosen rows as :attr:`Selection.table`: ranks, sequence ids, column types.
+
+    Parameters
+    ----------
+    chosen
+        From :func:`_pick`.
+    rank
+        Team name -> standings rank.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`SELECTION_COLUMNS`, ordered by attacker rank, then defender rank.
+    """
     out = pd.DataFrame(chosen)
-    if len(out):
-        out["attacker_rank"] = out["attacker"].map(rank).astype(int)
-        out["defender_rank"] = out["defender"].map(rank).astype(int)
-        out = out.sort_values(["attacker_rank", "defender_rank", "attacker", "defender"],
-                              kind="mergesort").reset_index(drop=True)
-        width = max(2, len(str(len(out))))
-        out["sequence_id"] = [f"s{i + 1:0{width}d}" for i in range(len(out))]
-        out["ends_in_goal"] = out["ends_in_goal"].astype(bool)
-        for col in ("start_cycle", "end_cycle", "goal_cycle", "penalty_entries", "shots",
-                    "kicks_attacker", "kicks_defender", "stoppage_cycles", "roster_changes"):
-            out[col] = out[col].astype(int)
-        out = out[SELECTION_COLUMNS]
-    else:
-        out = pd.DataFrame({c: pd.Series(dtype=object) for c in SELECTION_COLUMNS})
-    return Selection(table=out, standings=table, warnings=warnings, cycles=n, settings=s)
+    if not len(out):
+        return pd.DataFrame({c: pd.Series(dtype=object) for c in SELECTION_COLUMNS})
+    out["attacker_rank"] = out["attacker"].map(rank).astype(int)
+    out["defender_rank"] = out["defender"].map(rank).astype(int)
+    out = out.sort_values(["attacker_rank", "defender_rank", "attacker", "defender"],
+                          kind="mergesort").reset_index(drop=True)
+    width = max(2, len(str(len(out))))
+    out["sequence_id"] = [f"s{i + 1:0{width}d}" for i in range(len(out))]
+    out["ends_in_goal"] = out["ends_in_goal"].astype(bool)
+    for col in ("start_cycle", "end_cycle", "goal_cycle", "penalty_entries", "shots",
+                "kicks_attacker", "kicks_defender", "stoppage_cycles", "roster_changes"):
+        out[col] = out[col].astype(int)
+    return out[SELECTION_COLUMNS]

@@ -132,8 +132,58 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
     t = game.time[cf].astype(np.int64)
     first = np.arange(W)
     last = first + n - 1
+    valid, end_goal = _validity(game, t, n, first, last)
 
-    # -- validity: continuity, resets -----------------------------------------------------
+    pm = game.playmode[cf]
+    play_on = pm == _PLAY_ON
+    stoppage = (~play_on) & ~np.isin(pm, _GOAL_MODES)
+    bxy, relocated, path_x = _ball_path(game, cf, t, s)
+    near = _nearest_to_ball(game, cf, bxy, play_on)
+    play_on_count = _window_sums(play_on.astype(np.float64), first, last)
+    half_len, goal_width = _goal_geometry(game)
+    kick_count, shot_count = _kicks_and_shots(game, t, s, half_len, goal_width)
+
+    features = {}
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        features[side] = _advance(sign * path_x, bxy, n, first, last, sign)
+        features[side].update(
+            entries=_penalty_entries(sign * bxy[:, 0], bxy[:, 1], relocated, half_len, first, last),
+            shots=_window_sums(shot_count[side], first, last),
+            kicks=_window_sums(kick_count[side], first, last),
+            near=_window_sums(near[side].astype(np.float64), first, last),
+        )
+    common = {"log": log, "names": names, "t": t, "n": n, "first": first, "last": last,
+              "valid": valid, "end_goal": end_goal, "play_on_count": play_on_count,
+              "stop": _window_sums(stoppage.astype(np.float64), first, last),
+              "roster": _roster_changes(game, cf, n, first, last)}
+    parts = [_side_table(common, features[side], features[other], side, code, other_code, s)
+             for side, other, code, other_code in (("l", "r", 1, 2), ("r", "l", 2, 1))]
+    return pd.concat(parts, ignore_index=True)[WINDOW_COLUMNS]
+
+
+def _validity(game: Game, t: np.ndarray, n: int, first: np.ndarray,
+              last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which windows are continuous play, and who scores in each window's last cycle.
+
+    Parameters
+    ----------
+    game
+        The game (goals and kick-offs derived).
+    t
+        The cycle of every cycle frame, int64.
+    n
+        Window length in cycles.
+    first, last
+        Index into ``t`` of every window's first and last cycle.
+
+    Returns
+    -------
+    valid : numpy.ndarray of bool
+        No jump in time, no goal before the last cycle, no kick-off after the first.
+    end_goal : numpy.ndarray of int8
+        0 when no goal in the last cycle, 1 when the left team scores there, 2 the right.
+    """
+    C, W = t.size, first.size
     continuous = (t[last] - t[first]) == n - 1
     goal_idx = np.searchsorted(t, game.goals["time"].astype(np.int64))
     goal_ok = (goal_idx < C) & (t[np.minimum(goal_idx, C - 1)] == game.goals["time"])
@@ -149,12 +199,33 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
     goals_before_end = _window_sums(goal_any, first, last - 1) if n > 1 else np.zeros(W)
     kickoffs_after_start = _window_sums(ko_any, first + 1, last)
     valid = continuous & (goals_before_end == 0) & (kickoffs_after_start == 0)
-    end_goal = goal_side[last]
+    return valid, goal_side[last]
 
-    # -- per-cycle quantities ---------------------------------------------------------------
-    pm = game.playmode[cf]
-    play_on = pm == _PLAY_ON
-    stoppage = (~play_on) & ~np.isin(pm, _GOAL_MODES)
+
+def _ball_path(game: Game, cf: np.ndarray, t: np.ndarray,
+               s: AttackSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ball's position per cycle and its x travelled in play.
+
+    Parameters
+    ----------
+    game
+        The game.
+    cf
+        The cycle frames (:meth:`stimuli.game.Game.cycle_frames`).
+    t
+        Their cycles, int64.
+    s
+        The settings (``max_ball_step_m``).
+
+    Returns
+    -------
+    bxy : numpy.ndarray
+        (C, 2) ball x, y, float64.
+    relocated : numpy.ndarray of bool
+        (C,) the ball was moved by the referee (or time jumped) into this cycle.
+    path_x : numpy.ndarray
+        (C,) cumulative ball x along play only (relocations count as no step).
+    """
     bxy = game.ball[cf, :2].astype(np.float64)
     step = np.zeros_like(bxy)
     step[1:] = bxy[1:] - bxy[:-1]
@@ -163,21 +234,64 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
     relocated = ~np.isfinite(moved) | (moved > s.max_ball_step_m)
     relocated[1:] |= (t[1:] - t[:-1]) != 1
     step_x = np.where(relocated, 0.0, np.nan_to_num(step[:, 0]))
-    path_x = np.cumsum(step_x)                 # ball x along play only, relative
+    return bxy, relocated, np.cumsum(step_x)
 
-    # nearest active player to the ball in play-on cycles
+
+def _nearest_to_ball(game: Game, cf: np.ndarray, bxy: np.ndarray,
+                     play_on: np.ndarray) -> dict[str, np.ndarray]:
+    """Per side, the play-on cycles in which that side's player is the nearest to the ball.
+
+    Parameters
+    ----------
+    game
+        The game.
+    cf
+        The cycle frames.
+    bxy
+        (C, 2) ball position per cycle frame.
+    play_on
+        (C,) bool, play mode play_on.
+
+    Returns
+    -------
+    dict
+        ``{"l": bool (C,), "r": bool (C,)}``; only active players count.
+    """
     pos = game.pos[cf].astype(np.float64)
     d2 = ((pos - bxy[:, None, :]) ** 2).sum(axis=2)
     d2 = np.where((game.state[cf] != 0) & np.isfinite(d2), d2, np.inf)
     nearest = np.argmin(d2, axis=1)
     has_player = np.isfinite(d2.min(axis=1))
-    near = {"l": play_on & has_player & (nearest < 11), "r": play_on & has_player & (nearest >= 11)}
-    play_on_count = _window_sums(play_on.astype(np.float64), first, last)
+    return {"l": play_on & has_player & (nearest < 11), "r": play_on & has_player & (nearest >= 11)}
 
-    # kicks per cycle and side; shots per cycle and side
+
+def _kicks_and_shots(game: Game, t: np.ndarray, s: AttackSettings, half_len: float,
+                     goal_width: float) -> tuple[dict, dict]:
+    """Kicks and shots on goal per cycle and side.
+
+    A shot is a kick toward the opponent's goal from within ``shot_max_dist_m`` whose path
+    crosses the goal line between the posts (plus ``shot_post_margin_m``) and which the ball
+    reaches at its speed (decay ``ball_decay``).
+
+    Parameters
+    ----------
+    game
+        The game (kicks derived).
+    t
+        The cycle of every cycle frame, int64.
+    s
+        The settings.
+    half_len, goal_width
+        From :func:`_goal_geometry`.
+
+    Returns
+    -------
+    kick_count, shot_count : dict
+        ``{"l": float64 (C,), "r": ...}`` counts per cycle.
+    """
+    C = t.size
     kicks = game.kicks
     k_idx = np.clip(np.searchsorted(t, kicks["time"].astype(np.int64)), 0, C - 1)
-    half_len, goal_width = _goal_geometry(game)
     kick_count, shot_count = {}, {}
     for side, sign in (("l", 1.0), ("r", -1.0)):
         mine = kicks["side"] == side
@@ -194,82 +308,194 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
             shot = (mine & (vx > 0) & (np.hypot(to_line, y) <= s.shot_max_dist_m)
                     & (np.abs(y_line) <= goal_width / 2 + s.shot_post_margin_m) & (path <= reach))
         shot_count[side] = np.bincount(k_idx[shot], minlength=C).astype(np.float64)
+    return kick_count, shot_count
 
-    # -- per side ---------------------------------------------------------------------------
+
+def _advance(path_x: np.ndarray, bxy: np.ndarray, n: int, first: np.ndarray,
+             last: np.ndarray, sign: float) -> dict:
+    """The ball's largest advance in every window, seen by one attacking side.
+
+    Parameters
+    ----------
+    path_x
+        (C,) the ball's x along play, toward the defender's goal (sign applied).
+    bxy
+        (C, 2) ball position per cycle.
+    n
+        Window length.
+    first, last
+        Index of every window's first and last cycle.
+    sign
+        +1 for the left team (attacking +x), -1 for the right.
+
+    Returns
+    -------
+    dict
+        ``progress`` (largest advance since the lowest point, m), ``depth`` (where it ended,
+        toward the goal), ``retreat`` (how far back the ball went after it, to the window's
+        end) and ``territory`` (the mean ball x toward the goal), each (W,).
+    """
+    view = sliding_window_view(path_x, n)                 # (W, n), no copy
+    gain = view - np.minimum.accumulate(view, axis=1)       # advance since the lowest point
+    j = np.argmax(gain, axis=1)
+    # how far the ball went back after the largest advance, to the window's end: an attack
+    # that fizzles out early in the window makes a poor clip
+    after = np.minimum.accumulate(view[:, ::-1], axis=1)[:, ::-1]
+    return {"progress": gain[first, j],
+            "depth": sign * bxy[first + j, 0],
+            "retreat": view[first, j] - after[first, j],
+            "territory": _window_sums(sign * np.nan_to_num(bxy[:, 0]), first, last) / n}
+
+
+def _penalty_entries(x: np.ndarray, y: np.ndarray, relocated: np.ndarray, half_len: float,
+                     first: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """How often the ball enters the defender's penalty area in play, per window.
+
+    Parameters
+    ----------
+    x
+        (C,) ball x toward the defender's goal (sign applied).
+    y
+        (C,) ball y.
+    relocated
+        (C,) the referee moved the ball into this cycle (an entry then does not count).
+    half_len
+        Half the pitch length.
+    first, last
+        Index of every window's first and last cycle.
+
+    Returns
+    -------
+    numpy.ndarray
+        (W,) float64 counts (an entry at the window's first cycle is not counted).
+    """
     pa_x = half_len - defaults.PENALTY_AREA_LENGTH
     pa_y = defaults.PENALTY_AREA_WIDTH / 2
-    progress, depth, retreat, territory, rows = {}, {}, {}, {}, {}
-    for side, sign in (("l", 1.0), ("r", -1.0)):
-        view = sliding_window_view(sign * path_x, n)          # (W, n), no copy
-        gain = view - np.minimum.accumulate(view, axis=1)       # advance since the lowest point
-        j = np.argmax(gain, axis=1)
-        progress[side] = gain[first, j]
-        depth[side] = sign * bxy[first + j, 0]                  # where the largest advance ended
-        # how far the ball went back after that, to the window's end: an attack that fizzles
-        # out early in the window makes a poor clip
-        after = np.minimum.accumulate(view[:, ::-1], axis=1)[:, ::-1]
-        retreat[side] = view[first, j] - after[first, j]
-        territory[side] = _window_sums(sign * np.nan_to_num(bxy[:, 0]), first, last) / n
-        in_pa = (sign * bxy[:, 0] > pa_x) & (np.abs(bxy[:, 1]) < pa_y)
-        entry = np.zeros(C, np.float64)
-        entry[1:] = (in_pa[1:] & ~in_pa[:-1] & ~relocated[1:])
-        rows[side] = dict(
-            entries=_window_sums(entry, first + 1, last),
-            shots=_window_sums(shot_count[side], first, last),
-            kicks=_window_sums(kick_count[side], first, last),
-            near=_window_sums(near[side].astype(np.float64), first, last),
-        )
+    in_pa = (x > pa_x) & (np.abs(y) < pa_y)
+    entry = np.zeros(x.size, np.float64)
+    entry[1:] = (in_pa[1:] & ~in_pa[:-1] & ~relocated[1:])
+    return _window_sums(entry, first + 1, last)
 
-    stop = _window_sums(stoppage.astype(np.float64), first, last)
-    # players who leave or join the field (state 0: disconnected) within the window
+
+def _roster_changes(game: Game, cf: np.ndarray, n: int, first: np.ndarray,
+                    last: np.ndarray) -> np.ndarray:
+    """Players who leave or join the field (state 0: disconnected) within every window.
+
+    Parameters
+    ----------
+    game
+        The game.
+    cf
+        The cycle frames.
+    n
+        Window length.
+    first, last
+        Index of every window's first and last cycle.
+
+    Returns
+    -------
+    numpy.ndarray
+        (W,) float64 count of changes after each window's first cycle.
+    """
     present = game.state[cf] != 0
-    change = np.zeros(C, np.float64)
+    change = np.zeros(present.shape[0], np.float64)
     change[1:] = (present[1:] != present[:-1]).sum(axis=1)
-    roster = _window_sums(change, first + 1, last) if n > 1 else np.zeros(W)
-    parts = []
-    for side, other, code, other_code in (("l", "r", 1, 2), ("r", "l", 2, 1)):
-        r, ro = rows[side], rows[other]
-        total_kicks = r["kicks"] + ro["kicks"]
-        kick_share = np.where(total_kicks > 0, r["kicks"] / np.maximum(total_kicks, 1), 0.0)
-        nearest_share = np.where(play_on_count > 0, r["near"] / np.maximum(play_on_count, 1), 0.0)
-        goal = valid & (end_goal == code)
-        score = (s.w_goal * goal
-                 + s.w_progress * progress[side]
-                 - s.w_retreat * retreat[side]
-                 + s.w_territory * territory[side]
-                 + s.w_depth * np.maximum(depth[side], 0.0)
-                 + s.w_penalty_entry * np.minimum(r["entries"], s.max_entries)
-                 + s.w_shot * np.minimum(r["shots"], s.max_shots)
-                 + s.w_kick_share * kick_share
-                 + s.w_nearest_share * nearest_share
-                 - s.w_stoppage * stop)
-        attempt = ((progress[side] >= s.min_progress_m) & (progress[side] > progress[other])
-                   & (end_goal != other_code))
-        candidate = valid & (goal | attempt)
-        parts.append(pd.DataFrame({
-            "log": log,
-            "start_cycle": t[first],
-            "end_cycle": t[first] + n,
-            "attacker_side": side,
-            "attacker": names[0 if side == "l" else 1],
-            "defender": names[1 if side == "l" else 0],
-            "valid": valid,
-            "candidate": candidate,
-            "ends_in_goal": goal,
-            "goal_cycle": np.where(goal, t[last], -1),
-            "ball_progress_m": np.round(progress[side], 3),
-            "counter_progress_m": np.round(progress[other], 3),
-            "depth_m": np.round(depth[side], 3),
-            "retreat_m": np.round(retreat[side], 3),
-            "territory_m": np.round(territory[side], 3),
-            "penalty_entries": r["entries"].astype(np.int64),
-            "shots": r["shots"].astype(np.int64),
-            "kicks_attacker": r["kicks"].astype(np.int64),
-            "kicks_defender": ro["kicks"].astype(np.int64),
-            "kick_share": np.round(kick_share, 4),
-            "nearest_share": np.round(nearest_share, 4),
-            "stoppage_cycles": stop.astype(np.int64),
-            "score": np.round(score, 3),
-            "roster_changes": roster.astype(np.int64),
-        }))
-    return pd.concat(parts, ignore_index=True)[WINDOW_COLUMNS]
+    return _window_sums(change, first + 1, last) if n > 1 else np.zeros(first.size)
+
+
+def _attack_score(r: dict, goal: np.ndarray, kick_share: np.ndarray, nearest_share: np.ndarray,
+                  stop: np.ndarray, s: AttackSettings) -> np.ndarray:
+    """The weighted score of every window for one attacking side (docs/selection.md).
+
+    Parameters
+    ----------
+    r
+        The attacker's features (``progress``, ``retreat``, ``territory``, ``depth``,
+        ``entries``, ``shots``).
+    goal
+        (W,) bool, the window is valid and ends with the attacker's goal.
+    kick_share, nearest_share
+        (W,) the attacker's share of the kicks and of the play-on cycles nearest the ball.
+    stop
+        (W,) stoppage cycles.
+    s
+        The weights and caps.
+
+    Returns
+    -------
+    numpy.ndarray
+        (W,) float64, unrounded.
+    """
+    return (s.w_goal * goal
+            + s.w_progress * r["progress"]
+            - s.w_retreat * r["retreat"]
+            + s.w_territory * r["territory"]
+            + s.w_depth * np.maximum(r["depth"], 0.0)
+            + s.w_penalty_entry * np.minimum(r["entries"], s.max_entries)
+            + s.w_shot * np.minimum(r["shots"], s.max_shots)
+            + s.w_kick_share * kick_share
+            + s.w_nearest_share * nearest_share
+            - s.w_stoppage * stop)
+
+
+def _side_table(c: dict, r: dict, ro: dict, side: str, code: int, other_code: int,
+                s: AttackSettings) -> pd.DataFrame:
+    """The rows of every window with ``side`` attacking: its shares, its score, its columns.
+
+    Parameters
+    ----------
+    c
+        What both sides share: ``log``, ``names``, ``t``, ``n``, ``first``, ``last``,
+        ``valid``, ``end_goal``, ``play_on_count``, ``stop``, ``roster``.
+    r, ro
+        The attacker's and the defender's features (:func:`_advance` plus ``entries``,
+        ``shots``, ``kicks``, ``near``).
+    side
+        'l' or 'r', the attacker.
+    code, other_code
+        The ``end_goal`` code of a goal by the attacker and by the defender.
+    s
+        The settings (weights and thresholds).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per window, columns :data:`WINDOW_COLUMNS`.
+    """
+    t, first, last, valid, stop = c["t"], c["first"], c["last"], c["valid"], c["stop"]
+    total_kicks = r["kicks"] + ro["kicks"]
+    kick_share = np.where(total_kicks > 0, r["kicks"] / np.maximum(total_kicks, 1), 0.0)
+    play_on_count = c["play_on_count"]
+    nearest_share = np.where(play_on_count > 0, r["near"] / np.maximum(play_on_count, 1), 0.0)
+    goal = valid & (c["end_goal"] == code)
+    score = _attack_score(r, goal, kick_share, nearest_share, stop, s)
+    attempt = ((r["progress"] >= s.min_progress_m) & (r["progress"] > ro["progress"])
+               & (c["end_goal"] != other_code))
+    candidate = valid & (goal | attempt)
+    names = c["names"]
+    return pd.DataFrame({
+        "log": c["log"],
+        "start_cycle": t[first],
+        "end_cycle": t[first] + c["n"],
+        "attacker_side": side,
+        "attacker": names[0 if side == "l" else 1],
+        "defender": names[1 if side == "l" else 0],
+        "valid": valid,
+        "candidate": candidate,
+        "ends_in_goal": goal,
+        "goal_cycle": np.where(goal, t[last], -1),
+        "ball_progress_m": np.round(r["progress"], 3),
+        "counter_progress_m": np.round(ro["progress"], 3),
+        "depth_m": np.round(r["depth"], 3),
+        "retreat_m": np.round(r["retreat"], 3),
+        "territory_m": np.round(r["territory"], 3),
+        "penalty_entries": r["entries"].astype(np.int64),
+        "shots": r["shots"].astype(np.int64),
+        "kicks_attacker": r["kicks"].astype(np.int64),
+        "kicks_defender": ro["kicks"].astype(np.int64),
+        "kick_share": np.round(kick_share, 4),
+        "nearest_share": np.round(nearest_share, 4),
+        "stoppage_cycles": stop.astype(np.int64),
+        "score": np.round(score, 3),
+        "roster_changes": c["roster"].astype(np.int64),
+    })
