@@ -283,29 +283,7 @@ def _scan(data: bytes, version: int, path: str, lenient: bool) -> _Scan:
     shows, others = sc.shows, sc.others
     off = 4
     while off < n:
-        problem = ""
-        if off + 2 > n:
-            size, mode, what = 0, -1, "a record mode (2 bytes)"
-        else:
-            mode = (data[off] << 8) | data[off + 1]
-            if mode == SHOW_MODE:
-                size = show_size
-            elif mode == MSG_MODE:
-                size = 4
-                if off + 6 <= n:
-                    board = (data[off + 2] << 8) | data[off + 3]
-                    length = (data[off + 4] << 8) | data[off + 5]
-                    size += length
-                    if board not in BOARD_NAMES or length > 2048:
-                        problem = (f"MSG_MODE board {board}, length {length}; expected board "
-                                   "1 or 2 and a length of 0..2048")
-            elif mode in FIXED_SIZES:
-                size = FIXED_SIZES[mode]
-            else:
-                size = 0
-                problem = f"unknown record mode {mode}; expected 0..9 ({', '.join(MODE_NAMES)})"
-            what = (f"a {MODE_NAMES[mode]} record of {2 + size} bytes"
-                    if 0 <= mode < len(MODE_NAMES) else "a record")
+        mode, size, what, problem = _record_head(data, off, show_size)
         end = off + 2 + size
         if not problem and end > n:
             if not lenient:
@@ -313,12 +291,8 @@ def _scan(data: bytes, version: int, path: str, lenient: bool) -> _Scan:
                                f"byte(s); expected {what} (the log is truncated)")
             sc.skipped += 1
             break
-        if not problem and mode == SHOW_MODE:
-            problem = show_problem(data, off + 2)
-            if problem:
-                problem = f"SHOW_MODE record is damaged: {problem}"
-        elif not problem and mode == PM_MODE and data[off + 2] >= len(PLAYMODES):
-            problem = f"play mode {data[off + 2]}; expected 0..{len(PLAYMODES) - 1}"
+        if not problem:
+            problem = _payload_problem(data, off, mode, show_problem)
         if problem:
             if not lenient:
                 raise LogError(path, f"record at byte {off}: {problem}")
@@ -333,6 +307,82 @@ def _scan(data: bytes, version: int, path: str, lenient: bool) -> _Scan:
             others.append((len(shows), mode, off + 2, size))
         off = end
     return sc
+
+
+def _record_head(data: bytes, off: int, show_size: int) -> tuple[int, int, str, str]:
+    """The mode and payload size of the record at ``off``, read from its first bytes.
+
+    Parameters
+    ----------
+    data
+        The whole file.
+    off
+        Where the record (its 2-byte mode) begins.
+    show_size
+        The payload size of a SHOW record in this version.
+
+    Returns
+    -------
+    mode : int
+        The record mode (-1 when the file ends before it).
+    size : int
+        The payload size in bytes (0 when unknown).
+    what : str
+        The record, for a message ("a SHOW_MODE record of 1234 bytes").
+    problem : str
+        '' or what is wrong with the mode or the message header.
+    """
+    n = len(data)
+    problem = ""
+    if off + 2 > n:
+        return -1, 0, "a record mode (2 bytes)", problem
+    mode = (data[off] << 8) | data[off + 1]
+    if mode == SHOW_MODE:
+        size = show_size
+    elif mode == MSG_MODE:
+        size = 4
+        if off + 6 <= n:
+            board = (data[off + 2] << 8) | data[off + 3]
+            length = (data[off + 4] << 8) | data[off + 5]
+            size += length
+            if board not in BOARD_NAMES or length > 2048:
+                problem = (f"MSG_MODE board {board}, length {length}; expected board "
+                           "1 or 2 and a length of 0..2048")
+    elif mode in FIXED_SIZES:
+        size = FIXED_SIZES[mode]
+    else:
+        size = 0
+        problem = f"unknown record mode {mode}; expected 0..9 ({', '.join(MODE_NAMES)})"
+    what = (f"a {MODE_NAMES[mode]} record of {2 + size} bytes"
+            if 0 <= mode < len(MODE_NAMES) else "a record")
+    return mode, size, what, problem
+
+
+def _payload_problem(data: bytes, off: int, mode: int, show_problem) -> str:
+    """'' or what is wrong with the payload of a complete SHOW or PM record at ``off``.
+
+    Parameters
+    ----------
+    data
+        The whole file.
+    off
+        Where the record (its 2-byte mode) begins.
+    mode
+        Its mode.
+    show_problem
+        :func:`_v2_show_problem` or :func:`_v3_show_problem`.
+
+    Returns
+    -------
+    str
+        The problem, for the message; '' for other records.
+    """
+    if mode == SHOW_MODE:
+        problem = show_problem(data, off + 2)
+        return f"SHOW_MODE record is damaged: {problem}" if problem else ""
+    if mode == PM_MODE and data[off + 2] >= len(PLAYMODES):
+        return f"play mode {data[off + 2]}; expected 0..{len(PLAYMODES) - 1}"
+    return ""
 
 
 def _read_shows(data: bytes, offsets: np.ndarray, dtype: np.dtype) -> np.ndarray:
@@ -543,24 +593,88 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
     """
     if not isinstance(data, (bytes, bytearray)):
         data = bytes(data)
-    if len(data) < 4 or data[:3] != b"ULG" or data[3] not in (2, 3):
-        raise LogError(path, f"not a binary rcssserver game log (starts with {bytes(data[:4])!r}); "
-                       "expected b'ULG' followed by the byte 2 or 3")
-    version = data[3]
+    version = _binary_version(data, path)
     sc = _scan(data, version, path, lenient)
     dtype = SHOWINFO_T if version == 2 else SHORT_SHOWINFO_T2
     offsets = np.asarray(sc.shows, dtype=np.int64)
     rec = _read_shows(data, offsets, dtype)
-    skipped = sc.skipped
+    frames = empty_frames(rec.shape[0])
+    keep = _frames_to_keep(rec, frames, offsets, version, path, lenient)
+    skipped = sc.skipped + int((~keep).sum())
+    if not keep.all():
+        frames, rec, sc.others = _drop_frames(keep, frames, rec, sc.others)
+    meta, pm_marks, score_marks, damaged_teams = _read_others(data, sc.others, frames["time"],
+                                                              path, lenient)
+    skipped += damaged_teams
+    if version == 3:
+        _hold_marks(frames, pm_marks, score_marks)
+    elif rec.shape[0]:
+        _v2_teams_and_modes(rec, frames, meta)
+    result = next((m[2] for m in reversed(meta["messages"]) if m[2].startswith("(result")), None)
+    return {"version": f"ULG{version}", "frames": frames, **meta, "result": result,
+            "skipped": skipped}
 
+
+def _binary_version(data: bytes, path: str) -> int:
+    """The version byte (2 or 3) of a binary log.
+
+    Parameters
+    ----------
+    data
+        The whole (decompressed) file.
+    path
+        The file name, for the message.
+
+    Returns
+    -------
+    int
+        2 or 3.
+
+    Raises
+    ------
+    LogError
+        The data does not start with ``b"ULG"`` and the byte 2 or 3.
+    """
+    if len(data) < 4 or data[:3] != b"ULG" or data[3] not in (2, 3):
+        raise LogError(path, f"not a binary rcssserver game log (starts with {bytes(data[:4])!r}); "
+                       "expected b'ULG' followed by the byte 2 or 3")
+    return data[3]
+
+
+def _frames_to_keep(rec: np.ndarray, frames: dict, offsets: np.ndarray, version: int,
+                    path: str, lenient: bool) -> np.ndarray:
+    """Fill ``frames`` from the show records and tell which frames are sound.
+
+    Parameters
+    ----------
+    rec
+        The show payloads (:func:`_read_shows`).
+    frames
+        :func:`stimuli.game.empty_frames` of ``len(rec)``; filled in place.
+    offsets
+        The payload offset of every show record (for messages).
+    version
+        2 or 3.
+    path, lenient
+        As for :func:`parse_binary`.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        (F,) False for the frames dropped in lenient mode: misread (v2), with impossible
+        values, or outside the longest run whose times never go back.
+
+    Raises
+    ------
+    LogError
+        Not lenient, and a frame has impossible values or goes back in time.
+    """
     F = rec.shape[0]
-    frames = empty_frames(F)
+    bad = np.zeros(F, bool)
     if version == 2:
-        bad = np.zeros(F, bool)
         bad[_fill_v2(rec, frames, offsets, path, lenient)] = True
     else:
         _fill_v3(rec, frames)
-        bad = np.zeros(F, bool)
     implausible, notes = _implausible(frames)
     if implausible.any() and not lenient:
         i = int(np.flatnonzero(implausible)[0])
@@ -570,88 +684,158 @@ def parse_binary(data: bytes, path: str, *, lenient: bool = False) -> dict:
     # lenient: of the frames left, keep the longest stretch whose times never go back
     kept = np.flatnonzero(keep)
     keep[kept[~_check_times(frames["time"][kept], offsets[kept], path, lenient)]] = False
-    if not keep.all():
-        skipped += int((~keep).sum())
-        # the non-show records refer to frame indices: renumber them
-        new_index = np.concatenate(([0], np.cumsum(keep)))
-        sc.others = [(int(new_index[i]), m, o, s) for i, m, o, s in sc.others]
-        frames = {k: v[keep] for k, v in frames.items()}
-        rec, offsets = rec[keep], offsets[keep]
-        F = rec.shape[0]
-    times = frames["time"]
+    return keep
 
-    team_names = (None, None)
-    final_score = None
-    server_param: dict = {}
-    player_param: dict = {}
-    player_types: list = []
-    playmode_changes: list = []
-    messages: list = []
+
+def _drop_frames(keep: np.ndarray, frames: dict, rec: np.ndarray,
+                 others: list) -> tuple[dict, np.ndarray, list]:
+    """Keep only the frames marked in ``keep``; renumber the other records' frame indices.
+
+    Parameters
+    ----------
+    keep
+        (F,) bool, from :func:`_frames_to_keep`.
+    frames, rec
+        The frame arrays and the show payloads.
+    others
+        ``(frame index that follows, mode, offset, size)`` per non-show record.
+
+    Returns
+    -------
+    tuple
+        The kept frames, payloads and the renumbered records.
+    """
+    new_index = np.concatenate(([0], np.cumsum(keep)))
+    others = [(int(new_index[i]), m, o, s) for i, m, o, s in others]
+    return {k: v[keep] for k, v in frames.items()}, rec[keep], others
+
+
+def _read_others(data: bytes, others: list, times: np.ndarray, path: str,
+                 lenient: bool) -> tuple[dict, list, list, int]:
+    """Read the records other than shows: messages, play modes, teams, parameters.
+
+    Parameters
+    ----------
+    data
+        The whole file.
+    others
+        ``(frame index that follows, mode, payload offset, size)`` per record (:class:`_Scan`).
+    times
+        The cycle of every frame kept.
+    path, lenient
+        As for :func:`parse_binary`.
+
+    Returns
+    -------
+    meta : dict
+        ``team_names``, ``final_score``, ``server_param``, ``player_param``,
+        ``player_types``, ``playmode_changes`` and ``messages`` as :func:`parse_binary`
+        returns them (v3; v2 takes teams and play modes from the shows).
+    pm_marks, score_marks : list
+        ``(frame index, play mode)`` and ``(frame index, score)`` of every PM and TEAM record.
+    skipped : int
+        Damaged TEAM records skipped (lenient).
+
+    Raises
+    ------
+    LogError
+        Not lenient, and a TEAM record cannot be real.
+    """
+    F = times.size
+    meta = {"team_names": (None, None), "server_param": {}, "player_param": {},
+            "player_types": [], "playmode_changes": [], "messages": [], "final_score": None}
     # v3: play mode and score hold from their record until the next one
     pm_marks: list[tuple[int, int]] = []
     score_marks: list[tuple[int, tuple]] = []
-
-    def time_after(i):   # PM/TEAM records are written just before the show of their cycle
-        return int(times[i]) if i < F else (int(times[-1]) if F else 0)
-
-    def time_before(i):  # messages: the cycle of the last show written
-        return int(times[i - 1]) if i > 0 else 0
-
-    for i, mode, off, size in sc.others:
+    skipped = 0
+    for i, mode, off, size in others:
         if i and mode in (PARAM_MODE, PPARAM_MODE, PT_MODE):
             continue    # the server writes parameters only in the header; later ones are misread
         if mode == MSG_MODE:
             board = (data[off] << 8) | data[off + 1]
             text = _cstr(data[off + 4:off + size])
-            messages.append((time_before(i), board, text))
+            # messages: the cycle of the last show written
+            meta["messages"].append((int(times[i - 1]) if i > 0 else 0, board, text))
         elif mode == PM_MODE:
             pm = data[off]      # checked to be < len(PLAYMODES) by the walk
             pm_marks.append((i, pm))
-            playmode_changes.append((time_after(i), PLAYMODES[pm]))
+            # PM/TEAM records are written just before the show of their cycle
+            after = int(times[i]) if i < F else (int(times[-1]) if F else 0)
+            meta["playmode_changes"].append((after, PLAYMODES[pm]))
         elif mode == TEAM_MODE:
             t = np.frombuffer(data, TEAM_T, count=2, offset=off)
             problem = _team_problem(t)
+            if problem and not lenient:
+                raise LogError(path, f"record at byte {off - 2}: TEAM_MODE {problem}")
             if problem:
-                if not lenient:
-                    raise LogError(path, f"record at byte {off - 2}: TEAM_MODE {problem}")
                 skipped += 1
                 continue
-            names, score = _teams(t)
-            team_names = names
-            final_score = score
-            score_marks.append((i, score))
-        elif mode == PARAM_MODE:
-            server_param = _params(np.frombuffer(data, SERVER_PARAMS_T, 1, off)[0],
-                                   _SERVER_PARAM_FIELDS)
-        elif mode == PPARAM_MODE:
-            player_param = _params(np.frombuffer(data, PLAYER_PARAMS_T, 1, off)[0],
-                                   _PLAYER_PARAM_FIELDS)
-        elif mode == PT_MODE:
-            player_types.append(_params(np.frombuffer(data, PLAYER_TYPE_T, 1, off)[0],
-                                        _PLAYER_TYPE_FIELDS))
+            meta["team_names"], meta["final_score"] = _teams(t)
+            score_marks.append((i, meta["final_score"]))
+        elif mode in (PARAM_MODE, PPARAM_MODE, PT_MODE):
+            _read_params(data, mode, off, meta)
+    return meta, pm_marks, score_marks, skipped
 
-    if version == 3:
-        for marks, key in ((pm_marks, "playmode"), (score_marks, "score")):
-            # the value of the last mark at or before each frame (frames before any mark keep 0)
-            for (i, value), nxt in zip(marks, [m[0] for m in marks[1:]] + [F]):
-                frames[key][i:nxt] = value
-    elif F:
-        # v2: every show has the play mode and both teams; changes are derived from the frames
-        team_names, final_score = _teams(rec[-1]["team"])
-        pm = frames["playmode"]
-        change = np.flatnonzero(np.concatenate(([True], pm[1:] != pm[:-1])))
-        playmode_changes = [(int(times[i]), PLAYMODES[int(pm[i])]) for i in change.tolist()]
-    result = next((m[2] for m in reversed(messages) if m[2].startswith("(result")), None)
-    return {
-        "version": f"ULG{version}",
-        "frames": frames,
-        "team_names": team_names,
-        "server_param": server_param,
-        "player_param": player_param,
-        "player_types": player_types,
-        "playmode_changes": playmode_changes,
-        "messages": messages,
-        "final_score": final_score,
-        "result": result,
-        "skipped": skipped,
-    }
+
+def _read_params(data: bytes, mode: int, off: int, meta: dict) -> None:
+    """Read a PARAM, PPARAM or PT record at payload offset ``off`` into ``meta``.
+
+    Parameters
+    ----------
+    data
+        The whole file.
+    mode
+        PARAM_MODE (server parameters), PPARAM_MODE (player parameters) or PT_MODE (one
+        player type, appended).
+    off
+        The payload offset.
+    meta
+        :func:`_read_others`' dict: ``server_param``, ``player_param`` or ``player_types``.
+    """
+    if mode == PARAM_MODE:
+        meta["server_param"] = _params(np.frombuffer(data, SERVER_PARAMS_T, 1, off)[0],
+                                       _SERVER_PARAM_FIELDS)
+    elif mode == PPARAM_MODE:
+        meta["player_param"] = _params(np.frombuffer(data, PLAYER_PARAMS_T, 1, off)[0],
+                                       _PLAYER_PARAM_FIELDS)
+    else:
+        meta["player_types"].append(_params(np.frombuffer(data, PLAYER_TYPE_T, 1, off)[0],
+                                            _PLAYER_TYPE_FIELDS))
+
+
+def _v2_teams_and_modes(rec: np.ndarray, frames: dict, meta: dict) -> None:
+    """v2: every show has the play mode and both teams; the changes are derived from the frames.
+
+    Parameters
+    ----------
+    rec
+        The show payloads kept (at least one).
+    frames
+        The frame arrays (``playmode`` and ``time`` filled).
+    meta
+        :func:`_read_others`' dict: ``team_names``, ``final_score`` and ``playmode_changes``
+        are set from the last show and the frames.
+    """
+    meta["team_names"], meta["final_score"] = _teams(rec[-1]["team"])
+    pm = frames["playmode"]
+    times = frames["time"]
+    change = np.flatnonzero(np.concatenate(([True], pm[1:] != pm[:-1])))
+    meta["playmode_changes"] = [(int(times[i]), PLAYMODES[int(pm[i])]) for i in change.tolist()]
+
+
+def _hold_marks(frames: dict, pm_marks: list, score_marks: list) -> None:
+    """v3: each play mode and score holds from its record's frame until the next record's.
+
+    Parameters
+    ----------
+    frames
+        The frame arrays; ``playmode`` and ``score`` are filled in place (frames before any
+        mark keep 0).
+    pm_marks, score_marks
+        From :func:`_read_others`.
+    """
+    F = frames["time"].size
+    for marks, key in ((pm_marks, "playmode"), (score_marks, "score")):
+        for (i, value), nxt in zip(marks, [m[0] for m in marks[1:]] + [F]):
+            frames[key][i:nxt] = value
+
