@@ -156,6 +156,23 @@ class _ShowChunks:
                 self.skipped += 1
 
     def _convert(self, lines, numbers, modes, scores) -> dict:
+        """One chunk of show lines as frame arrays.
+
+        Parameters
+        ----------
+        lines, numbers, modes, scores
+            The show lines, their line numbers, and the play mode and score in force at each.
+
+        Returns
+        -------
+        dict
+            :func:`stimuli.game.empty_frames` of ``len(lines)``, filled.
+
+        Raises
+        ------
+        LogError
+            A line of the chunk is garbled, naming the first bad line (and column).
+        """
         n = len(lines)
         heads = [SHOW_HEAD_RE.match(line) for line in lines]
         for line, head, lineno in zip(lines, heads, numbers):
@@ -163,9 +180,42 @@ class _ShowChunks:
                 col, what = _locate_show_error(line)
                 raise LogError(self.path, what, line=lineno, column=col)
         rows = FAST_RE.findall("\n".join(lines))
-        # Validate without a second regex pass: the matched entries of a line plus its head
-        # and closing parenthesis must cover the whole line, and there must be as many
-        # entries as the line opens.
+        counts = self._check_entries(lines, heads, rows, numbers)
+        frame_of_row = np.repeat(np.arange(n), counts)
+        where = lambda k: numbers[int(frame_of_row[k % max(len(rows), 1)])] if rows else numbers[0]  # noqa: E731
+        part = empty_frames(n)
+        part["time"][:] = [int(h.group(1)) for h in heads]
+        part["ball"][:] = _to_numbers([x for h in heads for x in h.groups()[1:]], np.float32,
+                                      self.path, lambda k: numbers[k // 4]).reshape(n, 4)
+        if rows:
+            self._fill_players(part, list(zip(*rows))[1:], frame_of_row, where)
+        part["playmode"][:] = modes
+        part["score"][:] = np.array(scores, np.int16).reshape(n, 2)
+        return part
+
+    def _check_entries(self, lines, heads, rows, numbers) -> np.ndarray:
+        """Check that the player entries found cover every line; the entries per line.
+
+        Validates without a second regex pass: the matched entries of a line plus its head
+        and closing parenthesis must cover the whole line, and there must be as many entries
+        as the line opens.
+
+        Parameters
+        ----------
+        lines, heads, rows, numbers
+            The chunk's lines, their head matches, the entries :data:`FAST_RE` found in the
+            whole chunk, and the line numbers.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) int64 player entries per line.
+
+        Raises
+        ------
+        LogError
+            The first line not covered, with what is wrong there.
+        """
         counts = np.array([line.count(" ((") - 1 for line in lines], np.int64)
         lens = np.fromiter(map(len, (r[0] for r in rows)), np.int64, len(rows))
         if len(rows) == int(counts.sum()):
@@ -174,73 +224,116 @@ class _ShowChunks:
             expected = np.array([len(line.rstrip()) - h.end() - 1 for line, h in zip(lines, heads)])
             bad = np.flatnonzero(covered != expected)
         else:
-            bad = np.arange(n)
+            bad = np.arange(len(lines))
         if bad.size:
             for i in bad:
                 col, what = _locate_show_error(lines[i].rstrip())
                 if what != "unexpected end of show line" or not lines[i].rstrip().endswith(")"):
                     raise LogError(self.path, what, line=numbers[i], column=col)
             raise LogError(self.path, "garbled show line", line=numbers[int(bad[0])])
-        frame_of_row = np.repeat(np.arange(n), counts)
-        where = lambda k: numbers[int(frame_of_row[k % max(len(rows), 1)])] if rows else numbers[0]  # noqa: E731
-        cols = list(zip(*rows)) if rows else [()] * 24
-        cols = cols[1:]
-        part = empty_frames(n)
-        part["time"][:] = [int(h.group(1)) for h in heads]
-        part["ball"][:] = _to_numbers([x for h in heads for x in h.groups()[1:]], np.float32,
-                                      self.path, lambda k: numbers[k // 4]).reshape(n, 4)
-        if rows:
-            unum = np.array(cols[G_UNUM], np.int64)
-            bad = (unum < 1) | (unum > 11)
-            if bad.any():
-                i = int(np.flatnonzero(bad)[0])
-                raise LogError(self.path, f"player number {unum[i]} out of range; expected 1..11",
-                               line=where(i))
-            slot = (np.array(cols[G_SIDE]) == "r") * 11 + unum - 1
-            fr = frame_of_row
-            m = len(rows)
-            part["ptype"][fr, slot] = np.array(cols[G_TYPE], np.int16)
-            part["state"][fr, slot] = [int(s, 0) for s in cols[G_STATE]]
-            main = _to_numbers(cols[G_X] + cols[G_Y] + cols[G_VX] + cols[G_VY] + cols[G_BODY]
-                               + cols[G_NECK] + cols[G_VW] + cols[G_S1] + cols[G_S2] + cols[G_S3],
-                               np.float32, self.path, where).reshape(10, m)
-            part["pos"][fr, slot] = main[0:2].T
-            part["vel"][fr, slot] = main[2:4].T
-            part["body"][fr, slot], part["neck"][fr, slot] = main[4], main[5]
-            part["view_width"][fr, slot] = main[6]
-            part["stamina"][fr, slot, :3] = main[7:10].T
-            part["view_quality"][fr, slot] = (np.array(cols[G_VQ]) == "h").astype(np.int8)
-            for a_, b_, key in ((G_PX, G_PY, "point"), (G_FPD, G_FPA, "focus_point")):
-                if any(cols[a_]):
-                    v = _to_numbers(_optional(cols[a_]) + _optional(cols[b_]), np.float32,
-                                    self.path, where).reshape(2, m)
-                    part[key][fr, slot] = v.T
-            if any(cols[G_S4]):
-                part["stamina"][fr, slot, 3] = _to_numbers(_optional(cols[G_S4]), np.float32,
-                                                           self.path, where)
-            if any(cols[G_FSIDE]):
-                has = np.array([bool(s) for s in cols[G_FSIDE]])
-                fs = np.array(cols[G_FSIDE])[has]
-                fu = np.array([int(u) for u, h in zip(cols[G_FUNUM], has) if h])
-                tgt = (fs == "r") * 11 + fu - 1
-                part["focus_target"][fr[has], slot[has]] = np.where((fu >= 1) & (fu <= 11), tgt, -1)
-            nc = self.ncount
-            joined = " ".join(cols[G_C])
-            if joined.count(" ") + 1 != m * nc:
-                per = np.fromiter((c.count(" ") + 1 for c in cols[G_C]), np.int64, m)
-                i = int(np.flatnonzero(per != nc)[0])
-                raise LogError(self.path, f"player entry has {per[i]} command counters; "
-                               f"expected {nc} in this log version", line=where(i))
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                counters = np.fromstring(joined, dtype=np.int64, sep=" ")
-            if counters.size != m * nc:
-                raise LogError(self.path, "command counters could not be read; expected integers",
-                               line=where(0))
-            part["counters"][fr, slot, :nc] = counters.reshape(-1, nc)
-        part["playmode"][:] = modes
-        part["score"][:] = np.array(scores, np.int16).reshape(n, 2)
-        return part
+        return counts
+
+    def _fill_players(self, part: dict, cols: list, fr: np.ndarray, where) -> None:
+        """Write the player entries of a chunk into its frame arrays.
+
+        Parameters
+        ----------
+        part
+            The chunk's frame arrays (filled in place).
+        cols
+            The entries' fields as columns (the groups of :data:`FAST_RE` after the first,
+            indexed by the ``G_*`` constants).
+        fr
+            The frame of every entry.
+        where
+            Entry index -> line number, for messages.
+
+        Raises
+        ------
+        LogError
+            A uniform number out of range or a field that is not a number.
+        """
+        unum = np.array(cols[G_UNUM], np.int64)
+        bad = (unum < 1) | (unum > 11)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise LogError(self.path, f"player number {unum[i]} out of range; expected 1..11",
+                           line=where(i))
+        slot = (np.array(cols[G_SIDE]) == "r") * 11 + unum - 1
+        m = len(fr)
+        part["ptype"][fr, slot] = np.array(cols[G_TYPE], np.int16)
+        part["state"][fr, slot] = [int(s, 0) for s in cols[G_STATE]]
+        main = _to_numbers(cols[G_X] + cols[G_Y] + cols[G_VX] + cols[G_VY] + cols[G_BODY]
+                           + cols[G_NECK] + cols[G_VW] + cols[G_S1] + cols[G_S2] + cols[G_S3],
+                           np.float32, self.path, where).reshape(10, m)
+        part["pos"][fr, slot] = main[0:2].T
+        part["vel"][fr, slot] = main[2:4].T
+        part["body"][fr, slot], part["neck"][fr, slot] = main[4], main[5]
+        part["view_width"][fr, slot] = main[6]
+        part["stamina"][fr, slot, :3] = main[7:10].T
+        part["view_quality"][fr, slot] = (np.array(cols[G_VQ]) == "h").astype(np.int8)
+        self._fill_optional(part, cols, fr, slot, where)
+        part["counters"][fr, slot, :self.ncount] = self._counters(cols[G_C], where)
+
+    def _fill_optional(self, part: dict, cols: list, fr: np.ndarray, slot: np.ndarray,
+                       where) -> None:
+        """The fields not every version or entry has: pointing arm, focus point, stamina
+        capacity, attention target.
+
+        Parameters
+        ----------
+        part
+            The chunk's frame arrays (filled in place where a field is present).
+        cols, fr, where
+            As for :meth:`_fill_players`.
+        slot
+            The slot of every entry.
+        """
+        m = len(fr)
+        for a_, b_, key in ((G_PX, G_PY, "point"), (G_FPD, G_FPA, "focus_point")):
+            if any(cols[a_]):
+                v = _to_numbers(_optional(cols[a_]) + _optional(cols[b_]), np.float32,
+                                self.path, where).reshape(2, m)
+                part[key][fr, slot] = v.T
+        if any(cols[G_S4]):
+            part["stamina"][fr, slot, 3] = _to_numbers(_optional(cols[G_S4]), np.float32,
+                                                       self.path, where)
+        if any(cols[G_FSIDE]):
+            has = np.array([bool(s) for s in cols[G_FSIDE]])
+            fs = np.array(cols[G_FSIDE])[has]
+            fu = np.array([int(u) for u, h in zip(cols[G_FUNUM], has) if h])
+            tgt = (fs == "r") * 11 + fu - 1
+            part["focus_target"][fr[has], slot[has]] = np.where((fu >= 1) & (fu <= 11), tgt, -1)
+
+    def _counters(self, counts: tuple, where) -> np.ndarray:
+        """The command counters of every entry, (m, ncount) int64.
+
+        Parameters
+        ----------
+        counts
+            Each entry's ``(c ...)`` numbers as one space-separated string.
+        where
+            Entry index -> line number, for messages.
+
+        Raises
+        ------
+        LogError
+            An entry with the wrong number of counters for the version, or one not an integer.
+        """
+        m, nc = len(counts), self.ncount
+        joined = " ".join(counts)
+        if joined.count(" ") + 1 != m * nc:
+            per = np.fromiter((c.count(" ") + 1 for c in counts), np.int64, m)
+            i = int(np.flatnonzero(per != nc)[0])
+            raise LogError(self.path, f"player entry has {per[i]} command counters; "
+                           f"expected {nc} in this log version", line=where(i))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            counters = np.fromstring(joined, dtype=np.int64, sep=" ")
+        if counters.size != m * nc:
+            raise LogError(self.path, "command counters could not be read; expected integers",
+                           line=where(0))
+        return counters.reshape(-1, nc)
 
     def result(self) -> dict:
         self.flush()
@@ -250,14 +343,25 @@ class _ShowChunks:
 
 
 def parse_text(lines: list[str], path: str, version: str, *, lenient: bool = False) -> dict:
-    """Parse the lines of a ULG4/5/6 text log into the reader's raw dict."""
-    last_line = max((i for i, l in enumerate(lines) if l.strip()), default=0) + 1
-    last = lines[last_line - 1] if lines else ""
-    # the last line counts as cut only if it looks cut: no newline after it, or its brackets
-    # not closed; a complete line that is malformed is reported as what it is
-    if last_line < len(lines) and last.count("(") <= last.count(")"):
-        last_line = -1
-    shows = _ShowChunks(path, version, lenient, last_line)
+    """Parse the lines of a ULG4/5/6 text log into the reader's raw dict.
+
+    Parameters
+    ----------
+    lines : list of str
+        The file's lines (the first is the version line).
+    path : str
+        The file name, for error messages.
+    version : str
+        'ULG4', 'ULG5' or 'ULG6'.
+    lenient : bool
+        Skip damaged lines (counted in ``skipped``) instead of raising.
+
+    Returns
+    -------
+    dict
+        The raw dict of :func:`stimuli.rcg.build_game`.
+    """
+    shows = _ShowChunks(path, version, lenient, _cut_line(lines))
     mode = PLAYMODE_INDEX["before_kick_off"]
     score = (0, 0)
     team_names = [None, None]
@@ -273,36 +377,11 @@ def parse_text(lines: list[str], path: str, version: str, *, lenient: bool = Fal
             if line.startswith("(show "):
                 shows.add(line, lineno, mode, score)
             elif line.startswith("(playmode "):
-                m = PLAYMODE_RE.fullmatch(line)
-                if not m:
-                    raise LogError(path, "expected '(playmode TIME MODE)'", line=lineno)
-                name = m.group(2)
-                # a mode this reader does not know (a newer server) keeps index 0 ("");
-                # its name stays in playmode_changes
-                mode = PLAYMODE_INDEX.get(name, 0)
-                raw["playmode_changes"].append((int(m.group(1)), name))
+                mode = _playmode(line, lineno, path, raw)
             elif line.startswith("(team "):
-                m = TEAM_RE.fullmatch(line)
-                if not m:
-                    raise LogError(path, "expected '(team TIME LEFT RIGHT SCORE_L SCORE_R)'", line=lineno)
-                team_names = [None if n == "null" else n for n in (m.group(2), m.group(3))]
-                score = (int(m.group(4)), int(m.group(5)))
-                raw["final_score"] = score
-            elif line.startswith("(msg "):
-                m = MSG_RE.fullmatch(line)
-                if not m:
-                    raise LogError(path, "expected '(msg TIME BOARD \"TEXT\")'", line=lineno)
-                raw["messages"].append((int(m.group(1)), int(m.group(2)), m.group(3)))
-            elif line.startswith("(server_param "):
-                raw["server_param"] = parse_params(line)
-            elif line.startswith("(player_param "):
-                raw["player_param"] = parse_params(line)
-            elif line.startswith("(player_type "):
-                raw["player_types"].append(parse_params(line))
+                team_names, score = _team(line, lineno, path, raw)
             else:
-                what = ("line is cut or garbled" if line.startswith("(") else
-                        "expected a '(show ...)', '(playmode ...)', '(team ...)' or '(msg ...)' record")
-                raise LogError(path, what, line=lineno, column=1)
+                _other_record(line, lineno, path, raw)
         except LogError:
             if not lenient:
                 raise
@@ -311,3 +390,78 @@ def parse_text(lines: list[str], path: str, version: str, *, lenient: bool = Fal
     raw["skipped"] += shows.skipped
     raw["team_names"] = tuple(team_names)
     return raw
+
+
+def _cut_line(lines: list[str]) -> int:
+    """The number of the last line if it may be cut by a truncation, else -1.
+
+    The last line counts as cut only if it looks cut: no newline after it, or its brackets
+    not closed; a complete line that is malformed is reported as what it is.
+    """
+    last_line = max((i for i, l in enumerate(lines) if l.strip()), default=0) + 1
+    last = lines[last_line - 1] if lines else ""
+    if last_line < len(lines) and last.count("(") <= last.count(")"):
+        last_line = -1
+    return last_line
+
+
+def _playmode(line: str, lineno: int, path: str, raw: dict) -> int:
+    """Read a ``(playmode TIME MODE)`` line into ``raw``; the mode's index.
+
+    A mode this reader does not know (a newer server) gets index 0 (""); its name stays in
+    ``raw["playmode_changes"]``.
+
+    Raises
+    ------
+    LogError
+        The line is not a play mode record.
+    """
+    m = PLAYMODE_RE.fullmatch(line)
+    if not m:
+        raise LogError(path, "expected '(playmode TIME MODE)'", line=lineno)
+    name = m.group(2)
+    raw["playmode_changes"].append((int(m.group(1)), name))
+    return PLAYMODE_INDEX.get(name, 0)
+
+
+def _team(line: str, lineno: int, path: str, raw: dict) -> tuple[list, tuple]:
+    """Read a ``(team TIME LEFT RIGHT SCORE_L SCORE_R)`` line; the team names and the score.
+
+    Raises
+    ------
+    LogError
+        The line is not a team record.
+    """
+    m = TEAM_RE.fullmatch(line)
+    if not m:
+        raise LogError(path, "expected '(team TIME LEFT RIGHT SCORE_L SCORE_R)'", line=lineno)
+    team_names = [None if n == "null" else n for n in (m.group(2), m.group(3))]
+    score = (int(m.group(4)), int(m.group(5)))
+    raw["final_score"] = score
+    return team_names, score
+
+
+def _other_record(line: str, lineno: int, path: str, raw: dict) -> None:
+    """Read a message or parameter line into ``raw``.
+
+    Raises
+    ------
+    LogError
+        The line is none of the records of a text log.
+    """
+    if line.startswith("(msg "):
+        m = MSG_RE.fullmatch(line)
+        if not m:
+            raise LogError(path, "expected '(msg TIME BOARD \"TEXT\")'", line=lineno)
+        raw["messages"].append((int(m.group(1)), int(m.group(2)), m.group(3)))
+    elif line.startswith("(server_param "):
+        raw["server_param"] = parse_params(line)
+    elif line.startswith("(player_param "):
+        raw["player_param"] = parse_params(line)
+    elif line.startswith("(player_type "):
+        raw["player_types"].append(parse_params(line))
+    else:
+        what = ("line is cut or garbled" if line.startswith("(") else
+                "expected a '(show ...)', '(playmode ...)', '(team ...)' or '(msg ...)' record")
+        raise LogError(path, what, line=lineno, column=1)
+
