@@ -83,73 +83,178 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     # are proper humans there (a player's left is on his left on the monitor), and flips back.
     tl = to_physical(tl)
     radius = float(game.server_param.get("ball_size", 0.085) or 0.085)
-    root_log = lerp_frames(tl.pos)
-    body_frames = hd.frames_from_cycles_angle(np.radians(tl.body))
-    heading, _ = hd.circular_smooth(body_frames)
-    head_yaw = hd.frames_from_cycles_angle(np.radians(tl.body + tl.neck))
-    ball = kk.ball_frames(tl, game.kicks, radius, root_log)
-    ev = kk.find_kicks(tl, game.kicks, ball, root_log, heading)
-    root = root_log + kk.root_shift(ev, root_log)
+    root, heading, head_yaw, ball, ev = _paths(tl, game.kicks, radius)
     fe, p = heading.shape
     # distance the root moves into each frame; a jump of more than half a teleport is a
     # server move
     step = np.zeros((fe, p))
     step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
     jumped = step > D.TELEPORT_M / 2
+    phase = None
     if run_on:
-        speed, dist, travel = hd.travel(root, heading)
-        turn = np.zeros_like(heading)
-        turn[1:] = np.abs(hd.wrap(np.diff(heading, axis=0)))
-        phase0 = ((tl.slots * 0.618034) % 1.0 if phase0 is None
-                  else np.asarray(phase0, dtype=np.float64)[tl.slots])
-        k0 = 0 if phase_cycle is None else int(np.clip(round(2 * (phase_cycle - tl.cycles[0])),
-                                                       0, fe - 1))
-        # kick windows (in every condition with running, so that 'run' and 'both' step alike),
-        # none reaching back across a server move of the kicker (kick-offs)
-        align = None
-        if align_kicks and ev.size:
-            since = gait._ffill_index(jumped)[ev.frame, ev.player]
-            align = (np.maximum(ev.frame - D.KICK_PREP_FRAMES - len(D.KICK_RAMP_IN)
-                                - D.KICK_ALIGN_FRAMES, since),
-                     ev.end + len(D.KICK_RAMP_OUT), ev.player, 1 - ev.foot)
-        params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
-                                            phase_frame=k0, align=align)
-        if detail != 1.0:
-            params = gait.scale_params(params, detail)
-        # faster than running (server moves, kick shifts): the feet glide along, also for
-        # 2 frames before and after, instead of being held or clamped
-        glide = step > D.GLIDE_M_PER_FRAME
-        near = glide.copy()
-        for d in (1, 2):
-            near[d:] |= glide[:-d]
-            near[:-d] |= glide[d:]
-        glide = near
-        pose = gait.world_pose(params, root, heading, travel, hold=True, breaks=glide)
+        pose, phase = _running_pose(tl, root, heading, ev, step, jumped, phase0, phase_cycle,
+                                    align_kicks, detail)
     else:
         pose = gait.world_pose(gait.neutral_params((fe, p)), root, heading, heading, hold=False)
-        glide = None
     pose["heading"] = heading.copy()
     anchors = None
     kick_w = np.zeros((fe, p))
     if kick_on:
-        kick_w, anchors = kk.apply_kicks(pose, ev, heading, root, radius, detail=detail)
-        # turning towards a kick while the body turns anyway: keep the torso's turn rate human
-        # (the feet keep their targets, so the contacts stay exact)
-        limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0), D.MAX_KICK_TURN_DEG_PER_FRAME)
-        delta = hd.wrap(limited - pose["heading"])
-        for key in ("heading", "pelvis_yaw", "torso_yaw"):
-            pose[key] = pose[key] + delta
+        kick_w, anchors = _add_kicks(pose, ev, heading, root, radius, detail)
     if run_on or kick_on:
         # server moves may jump; kicks turn and pitch the foot too: less for the ankle there
         max_step = np.where(kick_w > 0, D.MAX_FOOT_STEP_KICK_M, D.MAX_FOOT_STEP_M)
         gait.limit_foot_turn(pose, anchors=anchors)
         gait.limit_foot_speed(pose, max_step=max_step, free=jumped, anchors=anchors)
     gait.keep_above_ground(pose)
+    motion = _to_motion(tl, pose, root, head_yaw, ball, ev if kick_on else None, radius,
+                        condition)
+    motion.extended_phase = phase                       # for chained windows (live viewer)
+    motion.extended_start = float(tl.cycles[0])
+    motion.detail = detail
+    return motion
+
+
+def _paths(tl, log_kicks: np.ndarray, radius: float) -> tuple:
+    """Where the figures stand and face, where the ball is, and the kicks, per extended frame.
+
+    Parameters
+    ----------
+    tl
+        The timeline (physical frame, :func:`to_physical`).
+    log_kicks
+        The game's kicks (:attr:`stimuli.game.Game.kicks`).
+    radius
+        The ball's radius.
+
+    Returns
+    -------
+    root, heading, head_yaw, ball, ev
+        (Fe, P, 2) root (shifted for the kicks), (Fe, P) smoothed body heading and head yaw
+        (rad), (Fe, 3) ball, and the kicks of :func:`stimuli.animation.kicks.find_kicks`.
+    """
+    root_log = lerp_frames(tl.pos)
+    body_frames = hd.frames_from_cycles_angle(np.radians(tl.body))
+    heading, _ = hd.circular_smooth(body_frames)
+    head_yaw = hd.frames_from_cycles_angle(np.radians(tl.body + tl.neck))
+    ball = kk.ball_frames(tl, log_kicks, radius, root_log)
+    ev = kk.find_kicks(tl, log_kicks, ball, root_log, heading)
+    root = root_log + kk.root_shift(ev, root_log)
+    return root, heading, head_yaw, ball, ev
+
+
+def _running_pose(tl, root: np.ndarray, heading: np.ndarray, ev, step: np.ndarray,
+                  jumped: np.ndarray, phase0, phase_cycle, align_kicks: bool,
+                  detail: float) -> tuple[dict, np.ndarray]:
+    """The running figures' pose over the extended window, feet held while they stand.
+
+    Parameters
+    ----------
+    tl
+        The timeline (physical frame, :func:`to_physical`).
+    root, heading
+        (Fe, P) root position (m) and heading (rad) per extended frame.
+    ev
+        The kicks (:func:`stimuli.animation.kicks.find_kicks`).
+    step, jumped
+        (Fe, P) distance the root moves into each frame, and the server moves.
+    phase0, phase_cycle, align_kicks, detail
+        As for :func:`animate`.
+
+    Returns
+    -------
+    pose : dict
+        The pose arrays of :func:`stimuli.animation.gait.world_pose`.
+    phase : numpy.ndarray
+        (Fe, P) the gait phase.
+    """
+    fe = heading.shape[0]
+    speed, dist, travel = hd.travel(root, heading)
+    turn = np.zeros_like(heading)
+    turn[1:] = np.abs(hd.wrap(np.diff(heading, axis=0)))
+    phase0 = ((tl.slots * 0.618034) % 1.0 if phase0 is None
+              else np.asarray(phase0, dtype=np.float64)[tl.slots])
+    k0 = 0 if phase_cycle is None else int(np.clip(round(2 * (phase_cycle - tl.cycles[0])),
+                                                   0, fe - 1))
+    # kick windows (in every condition with running, so that 'run' and 'both' step alike),
+    # none reaching back across a server move of the kicker (kick-offs)
+    align = None
+    if align_kicks and ev.size:
+        since = gait._ffill_index(jumped)[ev.frame, ev.player]
+        align = (np.maximum(ev.frame - D.KICK_PREP_FRAMES - len(D.KICK_RAMP_IN)
+                            - D.KICK_ALIGN_FRAMES, since),
+                 ev.end + len(D.KICK_RAMP_OUT), ev.player, 1 - ev.foot)
+    params, phase, _ = gait.gait_params(speed, dist, turn, hd.wrap(travel - heading), phase0,
+                                        phase_frame=k0, align=align)
+    if detail != 1.0:
+        params = gait.scale_params(params, detail)
+    # faster than running (server moves, kick shifts): the feet glide along, also for
+    # 2 frames before and after, instead of being held or clamped
+    glide = step > D.GLIDE_M_PER_FRAME
+    near = glide.copy()
+    for d in (1, 2):
+        near[d:] |= glide[:-d]
+        near[:-d] |= glide[d:]
+    return gait.world_pose(params, root, heading, travel, hold=True, breaks=near), phase
+
+
+def _add_kicks(pose: dict, ev, heading: np.ndarray, root: np.ndarray, radius: float,
+               detail: float) -> tuple[np.ndarray, dict]:
+    """Blend the kicks into ``pose`` and keep the torso's turn rate human.
+
+    Turning towards a kick while the body turns anyway would turn the torso too fast: its
+    heading is rate-limited (the feet keep their targets, so the contacts stay exact).
+
+    Parameters
+    ----------
+    pose
+        The pose arrays (changed in place).
+    ev, heading, root, radius, detail
+        As for :func:`stimuli.animation.kicks.apply_kicks`.
+
+    Returns
+    -------
+    kick_w, anchors
+        From :func:`stimuli.animation.kicks.apply_kicks`.
+    """
+    kick_w, anchors = kk.apply_kicks(pose, ev, heading, root, radius, detail=detail)
+    limited = hd.rate_limit(np.unwrap(pose["heading"], axis=0), D.MAX_KICK_TURN_DEG_PER_FRAME)
+    delta = hd.wrap(limited - pose["heading"])
+    for key in ("heading", "pelvis_yaw", "torso_yaw"):
+        pose[key] = pose[key] + delta
+    return kick_w, anchors
+
+
+def _to_motion(tl, pose: dict, root: np.ndarray, head_yaw: np.ndarray, ball: np.ndarray,
+               ev, radius: float, condition: str) -> Motion:
+    """The shown frames of the extended window as a :class:`Motion`, in the log's frame.
+
+    Parameters
+    ----------
+    tl
+        The timeline (``first`` and ``n_cycles`` select the shown frames).
+    pose
+        The final pose arrays (physical frame).
+    root, head_yaw, ball
+        Per extended frame, physical frame.
+    ev
+        The kicks to list in ``Motion.kicks`` (None when kicks are not animated).
+    radius
+        The ball's radius.
+    condition
+        The animation condition.
+
+    Returns
+    -------
+    Motion
+        Joints, root, heading and ball flipped back to the log's frame (y negated).
+    """
+    p = root.shape[1]
     a, b = tl.first, tl.first + 2 * tl.n_cycles
     flat = {k: v[a:b].reshape((-1,) + v.shape[2:]) for k, v in pose.items()}
     # back to the log's frame (y flipped) as the joints are written
     joints = _joints_in_chunks(flat, (b - a) * p, flip_y=True).reshape(b - a, p, len(body.JOINT_NAMES), 3)
-    if kick_on and ev.size:
+    if ev is not None and ev.size:
         shown = (ev.frame >= a) & (ev.frame < b)
         kicks = np.stack([ev.frame[shown] - a, ev.player[shown], ev.foot[shown],
                           ev.cycle[shown]], axis=1).astype(np.int64)
@@ -159,17 +264,15 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     deg = lambda x: (np.degrees(hd.wrap(x)) + 180.0) % 360.0 - 180.0  # noqa: E731
     root = root * np.array([1.0, -1.0])
     ball = ball * np.array([1.0, -1.0, 1.0])
-    pose["heading"] = -pose["heading"]
-    head_yaw = -head_yaw
-    motion = Motion(
+    return Motion(
         time=np.arange(f) * D.FRAME_DT,
         cycle=tl.start + np.arange(f) / 2.0,
         players=tl.players,
         joint_names=np.array(body.JOINT_NAMES),
         joints=joints,
         root=root[a:b].astype(np.float64),
-        heading=deg(pose["heading"][a:b]),
-        head_yaw=deg(head_yaw[a:b]),
+        heading=deg(-pose["heading"][a:b]),
+        head_yaw=deg(-head_yaw[a:b]),
         ball=ball[a:b],
         ball_radius=radius,
         kicks=kicks,
@@ -180,10 +283,6 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
         stamina=lerp_frames(tl.stamina)[a:b],
         present=present_frames(tl.present)[a:b],
     )
-    motion.extended_phase = phase if run_on else None   # for chained windows (live viewer)
-    motion.extended_start = float(tl.cycles[0])
-    motion.detail = detail
-    return motion
 
 
 def check_detail(detail) -> float:
