@@ -324,13 +324,41 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     ok = (ev.frame >= 0) & (ev.frame < fe)
     anchors[ev.frame[ok], ev.player[ok], ev.foot[ok]] = True
     lunge = lunge_field(ev, (fe, p))
+    win = _owned_windows(ev, fe, p)
+    tg = _kick_pose_targets(ev, heading, win, radius, detail)
+    rank = _layers(ev)
+    for layer in (0, 1):
+        sel = (rank == layer)[:, None] & win["valid"]
+        if sel.any():
+            _blend_layer(pose, weight, sel, ev, win, tg, root, lunge)
+    return weight, anchors
+
+
+def _owned_windows(ev: KickEvents, fe: int, p: int) -> dict:
+    """Every kick's window of frames and its weight, each frame owned by at most one kick.
+
+    A kick's own frames (preparation .. follow-through) belong to it alone: the ramps of the
+    player's neighbouring kicks do not reach into them.
+
+    Parameters
+    ----------
+    ev
+        The kicks (E of them).
+    fe, p
+        Extended frames and players.
+
+    Returns
+    -------
+    dict
+        (E, W) arrays: ``frames`` (the frame of each window step), ``w`` (its weight, 0 where
+        another kick owns the frame), ``rel`` (frames from the contact), ``valid`` (inside
+        the clip, weight > 0), ``fcl`` (frames clipped to the clip) and ``pl`` (the kicker).
+    """
     frames, w = _window(ev, D.KICK_RAMP_IN, D.KICK_RAMP_OUT)
     rel = frames - ev.frame[:, None]
     valid = (frames >= 0) & (frames < fe) & (w > 0)
     fcl = np.clip(frames, 0, fe - 1)
     pl = np.broadcast_to(ev.player[:, None], frames.shape)
-    # a kick's own frames (preparation .. follow-through) belong to it alone: the ramps of
-    # the player's neighbouring kicks do not reach into them
     core = valid & (w >= 1.0)
     owner = np.full((fe, p), -1, np.int64)
     eidx = np.broadcast_to(np.arange(ev.size)[:, None], frames.shape)
@@ -338,12 +366,39 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     own = owner[fcl, pl]
     w = np.where((own == -1) | (own == eidx), w, 0.0)
     valid &= w > 0
+    return {"frames": frames, "w": w, "rel": rel, "valid": valid, "fcl": fcl, "pl": pl}
+
+
+def _kick_pose_targets(ev: KickEvents, heading: np.ndarray, win: dict, radius: float,
+                       detail: float) -> dict:
+    """What the body does in every frame of every kick's window.
+
+    The body turns towards the kick by at most ``KICK_BODY_TURN_DEG`` from its own (moving)
+    direction; the kicking foot points along the kick as far as the hip allows.
+
+    Parameters
+    ----------
+    ev
+        The kicks.
+    heading
+        (Fe, P) heading, rad.
+    win
+        From :func:`_owned_windows`.
+    radius, detail
+        As for :func:`apply_kicks`.
+
+    Returns
+    -------
+    dict
+        (E, W) ``body_yaw``, ``foot_yaw``, ``kpitch``, ``kick_ankle`` (E, W, 3),
+        ``pelvis_z``, ``lean``; (E, 3) ``support`` (the supporting ankle beside the ball);
+        and the arms' scalar targets ``arms`` (see :func:`_arm_targets`).
+    """
+    fcl, pl, rel = win["fcl"], win["pl"], win["rel"]
     toe, kpitch = _kick_targets(ev, rel, radius, detail)
     u = np.stack([np.cos(ev.direction), np.sin(ev.direction)], -1)
     n = np.stack([-u[:, 1], u[:, 0]], -1)
     sgn = np.where(ev.foot == 0, 1.0, -1.0)
-    # the body turns towards the kick by at most KICK_BODY_TURN_DEG from its own (moving)
-    # direction, the kicking foot points along the kick as far as the hip allows
     lim = np.radians(D.KICK_BODY_TURN_DEG)
     h_w = heading[fcl, pl]                                              # (E, W)
     h_c = heading[ev.frame, ev.player]
@@ -357,8 +412,30 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
     support = np.concatenate([support, np.full((ev.size, 1), body.ANKLE_HEIGHT)], -1)
     pelvis_z = np.where(rel == 0, 0.87, np.where(rel < 0, 0.89, 0.90))
     lean = np.radians(np.where(rel < 0, 9.0, np.where(rel == 0, 4.0, -2.0)))
-    # the arms' targets (shoulder flexion of the kicking side's arm and of the other, their
-    # abduction, the elbows)
+    lean, arms = _arm_targets(lean, detail)
+    return {"body_yaw": body_yaw, "foot_yaw": foot_yaw, "kpitch": kpitch,
+            "kick_ankle": kick_ankle, "support": support, "pelvis_z": pelvis_z, "lean": lean,
+            "arms": arms}
+
+
+def _arm_targets(lean, detail: float) -> tuple:
+    """The trunk's lean and the arms' targets, scaled towards the standing pose by ``detail``.
+
+    Parameters
+    ----------
+    lean
+        (E, W) trunk lean, rad.
+    detail
+        Graded detail in [0, 1]: each value becomes STAND's + detail * (value - STAND's).
+
+    Returns
+    -------
+    lean : numpy.ndarray
+        Scaled.
+    arms : tuple of float
+        Shoulder flexion of the kicking side's arm and of the other, their abduction, the
+        elbows (rad).
+    """
     arm_kick, arm_other, abd, abd_other, elbow = np.radians([-20.0, 25.0, 20.0, 25.0, 60.0])
     if detail != 1.0:
         def toward(v, key):          # STAND's value + detail * (v - STAND's value)
@@ -368,63 +445,112 @@ def apply_kicks(pose: dict, ev: KickEvents, heading: np.ndarray, root: np.ndarra
         arm_kick, arm_other = toward(arm_kick, "shoulder_flex"), toward(arm_other, "shoulder_flex")
         abd, abd_other = toward(abd, "abd"), toward(abd_other, "abd")
         elbow = toward(elbow, "elbow")
-    # order: two layers so that overlapping windows of one player blend one after the other
+    return lean, (arm_kick, arm_other, abd, abd_other, elbow)
+
+
+def _layers(ev: KickEvents) -> np.ndarray:
+    """Two layers, so that overlapping windows of one player blend one after the other.
+
+    Returns
+    -------
+    numpy.ndarray
+        (E,) 0 or 1: a player's kicks in time order alternate between the layers.
+    """
     rank = np.zeros(ev.size, np.int64)
     order = np.lexsort((ev.frame, ev.player))
     same = np.r_[False, ev.player[order][1:] == ev.player[order][:-1]]
     run_start = np.maximum.accumulate(np.where(~same, np.arange(ev.size), 0))
     rank[order] = (np.arange(ev.size) - run_start) % 2
-    for layer in (0, 1):
-        sel = (rank == layer)[:, None] & valid
-        if not sel.any():
-            continue
-        fi, pi = fcl[sel], pl[sel]
-        ei = np.broadcast_to(np.arange(ev.size)[:, None], frames.shape)[sel]
-        ww = w[sel]
-        weight[fi, pi] = np.maximum(weight[fi, pi], ww)
+    return rank
 
-        def mix(key, target, angle=False):
-            base = pose[key][fi, pi]
-            if angle:
-                pose[key][fi, pi] = base + ww * wrap(target - base)
-            elif base.ndim == 2:
-                pose[key][fi, pi] = base + ww[:, None] * (target - base)
-            else:
-                pose[key][fi, pi] = base + ww * (target - base)
 
-        by = body_yaw[sel]
-        mix("pelvis_yaw", by, angle=True)
-        mix("torso_yaw", by, angle=True)
-        mix("torso_lean", lean[sel])
-        root_xy = root[fi, pi]
-        moved = root_xy - root[ev.frame[ei], ev.player[ei]]     # root travel since contact
-        moved3 = np.concatenate([moved, np.zeros((moved.shape[0], 1))], -1)
-        rj = rel[sel]
-        # the supporting foot is planted beside the ball from the down-swing to the
-        # follow-through; before and after it steps (low, in the air) with the body, so that
-        # it is never dragged over the ground towards or away from its spot
-        planted = (rj >= -1) & (rj <= 1)
-        anchor = np.where(planted, 0.0, 1.0)[:, None]
-        step_up = np.where(planted, 0.0, D.KICK_STEP_LIFT_M)[:, None] * np.array([0.0, 0.0, 1.0])
-        mix("pelvis", np.concatenate([root_xy + lunge[fi, pi], pelvis_z[sel][:, None]], -1))
-        if "heading" in pose:
-            mix("heading", by, angle=True)
-        kf = ev.foot[ei]
-        for foot, side in ((0, "l"), (1, "r")):
-            kicking = kf == foot
-            tgt_ankle = np.where(kicking[:, None], kick_ankle[sel] + moved3,
-                                 support[ei] + anchor * moved3 + step_up)
-            tgt_yaw = np.where(kicking, foot_yaw[sel], by)
-            tgt_pitch = np.where(kicking, kpitch[sel], 0.0)
-            mix(f"{side}_ankle", tgt_ankle)
-            mix(f"{side}_foot_yaw", tgt_yaw, angle=True)
-            mix(f"{side}_foot_pitch", tgt_pitch)
-            # arms out for balance: the kicking side's arm back, the other one forward and out
-            # (with 0.6 of the kick's weight: running arms would swing too far in one frame)
-            ww_full = ww
-            ww = 0.6 * ww_full
-            mix(f"{side}_shoulder_flex", np.where(kicking, arm_kick, arm_other))
-            mix(f"{side}_shoulder_abd", np.where(kicking, abd, abd_other))
-            mix(f"{side}_elbow", np.full(kf.shape, elbow))
-            ww = ww_full
-    return weight, anchors
+def _mix(pose: dict, key: str, fi, pi, ww, target, angle: bool = False) -> None:
+    """Blend ``pose[key]`` at frames ``fi``, players ``pi`` towards ``target`` by ``ww``
+    (the shorter way round for an ``angle``)."""
+    base = pose[key][fi, pi]
+    if angle:
+        pose[key][fi, pi] = base + ww * wrap(target - base)
+    elif base.ndim == 2:
+        pose[key][fi, pi] = base + ww[:, None] * (target - base)
+    else:
+        pose[key][fi, pi] = base + ww * (target - base)
+
+
+def _blend_layer(pose: dict, weight: np.ndarray, sel: np.ndarray, ev: KickEvents, win: dict,
+                 tg: dict, root: np.ndarray, lunge: np.ndarray) -> None:
+    """Blend the window frames ``sel`` of one layer's kicks into ``pose``.
+
+    Parameters
+    ----------
+    pose
+        The pose arrays (changed in place).
+    weight
+        (Fe, P) the kick weight so far (raised in place).
+    sel
+        (E, W) bool: the window steps of this layer.
+    ev, win, tg
+        The kicks, :func:`_owned_windows` and :func:`_kick_pose_targets`.
+    root, lunge
+        (Fe, P, 2) root and :func:`lunge_field`.
+    """
+    fi, pi = win["fcl"][sel], win["pl"][sel]
+    ei = np.broadcast_to(np.arange(ev.size)[:, None], win["frames"].shape)[sel]
+    ww = win["w"][sel]
+    weight[fi, pi] = np.maximum(weight[fi, pi], ww)
+    by = tg["body_yaw"][sel]
+    _mix(pose, "pelvis_yaw", fi, pi, ww, by, angle=True)
+    _mix(pose, "torso_yaw", fi, pi, ww, by, angle=True)
+    _mix(pose, "torso_lean", fi, pi, ww, tg["lean"][sel])
+    root_xy = root[fi, pi]
+    moved = root_xy - root[ev.frame[ei], ev.player[ei]]     # root travel since contact
+    moved3 = np.concatenate([moved, np.zeros((moved.shape[0], 1))], -1)
+    _mix(pose, "pelvis", fi, pi, ww,
+         np.concatenate([root_xy + lunge[fi, pi], tg["pelvis_z"][sel][:, None]], -1))
+    if "heading" in pose:
+        _mix(pose, "heading", fi, pi, ww, by, angle=True)
+    _blend_feet_and_arms(pose, fi, pi, ww, sel, ei, ev, tg, win["rel"][sel], moved3)
+
+
+def _blend_feet_and_arms(pose: dict, fi, pi, ww, sel, ei, ev: KickEvents, tg: dict, rj,
+                         moved3) -> None:
+    """Blend both feet and arms of the selected window steps into ``pose``.
+
+    The kicking foot follows its targets, moving with the root. The supporting foot is
+    planted beside the ball from the down-swing to the follow-through; before and after it
+    steps (low, in the air) with the body, so that it is never dragged over the ground
+    towards or away from its spot. The arms go out for balance: the kicking side's arm back,
+    the other one forward and out, with 0.6 of the kick's weight (running arms would swing
+    too far in one frame).
+
+    Parameters
+    ----------
+    pose
+        The pose arrays (changed in place).
+    fi, pi, ww, sel, ei
+        Frame, player, weight, the (E, W) selection and the kick of every step.
+    ev, tg
+        The kicks and :func:`_kick_pose_targets`.
+    rj
+        Frames from the contact of every step.
+    moved3
+        (N, 3) the root's travel since the contact.
+    """
+    planted = (rj >= -1) & (rj <= 1)
+    anchor = np.where(planted, 0.0, 1.0)[:, None]
+    step_up = np.where(planted, 0.0, D.KICK_STEP_LIFT_M)[:, None] * np.array([0.0, 0.0, 1.0])
+    by = tg["body_yaw"][sel]
+    arm_kick, arm_other, abd, abd_other, elbow = tg["arms"]
+    kf = ev.foot[ei]
+    for foot, side in ((0, "l"), (1, "r")):
+        kicking = kf == foot
+        tgt_ankle = np.where(kicking[:, None], tg["kick_ankle"][sel] + moved3,
+                             tg["support"][ei] + anchor * moved3 + step_up)
+        tgt_yaw = np.where(kicking, tg["foot_yaw"][sel], by)
+        tgt_pitch = np.where(kicking, tg["kpitch"][sel], 0.0)
+        _mix(pose, f"{side}_ankle", fi, pi, ww, tgt_ankle)
+        _mix(pose, f"{side}_foot_yaw", fi, pi, ww, tgt_yaw, angle=True)
+        _mix(pose, f"{side}_foot_pitch", fi, pi, ww, tgt_pitch)
+        arm_w = 0.6 * ww
+        _mix(pose, f"{side}_shoulder_flex", fi, pi, arm_w, np.where(kicking, arm_kick, arm_other))
+        _mix(pose, f"{side}_shoulder_abd", fi, pi, arm_w, np.where(kicking, abd, abd_other))
+        _mix(pose, f"{side}_elbow", fi, pi, arm_w, np.full(kf.shape, elbow))
