@@ -115,7 +115,22 @@ def _log_kick_frames(m: Motion, game):
 
 
 def measure(m: Motion, game=None) -> dict:
-    """All figures of the motion (and of its match with the log when ``game`` is given)."""
+    """All figures of the motion (and of its match with the log when ``game`` is given).
+
+    Parameters
+    ----------
+    m
+        The motion.
+    game
+        The game it was animated from, or None (then the root is not compared with the log
+        and the kick windows are estimated).
+
+    Returns
+    -------
+    dict
+        The figures, in the order :func:`format_figures` and the reports show them
+        (docs/animation.md); absent players are left out of every figure.
+    """
     out: dict = {"condition": m.condition, "detail": float(getattr(m, "detail", 1.0)),
                  "frames": m.n_frames, "players": m.n_players, "kicks": int(m.kicks.shape[0])}
     names = list(m.joint_names)
@@ -123,49 +138,104 @@ def measure(m: Motion, game=None) -> dict:
     here = np.asarray(m.present, bool)
     pair_here = here[1:] & here[:-1]
     out["absent_player_frames"] = int((~here).sum())
-    # -- root vs log at cycle frames, outside kicks
     if game is not None:
-        from stimuli.game import N_SLOTS, slot_name
-        cf = game.cycle_frames()
-        times = game.time[cf]
-        slot_of = {slot_name(s): s for s in range(N_SLOTS)}
-        slots = np.array([slot_of[p] for p in m.players.tolist()])
-        even = np.flatnonzero(np.isclose(m.cycle % 1.0, 0.0))
-        cyc = m.cycle[even].astype(np.int64)
-        idx = cf[np.clip(np.searchsorted(times, cyc, side="right") - 1, 0, times.size - 1)]
-        log = game.pos[idx][:, slots].astype(np.float64)
-        kf, kp = _log_kick_frames(m, game)
-        mask = kick_mask(m) | kick_mask(m, kf, kp)
-        err = np.hypot(*(m.root[even] - log).transpose(2, 0, 1)) * 100.0
-        sel = ~mask[even] & here[even]
-        out["root_error_cm_max"] = float(err[sel].max()) if sel.any() else 0.0
-        out["root_cycle_frames_checked"] = int(sel.sum())
-        out["root_cycle_frames_in_kicks"] = int((~sel).sum())
-        # the shift the kicks needed (at the contact frames)
-        if m.kicks.shape[0]:
-            kcyc = m.cycle[m.kicks[:, 0]]
-            lo = np.floor(kcyc).astype(np.int64)
-            i0 = cf[np.clip(np.searchsorted(times, lo, side="right") - 1, 0, times.size - 1)]
-            i1 = cf[np.clip(np.searchsorted(times, lo + 1, side="right") - 1, 0, times.size - 1)]
-            s = slots[m.kicks[:, 1]]
-            mid = 0.5 * (game.pos[i0, s] + game.pos[i1, s])
-            sh = np.hypot(*(m.root[m.kicks[:, 0], m.kicks[:, 1]] - mid).T)
-            out["kick_shift_m_max"] = float(sh.max())
-    # -- toe to ball surface at contact
+        out.update(_root_figures(m, game, here))
+    out.update(_contact_figures(m, names))
+    out.update(_feet_figures(m, here, pair_here))
+    # -- joint jumps relative to the pelvis
+    pel = m.joints[:, :, names.index("pelvis")][:, :, None, :].astype(np.float64)
+    rel = m.joints.astype(np.float64) - pel
+    jump = np.linalg.norm(np.diff(rel, axis=0), axis=-1).max(axis=-1)        # (F-1, P)
+    moved = np.hypot(*np.diff(m.root, axis=0).transpose(2, 0, 1))
+    jump = np.where((moved > D.TELEPORT_M / 2) | ~pair_here, 0.0, jump)
+    out["joint_jump_m_max"] = float(jump.max()) if jump.size else 0.0
+    out.update(_pose_figures(m, game))
+    return out
+
+
+def _root_figures(m: Motion, game, here: np.ndarray) -> dict:
+    """The root against the log at the cycle frames outside kicks, and the kicks' shift.
+
+    Parameters
+    ----------
+    m
+        The motion.
+    game
+        Its game.
+    here
+        (F, P) the players present.
+
+    Returns
+    -------
+    dict
+        ``root_error_cm_max``, ``root_cycle_frames_checked``, ``root_cycle_frames_in_kicks``
+        and, with kicks, ``kick_shift_m_max`` (the shift the kicks needed at the contacts).
+    """
+    from stimuli.game import N_SLOTS, slot_name
+    out = {}
+    cf = game.cycle_frames()
+    times = game.time[cf]
+    slot_of = {slot_name(s): s for s in range(N_SLOTS)}
+    slots = np.array([slot_of[p] for p in m.players.tolist()])
+    even = np.flatnonzero(np.isclose(m.cycle % 1.0, 0.0))
+    cyc = m.cycle[even].astype(np.int64)
+    idx = cf[np.clip(np.searchsorted(times, cyc, side="right") - 1, 0, times.size - 1)]
+    log = game.pos[idx][:, slots].astype(np.float64)
+    kf, kp = _log_kick_frames(m, game)
+    mask = kick_mask(m) | kick_mask(m, kf, kp)
+    err = np.hypot(*(m.root[even] - log).transpose(2, 0, 1)) * 100.0
+    sel = ~mask[even] & here[even]
+    out["root_error_cm_max"] = float(err[sel].max()) if sel.any() else 0.0
+    out["root_cycle_frames_checked"] = int(sel.sum())
+    out["root_cycle_frames_in_kicks"] = int((~sel).sum())
     if m.kicks.shape[0]:
-        toe_idx = np.where(m.kicks[:, 2] == 0, names.index("l_toe"), names.index("r_toe"))
-        toe = m.joints[m.kicks[:, 0], m.kicks[:, 1], toe_idx].astype(np.float64)
-        d = np.abs(np.linalg.norm(toe - m.ball[m.kicks[:, 0]], axis=1) - m.ball_radius) * 100
-        out["toe_ball_cm_max"] = float(d.max())
-        out["toe_ball_cm_median"] = float(np.median(d))
-        out["kicks_over_3cm"] = int((d > 3.0).sum())
-    else:
-        out["toe_ball_cm_max"] = 0.0
-        out["toe_ball_cm_median"] = 0.0
-        out["kicks_over_3cm"] = 0
-    # -- feet: ground, sliding, steps
+        kcyc = m.cycle[m.kicks[:, 0]]
+        lo = np.floor(kcyc).astype(np.int64)
+        i0 = cf[np.clip(np.searchsorted(times, lo, side="right") - 1, 0, times.size - 1)]
+        i1 = cf[np.clip(np.searchsorted(times, lo + 1, side="right") - 1, 0, times.size - 1)]
+        s = slots[m.kicks[:, 1]]
+        mid = 0.5 * (game.pos[i0, s] + game.pos[i1, s])
+        sh = np.hypot(*(m.root[m.kicks[:, 0], m.kicks[:, 1]] - mid).T)
+        out["kick_shift_m_max"] = float(sh.max())
+    return out
+
+
+def _contact_figures(m: Motion, names: list) -> dict:
+    """The kicking toe's distance to the ball's surface at the contacts.
+
+    Returns
+    -------
+    dict
+        ``toe_ball_cm_max``, ``toe_ball_cm_median``, ``kicks_over_3cm`` (0 without kicks).
+    """
+    if not m.kicks.shape[0]:
+        return {"toe_ball_cm_max": 0.0, "toe_ball_cm_median": 0.0, "kicks_over_3cm": 0}
+    toe_idx = np.where(m.kicks[:, 2] == 0, names.index("l_toe"), names.index("r_toe"))
+    toe = m.joints[m.kicks[:, 0], m.kicks[:, 1], toe_idx].astype(np.float64)
+    d = np.abs(np.linalg.norm(toe - m.ball[m.kicks[:, 0]], axis=1) - m.ball_radius) * 100
+    return {"toe_ball_cm_max": float(d.max()), "toe_ball_cm_median": float(np.median(d)),
+            "kicks_over_3cm": int((d > 3.0).sum())}
+
+
+def _feet_figures(m: Motion, here: np.ndarray, pair_here: np.ndarray) -> dict:
+    """The feet: below the ground, sliding while on it, steps per second.
+
+    Parameters
+    ----------
+    m
+        The motion.
+    here, pair_here
+        (F, P) the players present, (F-1, P) present in a frame and the one before.
+
+    Returns
+    -------
+    dict
+        ``below_ground_cm_max``, the slide figures of :func:`_slide_figures`,
+        ``slide_frames_checked``, ``slide_frames_gliding`` and ``steps_per_s_max``.
+    """
     low, heel, toe, _ = _foot_geometry(m)
-    out["below_ground_cm_max"] = float(max(0.0, -low[here].min()) * 100.0) if here.any() else 0.0
+    out = {"below_ground_cm_max":
+           float(max(0.0, -low[here].min()) * 100.0) if here.any() else 0.0}
     ground = low < D.ON_GROUND_M
     # touchdowns with hysteresis: on the ground below 1 cm, in the air again above 4 cm
     state = ground.copy()
@@ -177,42 +247,85 @@ def measure(m: Motion, game=None) -> dict:
     both &= (~(glide[1:] | glide[:-1]) & pair_here)[..., None]
     dh = np.linalg.norm(np.diff(heel[..., :2], axis=0), axis=-1)
     dt_ = np.linalg.norm(np.diff(toe[..., :2], axis=0), axis=-1)
-    slide = np.minimum(dh, dt_)[both] * 100.0
-    out["slide_cm_median"] = float(np.median(slide)) if slide.size else 0.0
-    out["slide_cm_p90"] = float(np.percentile(slide, 90)) if slide.size else 0.0
-    out["slide_cm_p95"] = float(np.percentile(slide, 95)) if slide.size else 0.0
-    out["slide_cm_p99"] = float(np.percentile(slide, 99)) if slide.size else 0.0
-    # the worst 20 s window (windows every 10 s) of a longer motion
+    slide_all = np.minimum(dh, dt_) * 100.0
+    out.update(_slide_figures(slide_all, both))
+    out["slide_frames_gliding"] = int(((ground[1:] & ground[:-1]) & ~both).sum())
+    touch = state[1:] & ~state[:-1] & pair_here[..., None]    # (F-1, P, 2)
+    out["steps_per_s_max"] = _steps_per_s_max(touch.sum(axis=2).astype(np.int64))
+    return out
+
+
+def _slide_figures(slide_all: np.ndarray, both: np.ndarray) -> dict:
+    """How far the feet slide while on the ground.
+
+    Parameters
+    ----------
+    slide_all
+        (F-1, P, 2) the lesser of heel and toe travel into each frame, cm.
+    both
+        (F-1, P, 2) the foot is on the ground in the frame and the one before (and neither
+        glides).
+
+    Returns
+    -------
+    dict
+        ``slide_cm_median``, ``_p90``, ``_p95``, ``_p99``; for a motion longer than 20 s the
+        worst 20 s window's (windows every 10 s) ``slide_cm_p95_window_max`` and
+        ``slide_cm_p99_window_max``; ``slide_frames_checked``.
+    """
+    slide = slide_all[both]
+    out = {"slide_cm_median": float(np.median(slide)) if slide.size else 0.0}
+    for q in (90, 95, 99):
+        out[f"slide_cm_p{q}"] = float(np.percentile(slide, q)) if slide.size else 0.0
     win, hop = 20 * D.FPS, 10 * D.FPS
     if both.shape[0] > win:
-        s_all = np.minimum(dh, dt_) * 100.0
         p95, p99 = [], []
         for a in range(0, both.shape[0] - win + hop, hop):
-            v = s_all[a:a + win][both[a:a + win]]
+            v = slide_all[a:a + win][both[a:a + win]]
             if v.size:
                 p95.append(np.percentile(v, 95))
                 p99.append(np.percentile(v, 99))
         out["slide_cm_p95_window_max"] = float(max(p95, default=0.0))
         out["slide_cm_p99_window_max"] = float(max(p99, default=0.0))
     out["slide_frames_checked"] = int(slide.size)
-    out["slide_frames_gliding"] = int(((ground[1:] & ground[:-1]) & ~both).sum())
-    touch = state[1:] & ~state[:-1] & pair_here[..., None]    # (F-1, P, 2)
-    per_player = touch.sum(axis=2).astype(np.int64)           # (F-1, P)
+    return out
+
+
+def _steps_per_s_max(per_player: np.ndarray) -> float:
+    """The most touchdowns of one player in any second (the mean rate of a shorter motion).
+
+    Parameters
+    ----------
+    per_player
+        (F-1, P) touchdowns per frame and player.
+    """
     win = D.FPS
     if per_player.shape[0] >= win:
         c = np.cumsum(np.vstack([np.zeros((1, per_player.shape[1]), np.int64), per_player]), 0)
         steps = (c[win:] - c[:-win]).max()
     else:
         steps = per_player.sum(axis=0).max() * D.FPS / max(per_player.shape[0], 1)
-    out["steps_per_s_max"] = float(steps)
-    # -- joint jumps relative to the pelvis
-    pel = m.joints[:, :, names.index("pelvis")][:, :, None, :].astype(np.float64)
-    rel = m.joints.astype(np.float64) - pel
-    jump = np.linalg.norm(np.diff(rel, axis=0), axis=-1).max(axis=-1)        # (F-1, P)
-    moved = np.hypot(*np.diff(m.root, axis=0).transpose(2, 0, 1))
-    jump = np.where((moved > D.TELEPORT_M / 2) | ~pair_here, 0.0, jump)
-    out["joint_jump_m_max"] = float(jump.max()) if jump.size else 0.0
-    # -- condition invariants: pose relative to root and heading
+    return float(steps)
+
+
+def _pose_figures(m: Motion, game) -> dict:
+    """How far the pose, relative to root and heading, changes (the conditions' invariants).
+
+    Parameters
+    ----------
+    m
+        The motion.
+    game
+        Its game (the kick windows exactly), or None: then the kicks just outside the window
+        and the length of merged hyper-kicks are unknown, so the window's edges and 3 windows
+        after each contact are spared.
+
+    Returns
+    -------
+    dict
+        ``exact_kick_windows``, ``pose_change_m_max`` and ``pose_change_outside_kicks_m_max``
+        (against each player's first frame outside kicks).
+    """
     h = np.radians(m.heading)[..., None]
     dx = m.joints[..., 0] - m.root[..., None, 0]
     dy = m.joints[..., 1] - m.root[..., None, 1]
@@ -222,8 +335,6 @@ def measure(m: Motion, game=None) -> dict:
     if game is not None:
         in_kick |= kick_mask(m, *_log_kick_frames(m, game), width=KICK_WINDOW)
     else:
-        # without the log the kicks just outside the window and the length of merged
-        # hyper-kicks are unknown: spare the window's edges and 3 windows after each contact
         edge = 2 * KICK_WINDOW
         in_kick[:edge] = True
         in_kick[-edge:] = True
@@ -231,14 +342,13 @@ def measure(m: Motion, game=None) -> dict:
             k = m.kicks[:, 0] + d
             ok = k < m.n_frames
             in_kick[k[ok], m.kicks[ok, 1]] = True
-    out["exact_kick_windows"] = game is not None
-    # reference pose: each player's first frame outside kicks
     ref_frame = np.where((~in_kick).any(axis=0), (~in_kick).argmax(axis=0), 0)
     ref = local[ref_frame, np.arange(local.shape[1])]
     dev = np.linalg.norm(local - ref[None], axis=-1).max(axis=-1)            # (F, P)
-    out["pose_change_m_max"] = float(dev.max())
-    out["pose_change_outside_kicks_m_max"] = float(dev[~in_kick].max()) if (~in_kick).any() else 0.0
-    return out
+    return {"exact_kick_windows": game is not None,
+            "pose_change_m_max": float(dev.max()),
+            "pose_change_outside_kicks_m_max":
+            float(dev[~in_kick].max()) if (~in_kick).any() else 0.0}
 
 
 def check(fig: dict) -> list[str]:
