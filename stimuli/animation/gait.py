@@ -510,111 +510,253 @@ def _hold_feet(feet, rx, ry, pelvis_z, hip_yaw, breaks):
     """
     f, n = rx.shape
     f32 = np.float32
-    brk = np.zeros((f, n), bool) if breaks is None else breaks
-    epoch = np.cumsum(brk, axis=0, dtype=np.int32)
-    hcs, hsn = np.cos(hip_yaw.astype(f32)), np.sin(hip_yaw.astype(f32))
-    frame = np.arange(f)[:, None]
-    cols = np.arange(n)[None, :]
+    stance_break = np.zeros((f, n), bool) if breaks is None else breaks
+    # frames between two breaks share an epoch: no offset is carried across a break
+    epoch = np.cumsum(stance_break, axis=0, dtype=np.int32)
+    hip_cos, hip_sin = np.cos(hip_yaw.astype(f32)), np.sin(hip_yaw.astype(f32))
     reach2 = (body.LEG_REACH - 0.005) ** 2
-    drop = np.zeros((f, n), f32)
+    crouch = np.zeros((f, n), f32)
     for foot, ft in enumerate(feet):
-        contact = ft["contact"]
-        down = contact.copy()
-        down[1:] &= ~contact[:-1]
-        begin = down | brk
-        start = _ffill_index(begin)
-        held = contact & (start >= 0)
-        last = contact.copy()
-        last[:-1] &= ~(contact[1:] & ~begin[1:])            # the stance's last frame
-        end = _bfill_index(last)
-        s_i = np.where(held, start, frame)
-        e_i = np.where(held, np.minimum(end, f - 1), frame)
-        fyaw = _take(ft["yaw"], s_i * n + cols)
-        cfh, sfh = np.cos(fyaw.astype(f32)), np.sin(fyaw.astype(f32))
-        inv = 1.0 / (e_i - s_i + 1)
-        lo_i, hi_i = s_i * n + cols, (e_i + 1) * n + cols
-        spot = []
-        for c in (ft["fx"], ft["fy"]):
-            cum = np.zeros((f + 1, n))
-            np.cumsum(c, axis=0, out=cum[1:])
-            spot.append((_take(cum, hi_i) - _take(cum, lo_i)) * inv)
-        sgn = 1.0 if foot == 0 else -1.0
-        hip_x = rx - sgn * body.HIP_HALF_WIDTH * hsn
-        hip_y = ry + sgn * body.HIP_HALF_WIDTH * hcs
-        ax = spot[0] + ft["pdx"] * cfh
-        ay = spot[1] + ft["pdx"] * sfh
-        h2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
-        # a stance whose mean spot the hip cannot reach at some frame even crouching (it
-        # spans a dash from standstill, say) is held at its touchdown spot instead, until
-        # the foot lifts early (below)
-        dz = ft["az"] - (pelvis_z - D.MAX_CROUCH_M)
-        miss = np.zeros((f + 1, n), np.int32)
-        np.cumsum(held & (h2 + dz * dz > reach2), axis=0, out=miss[1:])
-        bad = held & (_take(miss, hi_i) > _take(miss, lo_i))
-        if bad.any():
-            ax = np.where(bad, _take(ft["fx"], lo_i) + ft["pdx"] * cfh, ax)
-            ay = np.where(bad, _take(ft["fy"], lo_i) + ft["pdx"] * sfh, ay)
-            h2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
-        # the pelvis height at which the hip just reaches the held ankle
-        need = ft["az"] + np.sqrt(np.maximum(reach2 - h2, 0.0))
-        np.maximum(drop, np.where(held, pelvis_z - need, 0.0), out=drop)
-        ft.update(ax=ax, ay=ay, fyaw=fyaw, held=held, start=start, h2=h2)
-    drop = np.minimum(drop, D.MAX_CROUCH_M)
-    if drop.any():
-        # bend the knees smoothly: a running maximum over +-h frames, then a triangular mean
-        # over +-h (never below the drop needed at any frame)
-        h = D.BLEND_HALF_WINDOW
-        wide = drop.copy()
-        for d in range(1, h + 1):
-            np.maximum(wide[d:], drop[:-d], out=wide[d:])
-            np.maximum(wide[:-d], drop[d:], out=wide[:-d])
-        pelvis_z = pelvis_z - _ease(wide).astype(f32)
-    for foot, ft in enumerate(feet):
-        contact, held, start = ft["contact"], ft["held"], ft["start"]
-        ax, ay, fyaw = ft["ax"], ft["ay"], ft["fyaw"]
-        tx, ty, fyaw_t = ft["tx"], ft["ty"], ft["yaw"]
-        dz = ft["az"] - pelvis_z
-        over = contact & (ft["h2"] + dz * dz > reach2)
-        if over.any():
-            # a foot even the bent leg cannot reach lifts off early: the next step starts
-            # now (the swing to the next stance spot, in the air)
-            let_go = held & (_ffill_index(over) >= start)
-            contact = contact & ~let_go
-        # the swing foot fades from the held foot's offset from the table at the lift-off to
-        # the next stance's offset at the touchdown (each only without a server move between)
-        last = _ffill_index(contact)
-        nxt = _bfill_index(contact)
-        swing = ~contact & (last >= 0)
-        lst = np.where(swing, last, 0)
-        span = np.where(nxt < f, nxt - lst, 8)
-        # (float32 from here: fractions and offsets of a metre)
-        u = _smooth((frame - lst).astype(f32) / np.maximum(span, 1).astype(f32))
-        li = lst * n + cols
-        ni = np.minimum(nxt, f - 1) * n + cols
-        fade = np.where(swing & (_take(epoch, li) == epoch), f32(1.0) - u, f32(0.0))
-        fade_in = np.where(swing & (nxt < f) & (_take(epoch, ni) == epoch), u, f32(0.0))
-        ex, ey, eyaw = ax - tx, ay - ty, _wrap((fyaw - fyaw_t).astype(f32))
-        ft["ax"] = np.where(swing, tx + _take(ex, li) * fade + _take(ex, ni) * fade_in, ax)
-        ft["ay"] = np.where(swing, ty + _take(ey, li) * fade + _take(ey, ni) * fade_in, ay)
-        ft["fyaw"] = np.where(swing, fyaw_t + _take(eyaw, li) * fade + _take(eyaw, ni) * fade_in,
-                              fyaw)
-        # a swing foot clears the ground (a slow step, an early lift-off) in proportion to how
-        # far it goes: from stance spot to stance spot; standing feet that hardly move stay down
-        travel = np.hypot(_take(ft["ax"], ni) - _take(ax, li), _take(ft["ay"], ni) - _take(ay, li))
-        clear = D.SWING_CLEARANCE_M * np.minimum(travel / D.SWING_CLEARANCE_TRAVEL_M, 1.0)
-        # (quickly: 0.7 of it one frame from the ground, all of it from two frames on)
-        near = np.minimum(frame - lst, np.where(nxt < f, nxt - frame, f))
-        bump = np.where(swing, clear * np.sqrt(np.minimum(near, 2) * 0.5), 0.0).astype(f32)
-        # a foot lifted early rises from its stance height, and lower (a shuffle, not a new
-        # step: the stance it left and the one it goes to are one step of the gait)
-        early = swing & ft["contact"]
-        az = np.where(early, ft["az"] + np.minimum(bump, f32(D.EARLY_LIFT_M)), ft["az"])
-        # elsewhere the lowest corner of the (pitched) foot clears the ground by the bump
-        lift = swing & ~early & (bump > 0)
-        az[lift] = np.maximum(az[lift], bump[lift] - body.foot_lowest_offset(ft["pitch"][lift]))
-        ft["az"] = az
+        side_sign = 1.0 if foot == 0 else -1.0
+        hip_x = rx - side_sign * body.HIP_HALF_WIDTH * hip_sin
+        hip_y = ry + side_sign * body.HIP_HALF_WIDTH * hip_cos
+        needed = _plant_stance(ft, hip_x, hip_y, pelvis_z, stance_break, reach2)
+        np.maximum(crouch, needed, out=crouch)
+    crouch = np.minimum(crouch, D.MAX_CROUCH_M)
+    if crouch.any():
+        pelvis_z = pelvis_z - _bend_knees(crouch).astype(f32)
+    for ft in feet:
+        contact = _lift_unreachable(ft, pelvis_z, reach2)
+        held_ax, held_ay = ft["ax"], ft["ay"]
+        lift_frame, touch_frame, swing = _swing_fade(ft, contact, epoch)
+        _swing_height(ft, held_ax, held_ay, lift_frame, touch_frame, swing)
         ft["contact"] = contact
     return pelvis_z
+
+
+def _plant_stance(ft: dict, hip_x, hip_y, pelvis_z, stance_break, reach2: float) -> np.ndarray:
+    """Hold one foot at its spot through every stance; the crouch each frame needs for it.
+
+    The spot is the mean of the table's positions over the stance; a stance whose mean spot
+    the hip cannot reach at some frame even crouching (it spans a dash from standstill, say)
+    is held at its touchdown spot instead, until the foot lifts early
+    (:func:`_lift_unreachable`).
+
+    Parameters
+    ----------
+    ft
+        The foot's dict: ``contact``, ``fx``, ``fy``, ``yaw``, ``pdx``, ``az`` are read;
+        ``ax``, ``ay``, ``fyaw``, ``held``, ``start`` (the stance's first frame, -1 before
+        any) and ``hip_dist2`` (squared horizontal hip-to-ankle distance) are set.
+    hip_x, hip_y
+        (F, P) this side's hip.
+    pelvis_z
+        (F, P) pelvis height before any crouch.
+    stance_break
+        (F, P) bool: frames at which a stance starts anew (server moves, glides).
+    reach2
+        The leg's squared reach.
+
+    Returns
+    -------
+    numpy.ndarray
+        (F, P) how far the pelvis must be lowered for the hip to reach the held ankle (0
+        where the foot is not held).
+    """
+    f, n = hip_x.shape
+    f32 = np.float32
+    cols = np.arange(n)[None, :]
+    held, start, stance_first, stance_last = _stances(ft["contact"], stance_break)
+    fyaw = _take(ft["yaw"], stance_first * n + cols)
+    foot_cos, foot_sin = np.cos(fyaw.astype(f32)), np.sin(fyaw.astype(f32))
+    inv_len = 1.0 / (stance_last - stance_first + 1)
+    # flat indices of the stance's first frame and of the frame after its last (cumsum rows)
+    first_at, after_at = stance_first * n + cols, (stance_last + 1) * n + cols
+    spot = []
+    for c in (ft["fx"], ft["fy"]):
+        cum = np.zeros((f + 1, n))
+        np.cumsum(c, axis=0, out=cum[1:])
+        spot.append((_take(cum, after_at) - _take(cum, first_at)) * inv_len)
+    ax = spot[0] + ft["pdx"] * foot_cos
+    ay = spot[1] + ft["pdx"] * foot_sin
+    hip_dist2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
+    ankle_dz = ft["az"] - (pelvis_z - D.MAX_CROUCH_M)
+    misses = np.zeros((f + 1, n), np.int32)
+    np.cumsum(held & (hip_dist2 + ankle_dz * ankle_dz > reach2), axis=0, out=misses[1:])
+    unreachable = held & (_take(misses, after_at) > _take(misses, first_at))
+    if unreachable.any():
+        ax = np.where(unreachable, _take(ft["fx"], first_at) + ft["pdx"] * foot_cos, ax)
+        ay = np.where(unreachable, _take(ft["fy"], first_at) + ft["pdx"] * foot_sin, ay)
+        hip_dist2 = (ax - hip_x) ** 2 + (ay - hip_y) ** 2
+    # the pelvis height at which the hip just reaches the held ankle
+    reach_height = ft["az"] + np.sqrt(np.maximum(reach2 - hip_dist2, 0.0))
+    ft.update(ax=ax, ay=ay, fyaw=fyaw, held=held, start=start, hip_dist2=hip_dist2)
+    return np.where(held, pelvis_z - reach_height, 0.0)
+
+
+def _stances(contact: np.ndarray, stance_break: np.ndarray) -> tuple:
+    """The stance every contact frame belongs to.
+
+    Parameters
+    ----------
+    contact
+        (F, P) bool, the foot on the ground (the table's).
+    stance_break
+        (F, P) bool, frames at which a stance starts anew.
+
+    Returns
+    -------
+    held : numpy.ndarray
+        (F, P) bool, in a stance.
+    start : numpy.ndarray
+        (F, P) the latest stance start at or before each frame (-1 before any).
+    stance_first, stance_last : numpy.ndarray
+        (F, P) the first and last frame of the frame's stance (the frame itself outside).
+    """
+    f = contact.shape[0]
+    frame = np.arange(f)[:, None]
+    touchdown = contact.copy()
+    touchdown[1:] &= ~contact[:-1]
+    begin = touchdown | stance_break
+    start = _ffill_index(begin)
+    held = contact & (start >= 0)
+    last = contact.copy()
+    last[:-1] &= ~(contact[1:] & ~begin[1:])            # the stance's last frame
+    end = _bfill_index(last)
+    stance_first = np.where(held, start, frame)
+    stance_last = np.where(held, np.minimum(end, f - 1), frame)
+    return held, start, stance_first, stance_last
+
+
+def _bend_knees(crouch: np.ndarray) -> np.ndarray:
+    """The crouch smoothed: a running maximum over +-h frames, then a triangular mean over
+    +-h (``h = BLEND_HALF_WINDOW``), so that it is never below the crouch needed at any frame.
+    """
+    h = D.BLEND_HALF_WINDOW
+    wide = crouch.copy()
+    for d in range(1, h + 1):
+        np.maximum(wide[d:], crouch[:-d], out=wide[d:])
+        np.maximum(wide[:-d], crouch[d:], out=wide[:-d])
+    return _ease(wide)
+
+
+def _lift_unreachable(ft: dict, pelvis_z, reach2: float) -> np.ndarray:
+    """The foot's contact, ended early where even the bent leg cannot reach the held ankle.
+
+    A foot that cannot be reached lifts off: its next step starts now (the swing to the next
+    stance spot, in the air).
+
+    Parameters
+    ----------
+    ft
+        The foot's dict after :func:`_plant_stance`.
+    pelvis_z
+        (F, P) the pelvis height, crouch included.
+    reach2
+        The leg's squared reach.
+
+    Returns
+    -------
+    numpy.ndarray
+        (F, P) bool contact.
+    """
+    contact = ft["contact"]
+    ankle_dz = ft["az"] - pelvis_z
+    over = contact & (ft["hip_dist2"] + ankle_dz * ankle_dz > reach2)
+    if over.any():
+        let_go = ft["held"] & (_ffill_index(over) >= ft["start"])
+        contact = contact & ~let_go
+    return contact
+
+
+def _swing_fade(ft: dict, contact: np.ndarray, epoch: np.ndarray) -> tuple:
+    """Move the swing foot from the offset of the stance it left to that of the next.
+
+    The swing foot fades from the held foot's offset from the table at the lift-off to the
+    next stance's offset at the touchdown (each only without a server move between).
+    ``ft``'s ``ax``, ``ay`` and ``fyaw`` are replaced in the swing frames.
+
+    Parameters
+    ----------
+    ft
+        The foot's dict after :func:`_plant_stance` (``tx``, ``ty``, ``yaw``: the table's).
+    contact
+        (F, P) from :func:`_lift_unreachable`.
+    epoch
+        (F, P) the number of stance breaks so far.
+
+    Returns
+    -------
+    lift_frame : numpy.ndarray
+        (F, P) the last contact frame before each swing frame (0 outside swings).
+    touch_frame : numpy.ndarray
+        (F, P) the next contact frame (F when none follows).
+    swing : numpy.ndarray
+        (F, P) bool, in the air after a contact.
+    """
+    f, n = contact.shape
+    f32 = np.float32
+    frame = np.arange(f)[:, None]
+    cols = np.arange(n)[None, :]
+    ax, ay, fyaw = ft["ax"], ft["ay"], ft["fyaw"]
+    tx, ty, fyaw_t = ft["tx"], ft["ty"], ft["yaw"]
+    last = _ffill_index(contact)
+    touch_frame = _bfill_index(contact)
+    swing = ~contact & (last >= 0)
+    lift_frame = np.where(swing, last, 0)
+    swing_len = np.where(touch_frame < f, touch_frame - lift_frame, 8)
+    # (float32 from here: fractions and offsets of a metre)
+    progress = _smooth((frame - lift_frame).astype(f32) / np.maximum(swing_len, 1).astype(f32))
+    lift_at = lift_frame * n + cols
+    touch_at = np.minimum(touch_frame, f - 1) * n + cols
+    fade_out = np.where(swing & (_take(epoch, lift_at) == epoch), f32(1.0) - progress, f32(0.0))
+    fade_in = np.where(swing & (touch_frame < f) & (_take(epoch, touch_at) == epoch), progress,
+                       f32(0.0))
+    off_x, off_y, off_yaw = ax - tx, ay - ty, _wrap((fyaw - fyaw_t).astype(f32))
+    ft["ax"] = np.where(swing, tx + _take(off_x, lift_at) * fade_out
+                        + _take(off_x, touch_at) * fade_in, ax)
+    ft["ay"] = np.where(swing, ty + _take(off_y, lift_at) * fade_out
+                        + _take(off_y, touch_at) * fade_in, ay)
+    ft["fyaw"] = np.where(swing, fyaw_t + _take(off_yaw, lift_at) * fade_out
+                          + _take(off_yaw, touch_at) * fade_in, fyaw)
+    return lift_frame, touch_frame, swing
+
+
+def _swing_height(ft: dict, held_ax: np.ndarray, held_ay: np.ndarray, lift_frame: np.ndarray,
+                  touch_frame: np.ndarray, swing: np.ndarray) -> None:
+    """Lift the swing foot: it clears the ground in proportion to how far it goes.
+
+    From stance spot to stance spot (a slow step, an early lift-off); standing feet that
+    hardly move stay down. Quickly: 0.7 of the clearance one frame from the ground, all of
+    it from two frames on. A foot lifted early rises from its stance height, and lower
+    (``EARLY_LIFT_M``: a shuffle, not a new step). ``ft["az"]`` is replaced.
+
+    Parameters
+    ----------
+    ft
+        The foot's dict after :func:`_swing_fade` (``contact`` still the table's).
+    held_ax, held_ay
+        (F, P) the held ankle before :func:`_swing_fade`.
+    lift_frame, touch_frame, swing
+        From :func:`_swing_fade`.
+    """
+    f, n = swing.shape
+    f32 = np.float32
+    frame = np.arange(f)[:, None]
+    cols = np.arange(n)[None, :]
+    lift_at = lift_frame * n + cols
+    touch_at = np.minimum(touch_frame, f - 1) * n + cols
+    travel = np.hypot(_take(ft["ax"], touch_at) - _take(held_ax, lift_at),
+                      _take(ft["ay"], touch_at) - _take(held_ay, lift_at))
+    clear = D.SWING_CLEARANCE_M * np.minimum(travel / D.SWING_CLEARANCE_TRAVEL_M, 1.0)
+    near = np.minimum(frame - lift_frame, np.where(touch_frame < f, touch_frame - frame, f))
+    bump = np.where(swing, clear * np.sqrt(np.minimum(near, 2) * 0.5), 0.0).astype(f32)
+    early = swing & ft["contact"]
+    az = np.where(early, ft["az"] + np.minimum(bump, f32(D.EARLY_LIFT_M)), ft["az"])
+    # elsewhere the lowest corner of the (pitched) foot clears the ground by the bump
+    lift = swing & ~early & (bump > 0)
+    az[lift] = np.maximum(az[lift], bump[lift] - body.foot_lowest_offset(ft["pitch"][lift]))
+    ft["az"] = az
 
 
 def keep_above_ground(pose):
