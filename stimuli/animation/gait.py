@@ -318,25 +318,77 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
     f32 = np.float32
     c_stand = w_stand.astype(f32)
     c_run = (w_run * (1.0 - w_stand)).astype(f32)
-    c_walk = (1.0 - w_stand).astype(f32) - c_run
+    coeffs = ((1.0 - w_stand).astype(f32) - c_run, c_run, c_stand)
+    p = _body_params(phase, coeffs)
+    p.update(_foot_params(local, duty, contact, sw, sr, coeffs))
+    p["lateral"] = np.stack([_mix(coeffs, WALK_TABLE.lateral[i], RUN_TABLE.lateral[i],
+                                  STAND_LATERAL[i]) for i in (0, 1)])
+    p["contact"] = np.ascontiguousarray(np.moveaxis(contact, -1, 0))
+    return p, phase, stride
 
-    def mix(walk, run, stand):
-        return walk * c_walk + run * c_run + np.float32(stand) * c_stand
 
+def _mix(coeffs: tuple, walk, run, stand):
+    """``walk * c_walk + run * c_run + stand * c_stand`` for ``coeffs = (c_walk, c_run,
+    c_stand)``, (F, P) float32."""
+    c_walk, c_run, c_stand = coeffs
+    return walk * c_walk + run * c_run + np.float32(stand) * c_stand
+
+
+def _body_params(phase: np.ndarray, coeffs: tuple) -> dict:
+    """The arms' and the body's parameters (:data:`BODY_AT`), which follow the common phase.
+
+    Parameters
+    ----------
+    phase
+        (F, P) the gait phase.
+    coeffs
+        The blend weights of :func:`_mix`.
+
+    Returns
+    -------
+    dict
+        (F, P) float32 per parameter, (2, F, P) for the per-side ones.
+    """
     cw, cr = WALK_TABLE.columns, RUN_TABLE.columns
     p = {}
-    # arms and body follow the common phase
-    i0, a = _keyframe_index(phase.astype(f32))
+    i0, a = _keyframe_index(phase.astype(np.float32))
     for k in BODY_AT:
         stand = np.ravel(STAND[k])
-        vals = [mix(w.at(i0, a), r.at(i0, a), st) for w, r, st in zip(cw[k], cr[k], stand)]
+        vals = [_mix(coeffs, w.at(i0, a), r.at(i0, a), st) for w, r, st in zip(cw[k], cr[k], stand)]
         p[k] = np.stack(vals) if len(vals) == 2 else vals[0]
-    # each foot follows its own (time-warped) phase; the stride scales the flat-foot position,
-    # and a slow run lifts the heels less than a sprint
+    return p
+
+
+def _foot_params(local: np.ndarray, duty: np.ndarray, contact: np.ndarray, sw: np.ndarray,
+                 sr: np.ndarray, coeffs: tuple) -> dict:
+    """The feet's parameters (:data:`FOOT_KEYS`), each foot on its own (time-warped) phase.
+
+    The stride scales the flat-foot position, and a slow run lifts the heels less than a
+    sprint. Stance feet get the ankle from the blended pitch, pivoting about the heel
+    (pitch < 0) or the toe (pitch > 0), so that the rolling foot keeps one point on the
+    ground whatever the tables' blend (their pivots differ) and the heel lift of a slow run
+    did to the ankle.
+
+    Parameters
+    ----------
+    local, duty, contact
+        (F, P, 2) from :func:`_foot_phases`.
+    sw, sr
+        (F, P) the walking and the running stride, m.
+    coeffs
+        The blend weights of :func:`_mix`.
+
+    Returns
+    -------
+    dict
+        (2, F, P) float32 per key, left foot first.
+    """
+    f32 = np.float32
+    cw, cr = WALK_TABLE.columns, RUN_TABLE.columns
     scale_w = (sw / WALK_TABLE.length).astype(f32)
     scale_r = (sr / RUN_TABLE.length).astype(f32)
     lift = np.sqrt(np.clip(scale_r, 0, 1))
-    feet = {k: np.empty((2,) + phase.shape, f32) for k in FOOT_KEYS}
+    feet = {k: np.empty((2,) + local.shape[:2], f32) for k in FOOT_KEYS}
     for foot in (0, 1):
         idx = []
         for t in (WALK_TABLE, RUN_TABLE):
@@ -349,18 +401,11 @@ def gait_params(speed, dist, turn, travel_rel, phase0, phase_frame=0, align=None
                 walk, run = walk * scale_w, run * scale_r
             elif k == "ankle_z":
                 run = body.ANKLE_HEIGHT + (run - body.ANKLE_HEIGHT) * lift
-            feet[k][foot] = mix(walk, run, STAND[k][foot])
-    # stance feet: the ankle from the blended pitch, pivoting about the heel (pitch < 0) or the
-    # toe (pitch > 0), so that the rolling foot keeps one point on the ground whatever the
-    # tables' blend (their pivots differ) and the heel lift of a slow run did to the ankle
+            feet[k][foot] = _mix(coeffs, walk, run, STAND[k][foot])
     for foot in (0, 1):
         c = contact[..., foot]
         feet["pivot_dx"][foot][c], feet["ankle_z"][foot][c] = _stance_ankle(feet["pitch"][foot][c])
-    p.update(feet)
-    p["lateral"] = np.stack([mix(WALK_TABLE.lateral[i], RUN_TABLE.lateral[i], STAND_LATERAL[i])
-                             for i in (0, 1)])
-    p["contact"] = np.ascontiguousarray(np.moveaxis(contact, -1, 0))
-    return p, phase, stride
+    return feet
 
 
 def _stance_ankle(pitch):
