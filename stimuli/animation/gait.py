@@ -826,11 +826,55 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
     f, n = pel.shape[:2]
     if f < 2:
         return
-    # the foot also turns and pitches: limit the middle of the foot (heel and toe stay
-    # within a few cm of it) and move the ankle with it. Per coordinate, columns = (foot, player)
+    rel, turn = _foot_middles(pose)
+    before = rel.copy()
+    tile = lambda a: np.broadcast_to(a[:, None, :], (a.shape[0], 2, n)).reshape(a.shape[0], 2 * n)  # noqa: E731
+    jump_ok = np.zeros((f - 1, 2 * n), bool) if free is None else tile(free[1:])
+    anc = (np.zeros((f, 2 * n), bool) if anchors is None
+           else np.ascontiguousarray(anchors.transpose(0, 2, 1)).reshape(f, 2 * n))
+    # the middle's limit leaves room for the heel's and toe's own turn (joints at most
+    # MAX_JOINT_STEP_M), but never below half the limit
+    ms = tile(np.broadcast_to(np.asarray(max_step, float), (f, n)))
+    ms = np.maximum(np.minimum(ms, D.MAX_JOINT_STEP_M - turn.reshape(f, 2 * n)), 0.5 * ms)
+    changed, finished, cols = _limit_in_passes(rel, ms, jump_ok, anc, passes)
+    if not finished:
+        # long chains (rare): finish the offending feet frame by frame
+        for k in range(1, f):
+            st = rel[:, k, cols] - rel[:, k - 1, cols]
+            d = np.sqrt((st * st).sum(0))
+            mk = ms[k, cols]
+            keep = anc[k, cols] | jump_ok[k - 1, cols] | (d <= mk * 1.0001)
+            rel[:, k, cols] = np.where(keep, rel[:, k, cols],
+                                       rel[:, k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
+    if changed:
+        delta = (rel - before).reshape(3, f, 2, n)
+        for i, s in enumerate("lr"):
+            pose[f"{s}_ankle"] = pose[f"{s}_ankle"] + np.stack([delta[c, :, i] for c in range(3)], -1)
+
+
+def _foot_middles(pose: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The middle of each foot relative to the pelvis, and how far heel and toe turn about it.
+
+    The foot also turns and pitches: :func:`limit_foot_speed` limits the middle of the foot
+    (heel and toe stay within a few cm of it) and moves the ankle with it.
+
+    Parameters
+    ----------
+    pose
+        The pose arrays (``pelvis``, ``{l,r}_ankle``, ``_foot_yaw``, ``_foot_pitch``).
+
+    Returns
+    -------
+    rel : numpy.ndarray
+        (3, F, 2 P) per coordinate, columns (foot, player): the middle minus the pelvis.
+    turn : numpy.ndarray
+        (F, 2, P) the most heel or toe move about the middle into each frame.
+    """
+    pel = pose["pelvis"]
+    f, n = pel.shape[:2]
     mid = 0.5 * (body.TOE + body.HEEL)
     rel = np.empty((3, f, 2, n))
-    turn = np.empty((f, 2, n))       # how far heel or toe move about the middle per frame
+    turn = np.empty((f, 2, n))
     for i, s in enumerate("lr"):
         yaw, pitch = pose[f"{s}_foot_yaw"], pose[f"{s}_foot_pitch"]
         off = body.yaw_pitch_xyz(yaw, pitch, mid)
@@ -842,17 +886,39 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
             e = body.yaw_pitch_xyz(yaw, pitch, end)
             d = np.sqrt(sum((c[1:] - c[:-1]) ** 2 for c in e))
             np.maximum(turn[1:, i], d, out=turn[1:, i])
-    rel = rel.reshape(3, f, 2 * n)
-    before = rel.copy()
-    tile = lambda a: np.broadcast_to(a[:, None, :], (a.shape[0], 2, n)).reshape(a.shape[0], 2 * n)  # noqa: E731
-    jump_ok = np.zeros((f - 1, 2 * n), bool) if free is None else tile(free[1:])
-    anc = (np.zeros((f, 2 * n), bool) if anchors is None
-           else np.ascontiguousarray(anchors.transpose(0, 2, 1)).reshape(f, 2 * n))
-    # the middle's limit leaves room for the heel's and toe's own turn (joints at most
-    # MAX_JOINT_STEP_M), but never below half the limit
-    ms = tile(np.broadcast_to(np.asarray(max_step, float), (f, n)))
-    ms = np.maximum(np.minimum(ms, D.MAX_JOINT_STEP_M - turn.reshape(f, 2 * n)), 0.5 * ms)
-    cols = np.arange(2 * n)
+    return rel.reshape(3, f, 2 * n), turn
+
+
+def _limit_in_passes(rel: np.ndarray, ms: np.ndarray, jump_ok: np.ndarray, anc: np.ndarray,
+                     passes: int) -> tuple[bool, bool, np.ndarray]:
+    """Vectorised passes over all frames, each fixing the too-long steps it finds.
+
+    Later passes run only on the feet that still have some. A step too long is shortened
+    by moving the later frame, or, into an anchor, the earlier one (pulled towards it).
+
+    Parameters
+    ----------
+    rel
+        (3, F, C) the feet's middles (changed in place).
+    ms
+        (F, C) the limit of a move into each frame.
+    jump_ok
+        (F-1, C) moves into frame k + 1 that may jump.
+    anc
+        (F, C) anchored feet.
+    passes
+        At most this many passes.
+
+    Returns
+    -------
+    changed : bool
+        Some step was shortened.
+    finished : bool
+        No step is too long any more.
+    cols : numpy.ndarray
+        The columns still in work (those to finish frame by frame when not finished).
+    """
+    cols = np.arange(rel.shape[2])
     sub, m_k, j_ok, an = rel, ms[1:], jump_ok, anc      # the limit of a move into frame k is frame k's
     changed, finished = False, False
     for _ in range(passes):
@@ -879,19 +945,7 @@ def limit_foot_speed(pose, max_step=D.MAX_FOOT_STEP_M, free=None, anchors=None, 
         sub[:, :-1] = np.where(bwd, prv, sub[:, :-1])
     if sub is not rel:
         rel[:, :, cols] = sub
-    if not finished:
-        # long chains (rare): finish the offending feet frame by frame
-        for k in range(1, f):
-            st = rel[:, k, cols] - rel[:, k - 1, cols]
-            d = np.sqrt((st * st).sum(0))
-            mk = ms[k, cols]
-            keep = anc[k, cols] | jump_ok[k - 1, cols] | (d <= mk * 1.0001)
-            rel[:, k, cols] = np.where(keep, rel[:, k, cols],
-                                       rel[:, k - 1, cols] + st * (mk / np.maximum(d, 1e-12)))
-    if changed:
-        delta = (rel - before).reshape(3, f, 2, n)
-        for i, s in enumerate("lr"):
-            pose[f"{s}_ankle"] = pose[f"{s}_ankle"] + np.stack([delta[c, :, i] for c in range(3)], -1)
+    return changed, finished, cols
 
 
 def limit_foot_turn(pose, max_deg=D.MAX_FOOT_TURN_DEG_PER_FRAME, anchors=None, passes=8):
