@@ -211,7 +211,8 @@ def pose_joints(pose: dict, dtype=np.float64, out=None, flip_y=False) -> np.ndar
 
     put("pelvis", px, py, pz)
     tyaw, lean = pose["torso_yaw"], pose["torso_lean"]
-    cy, sy, cp, sp = np.cos(tyaw), np.sin(tyaw), np.cos(lean), np.sin(lean)
+    torso = (np.cos(tyaw), np.sin(tyaw), np.cos(lean), np.sin(lean))
+    cy, sy, cp, sp = torso
     # the torso leans forward: the neck sits TORSO along the tilted up axis
     nx, ny = TORSO * sp * cy, TORSO * sp * sy
     neck = (px + nx, py + ny, pz + TORSO * cp)
@@ -224,34 +225,78 @@ def pose_joints(pose: dict, dtype=np.float64, out=None, flip_y=False) -> np.ndar
     pyaw = pose["pelvis_yaw"]
     cpy, spy = np.cos(pyaw), np.sin(pyaw)
     for side, sgn in (("l", 1.0), ("r", -1.0)):
-        shx, shy, shz = _frame_vec(cy, sy, cp, sp, (0.0, sgn * SHOULDER_HALF_WIDTH, SHOULDER_UP))
-        sh = (px + shx, py + shy, pz + shz)
-        flex, abd, elb = pose[f"{side}_shoulder_flex"], sgn * pose[f"{side}_shoulder_abd"], pose[f"{side}_elbow"]
-        # upper arm in the torso frame: hanging (0,0,-1), abducted about front, swung about left
-        ca, sa = np.cos(abd), np.sin(abd)
-        cf, sf = np.cos(flex), np.sin(flex)
-        ce, se = np.cos(flex + elb), np.sin(flex + elb)
-        ua = _frame_vec(cy, sy, cp, sp, (sf * ca, sa, -cf * ca))
-        fa = _frame_vec(cy, sy, cp, sp, (se * ca, sa, -ce * ca))
-        el = tuple(sh[i] + UPPER_ARM * ua[i] for i in range(3))
-        wr = tuple(el[i] + FOREARM * fa[i] for i in range(3))
-        put(f"{side}_shoulder", *sh)
-        put(f"{side}_elbow", *el)
-        put(f"{side}_wrist", *wr)
-        put(f"{side}_fingers", *(wr[i] + HAND * fa[i] for i in range(3)))
+        for name, xyz in _arm_joints(pose, side, sgn, (px, py, pz), torso):
+            put(f"{side}_{name}", *xyz)
         hip = (px - sgn * HIP_HALF_WIDTH * spy, py + sgn * HIP_HALF_WIDTH * cpy, pz)
-        fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
-        cfy, sfy = np.cos(fyaw), np.sin(fyaw)
-        tgt = pose[f"{side}_ankle"]
-        knee, ankle = leg_ik_xyz(hip, (tgt[:, 0], tgt[:, 1], tgt[:, 2]),
-                                 (cfy, sfy, np.zeros_like(cfy)))
-        put(f"{side}_hip", *hip)
-        put(f"{side}_knee", *knee)
-        put(f"{side}_ankle", *ankle)
-        cfp, sfp = np.cos(fpitch), np.sin(fpitch)
-        for name, off in (("heel", HEEL), ("toe", TOE)):
-            ox, oy, oz = _frame_vec(cfy, sfy, cfp, sfp, off)
-            put(f"{side}_{name}", ankle[0] + ox, ankle[1] + oy, ankle[2] + oz)
+        for name, xyz in _leg_joints(pose, side, hip):
+            put(f"{side}_{name}", *xyz)
+    return out
+
+
+def _arm_joints(pose: dict, side: str, sgn: float, pelvis: tuple, torso: tuple) -> list:
+    """One arm's joints: shoulder, elbow, wrist, fingers.
+
+    The upper arm in the torso frame hangs along (0, 0, -1), is abducted about the front
+    axis and swung about the left one; the forearm adds the elbow's flexion.
+
+    Parameters
+    ----------
+    pose
+        The flat pose arrays (``{side}_shoulder_flex``, ``_shoulder_abd``, ``_elbow``).
+    side, sgn
+        'l' (+1) or 'r' (-1).
+    pelvis
+        (x, y, z) arrays of the pelvis.
+    torso
+        (cos yaw, sin yaw, cos lean, sin lean) of the torso.
+
+    Returns
+    -------
+    list
+        ``(name, (x, y, z))`` per joint, without the side prefix.
+    """
+    cy, sy, cp, sp = torso
+    shx, shy, shz = _frame_vec(cy, sy, cp, sp, (0.0, sgn * SHOULDER_HALF_WIDTH, SHOULDER_UP))
+    sh = (pelvis[0] + shx, pelvis[1] + shy, pelvis[2] + shz)
+    flex, abd, elb = pose[f"{side}_shoulder_flex"], sgn * pose[f"{side}_shoulder_abd"], pose[f"{side}_elbow"]
+    ca, sa = np.cos(abd), np.sin(abd)
+    cf, sf = np.cos(flex), np.sin(flex)
+    ce, se = np.cos(flex + elb), np.sin(flex + elb)
+    ua = _frame_vec(cy, sy, cp, sp, (sf * ca, sa, -cf * ca))
+    fa = _frame_vec(cy, sy, cp, sp, (se * ca, sa, -ce * ca))
+    el = tuple(sh[i] + UPPER_ARM * ua[i] for i in range(3))
+    wr = tuple(el[i] + FOREARM * fa[i] for i in range(3))
+    return [("shoulder", sh), ("elbow", el), ("wrist", wr),
+            ("fingers", tuple(wr[i] + HAND * fa[i] for i in range(3)))]
+
+
+def _leg_joints(pose: dict, side: str, hip: tuple) -> list:
+    """One leg's joints by inverse kinematics: hip, knee, ankle, heel, toe.
+
+    Parameters
+    ----------
+    pose
+        The flat pose arrays (``{side}_ankle`` target, ``_foot_yaw``, ``_foot_pitch``).
+    side
+        'l' or 'r'.
+    hip
+        (x, y, z) arrays of the hip joint.
+
+    Returns
+    -------
+    list
+        ``(name, (x, y, z))`` per joint, without the side prefix.
+    """
+    fyaw, fpitch = pose[f"{side}_foot_yaw"], pose[f"{side}_foot_pitch"]
+    cfy, sfy = np.cos(fyaw), np.sin(fyaw)
+    tgt = pose[f"{side}_ankle"]
+    knee, ankle = leg_ik_xyz(hip, (tgt[:, 0], tgt[:, 1], tgt[:, 2]),
+                             (cfy, sfy, np.zeros_like(cfy)))
+    out = [("hip", hip), ("knee", knee), ("ankle", ankle)]
+    cfp, sfp = np.cos(fpitch), np.sin(fpitch)
+    for name, off in (("heel", HEEL), ("toe", TOE)):
+        ox, oy, oz = _frame_vec(cfy, sfy, cfp, sfp, off)
+        out.append((name, (ankle[0] + ox, ankle[1] + oy, ankle[2] + oz)))
     return out
 
 
