@@ -102,66 +102,38 @@ def _euler_zxy(mats):
 
 
 def write_bvh_files(m, out_dir) -> list[Path]:
-    """Write ``<player>.bvh`` for every player of motion ``m`` into ``out_dir``."""
+    """Write ``<player>.bvh`` for every player of motion ``m`` into ``out_dir``.
+
+    Parameters
+    ----------
+    m : stimuli.motion.Motion
+        The motion.
+    out_dir : str or Path
+        The folder (made if missing).
+
+    Returns
+    -------
+    list of Path
+        The files written, in the order of ``m.players``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    offsets = _rest_offsets()
-    rot = _frames(m)
-    names = [n for n, *_ in HIERARCHY]
-    parent = {n: p for n, p, *_ in HIERARCHY}
-    f = m.n_frames
+    local = _local_rotations(m)
     pelvis = m.joints[:, :, body.J["pelvis"]].astype(np.float64) @ AXES.T     # (F, P, 3)
-    local = {}
-    for n in names:
-        g = rot[n]
-        if parent[n]:
-            g = np.swapaxes(rot[parent[n]], -1, -2) @ g
-        local[n] = AXES @ g @ AXES.T
+    children = {n: [c for c, pp, *_ in HIERARCHY if pp == n] for n, *_ in HIERARCHY}
+    header = _hierarchy_lines(children)
+    order = []
+
+    def walk(n):
+        order.append(n)
+        for c in children[n]:
+            walk(c)
+    walk("pelvis")
     paths = []
     for p, pid in enumerate(m.players.tolist()):
-        lines = ["HIERARCHY"]
-        children = {n: [c for c, pp, *_ in HIERARCHY if pp == n] for n in names}
-        end = {n: e for n, _, _, e in HIERARCHY}
-
-        def emit(n, depth):
-            ind = "  " * depth
-            # the root's position comes from its channels alone (importers differ on adding
-            # the offset), so its offset is zero
-            o = AXES @ offsets[n] if parent[n] else np.zeros(3)
-            if parent[n] is None:
-                lines.append(f"ROOT {n}")
-            else:
-                lines.append(f"{ind}JOINT {n}")
-            lines.append(f"{ind}{{")
-            lines.append(f"{ind}  OFFSET {o[0]:.6f} {o[1]:.6f} {o[2]:.6f}")
-            if parent[n] is None:
-                lines.append(f"{ind}  CHANNELS 6 Xposition Yposition Zposition "
-                             "Zrotation Xrotation Yrotation")
-            else:
-                lines.append(f"{ind}  CHANNELS 3 Zrotation Xrotation Yrotation")
-            for c in children[n]:
-                emit(c, depth + 1)
-            if end[n] is not None:
-                e = AXES @ np.asarray(end[n])
-                lines.append(f"{ind}  End Site")
-                lines.append(f"{ind}  {{")
-                lines.append(f"{ind}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}")
-                lines.append(f"{ind}  }}")
-            lines.append(f"{ind}}}")
-
-        emit("pelvis", 0)
-        order = []
-
-        def walk(n):
-            order.append(n)
-            for c in children[n]:
-                walk(c)
-        walk("pelvis")
-        cols = [pelvis[:, p]]
-        for n in order:
-            cols.append(_euler_zxy(local[n][:, p]))
+        cols = [pelvis[:, p]] + [_euler_zxy(local[n][:, p]) for n in order]
         data = np.concatenate(cols, axis=1)
-        lines += ["MOTION", f"Frames: {f}", f"Frame Time: {0.05:.6f}"]
+        lines = header + ["MOTION", f"Frames: {m.n_frames}", f"Frame Time: {0.05:.6f}"]
         lines += [" ".join(f"{v:.5f}" for v in row) for row in data]
         path = out_dir / f"{pid}.bvh"
         path.write_text("\n".join(lines) + "\n")
@@ -169,14 +141,104 @@ def write_bvh_files(m, out_dir) -> list[Path]:
     return paths
 
 
+def _local_rotations(m) -> dict:
+    """Every joint's rotation relative to its parent, in the file's axes.
+
+    Returns
+    -------
+    dict
+        Joint name -> (F, P, 3, 3).
+    """
+    rot = _frames(m)
+    local = {}
+    for n, parent, *_ in HIERARCHY:
+        g = rot[n]
+        if parent:
+            g = np.swapaxes(rot[parent], -1, -2) @ g
+        local[n] = AXES @ g @ AXES.T
+    return local
+
+
+def _hierarchy_lines(children: dict) -> list[str]:
+    """The HIERARCHY section: the skeleton at rest, the same for every player.
+
+    The root's position comes from its channels alone (importers differ on adding the
+    offset), so its offset is zero.
+
+    Parameters
+    ----------
+    children
+        Joint name -> the names of its children, in :data:`HIERARCHY` order.
+
+    Returns
+    -------
+    list of str
+        The lines, from ``HIERARCHY`` to the root's closing brace.
+    """
+    offsets = _rest_offsets()
+    parent = {n: p for n, p, *_ in HIERARCHY}
+    end = {n: e for n, _, _, e in HIERARCHY}
+    lines = ["HIERARCHY"]
+
+    def emit(n, depth):
+        ind = "  " * depth
+        o = AXES @ offsets[n] if parent[n] else np.zeros(3)
+        lines.append(f"ROOT {n}" if parent[n] is None else f"{ind}JOINT {n}")
+        lines.append(f"{ind}{{")
+        lines.append(f"{ind}  OFFSET {o[0]:.6f} {o[1]:.6f} {o[2]:.6f}")
+        if parent[n] is None:
+            lines.append(f"{ind}  CHANNELS 6 Xposition Yposition Zposition "
+                         "Zrotation Xrotation Yrotation")
+        else:
+            lines.append(f"{ind}  CHANNELS 3 Zrotation Xrotation Yrotation")
+        for c in children[n]:
+            emit(c, depth + 1)
+        if end[n] is not None:
+            e = AXES @ np.asarray(end[n])
+            lines.append(f"{ind}  End Site")
+            lines.append(f"{ind}  {{")
+            lines.append(f"{ind}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}")
+            lines.append(f"{ind}  }}")
+        lines.append(f"{ind}}}")
+
+    emit("pelvis", 0)
+    return lines
+
+
 def read_bvh(path):
     """Read a BVH file: (joint names in channel order, parents, offsets (J, 3), frame data
     (F, C), joint positions (F, J, 3) by forward kinematics), all in the file's axes."""
     tokens = Path(path).read_text().split()
+    names, parents, offsets, nchan, i = _read_hierarchy(tokens)
+    nf = int(tokens[i + 2])
+    i += 6                                    # MOTION Frames: N Frame Time: dt
+    dt = float(tokens[i - 1])
+    total = sum(nchan)
+    data = np.array(tokens[i:i + nf * total], float).reshape(nf, total)
+    offsets = np.array(offsets)
+    return names, parents, offsets, data, _forward_kinematics(parents, offsets, nchan, data), dt
+
+
+def _read_hierarchy(tokens: list[str]) -> tuple:
+    """The skeleton of a BVH file's HIERARCHY section.
+
+    Parameters
+    ----------
+    tokens
+        The file split at white space.
+
+    Returns
+    -------
+    names, parents, offsets, nchan : list
+        Per joint in file order: name, parent index (-1 for the root), offset [x, y, z],
+        channel count.
+    i : int
+        The index of the ``MOTION`` token.
+    """
     i = 0
     names, parents, offsets, nchan = [], [], [], []
     stack = []
-    ends = []
+    ends = []                         # the joint of every End Site
     while tokens[i] != "MOTION":
         t = tokens[i]
         if t in ("ROOT", "JOINT"):
@@ -185,10 +247,8 @@ def read_bvh(path):
             i += 2
         elif t == "End":
             ends.append(stack[-1])
-            i += 2
-            # skip the End Site block: { OFFSET x y z }
-            i += 6
-            continue
+            # skip the End Site block: End Site { OFFSET x y z }
+            i += 8
         elif t == "{":
             stack.append(len(names) - 1)
             i += 1
@@ -204,16 +264,25 @@ def read_bvh(path):
             i += 2 + n
         else:
             i += 1
-    nf = int(tokens[i + 2])
-    i += 6                                    # MOTION Frames: N Frame Time: dt
-    dt = float(tokens[i - 1])
-    total = sum(nchan)
-    data = np.array(tokens[i:i + nf * total], float).reshape(nf, total)
-    offsets = np.array(offsets)
-    pos = np.zeros((nf, len(names), 3))
-    glob = np.zeros((nf, len(names), 3, 3))
+    return names, parents, offsets, nchan, i
+
+
+def _forward_kinematics(parents: list, offsets: np.ndarray, nchan: list,
+                        data: np.ndarray) -> np.ndarray:
+    """Joint positions (F, J, 3) from the frames' channels (ZXY Euler angles, degrees).
+
+    Parameters
+    ----------
+    parents, offsets, nchan
+        From :func:`_read_hierarchy` (offsets as an array).
+    data
+        (F, C) the frames' channel values.
+    """
+    nf, nj = data.shape[0], len(parents)
+    pos = np.zeros((nf, nj, 3))
+    glob = np.zeros((nf, nj, 3, 3))
     c = 0
-    for j in range(len(names)):
+    for j in range(nj):
         if nchan[j] == 6:
             trans = data[:, c:c + 3]
             ang = data[:, c + 3:c + 6]
@@ -229,4 +298,4 @@ def read_bvh(path):
             pp = parents[j]
             pos[:, j] = pos[:, pp] + np.einsum("fij,j->fi", glob[:, pp], offsets[j])
             glob[:, j] = glob[:, pp] @ r
-    return names, parents, offsets, data, pos, dt
+    return pos
