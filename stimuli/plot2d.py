@@ -82,12 +82,45 @@ def plot_window(game: Game, start_cycle: int, cycles: int = defaults.CYCLES, *,
     FigureCanvasAgg(fig)
     ax = fig.add_axes([0.02, 0.06, 0.96, 0.86])
     draw_pitch(ax, game.goal_width)
+    colours = {attacker_side: ATTACK_COLOUR, ("r" if attacker_side == "l" else "l"): DEFEND_COLOUR}
+    _draw_players(ax, game, frames, colours)
+    _draw_ball(ax, game.ball[frames, :2].astype(float))
+    t0, t1 = int(start_cycle), int(start_cycle) + int(cycles)
+    goals = _draw_events(ax, game, t0, t1, colours)
+    sign = 1 if attacker_side == "l" else -1
+    ax.annotate("", xy=(sign * 20, 36.6), xytext=(-sign * 20, 36.6),
+                arrowprops=dict(arrowstyle="->", color=ATTACK_COLOUR, lw=2))
+    names = game.team_names or ("l", "r")
+    att = names[0 if attacker_side == "l" else 1]
+    dfd = names[1 if attacker_side == "l" else 0]
+    ax.text(0, 39.4, f"{att} attacks", color=ATTACK_COLOUR, ha="center", va="center", fontsize=9)
+    if title is None:
+        title = (f"{Path(str(game.path)).name}  cycles {t0}-{t1 - 1}  "
+                 f"{att} (red) -> {dfd} (blue)" + ("  GOAL" if goals else ""))
+    fig.suptitle(title, fontsize=10)
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, format="png")
+    return fig
 
-    ball = game.ball[frames, :2].astype(float)
+
+def _draw_players(ax, game: Game, frames: np.ndarray, colours: dict) -> None:
+    """Each present player's path, with a ring where it starts and his number where it ends.
+
+    Parameters
+    ----------
+    ax
+        The axes.
+    game
+        The game.
+    frames
+        The window's frames (:func:`stimuli.attacks.windows.window_frames`).
+    colours
+        Side -> colour.
+    """
     pos = game.pos[frames].astype(float)
     present = game.state[frames] != 0
-    colours = {attacker_side: ATTACK_COLOUR, ("r" if attacker_side == "l" else "l"): DEFEND_COLOUR}
-
     for slot in np.flatnonzero(present.any(axis=0)):
         side = "l" if slot < 11 else "r"
         c = colours[side]
@@ -101,6 +134,17 @@ def plot_window(game: Game, start_cycle: int, cycles: int = defaults.CYCLES, *,
             ax.text(b[0], b[1], str(SLOT_UNUM[slot]), color="white", fontsize=7, ha="center",
                     va="center", zorder=5, fontweight="bold")
 
+
+def _draw_ball(ax, ball: np.ndarray) -> None:
+    """The ball's path, darker as time goes on, not drawn across the referee's relocations.
+
+    Parameters
+    ----------
+    ax
+        The axes.
+    ball
+        (N, 2) the ball's position per frame of the window.
+    """
     seg = np.stack([ball[:-1], ball[1:]], axis=1)
     jump = np.hypot(*(ball[1:] - ball[:-1]).T) > defaults.MAX_BALL_STEP_M
     lc = LineCollection(seg[~jump], cmap="Greys", norm=None, lw=2.2, zorder=6)
@@ -110,7 +154,15 @@ def plot_window(game: Game, start_cycle: int, cycles: int = defaults.CYCLES, *,
     ax.plot(*ball[0], "o", ms=6, mfc="white", mec="black", zorder=7)
     ax.plot(*ball[-1], "o", ms=7, mfc="black", mec="white", zorder=7)
 
-    t0, t1 = int(start_cycle), int(start_cycle) + int(cycles)
+
+def _draw_events(ax, game: Game, t0: int, t1: int, colours: dict) -> int:
+    """The kicks (crosses in the kicker's colour) and goals (stars) of cycles ``t0 .. t1 - 1``.
+
+    Returns
+    -------
+    int
+        The number of goals drawn.
+    """
     k = game.kicks[(game.kicks["time"] >= t0) & (game.kicks["time"] < t1)]
     for side in ("l", "r"):
         ks = k[k["side"] == side]
@@ -119,23 +171,7 @@ def plot_window(game: Game, start_cycle: int, cycles: int = defaults.CYCLES, *,
     for goal in g:
         bx, by = game.ball[goal["frame"], :2]
         ax.plot(bx, by, "*", ms=18, color="#ffd400", mec="black", zorder=9)
-
-    sign = 1 if attacker_side == "l" else -1
-    ax.annotate("", xy=(sign * 20, 36.6), xytext=(-sign * 20, 36.6),
-                arrowprops=dict(arrowstyle="->", color=ATTACK_COLOUR, lw=2))
-    names = game.team_names or ("l", "r")
-    att = names[0 if attacker_side == "l" else 1]
-    dfd = names[1 if attacker_side == "l" else 0]
-    ax.text(0, 39.4, f"{att} attacks", color=ATTACK_COLOUR, ha="center", va="center", fontsize=9)
-    if title is None:
-        title = (f"{Path(str(game.path)).name}  cycles {t0}-{t1 - 1}  "
-                 f"{att} (red) -> {dfd} (blue)" + ("  GOAL" if len(g) else ""))
-    fig.suptitle(title, fontsize=10)
-    if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, format="png")
-    return fig
+    return len(g)
 
 
 def plot_selection(selection, games, out_dir) -> list[Path]:
