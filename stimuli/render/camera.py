@@ -169,25 +169,70 @@ def camera_path(spec: str, motion, defender_side: str = "l", aspect: float = 16 
         return CameraPath(spec, eye, target, np.full(F, s["fov"]), up=np.array([0.0, 1.0, 0.0]),
                           params={"kind": kind, **s})
     if kind == "free":
-        try:
-            vals = [float(v) for v in arg.split(",")]
-        except ValueError:
-            vals = []
-        if len(vals) not in (6, 7):
-            raise StimuliError(f"camera {spec!r}: expected free:X,Y,Z,TX,TY,TZ[,FOV] "
-                               "(log coordinates, metres; FOV in degrees)")
-        fov = vals[6] if len(vals) == 7 else s["fov"]
-        if not 1.0 <= fov <= 170.0:
-            raise StimuliError(f"camera {spec!r}: FOV {fov} is not between 1 and 170 degrees")
-        eye = to_world(np.array(vals[0:3]))
-        target = to_world(np.array(vals[3:6]))
-        if np.linalg.norm(target - eye) < 1e-6:
-            raise StimuliError(f"camera {spec!r}: eye and target are the same point")
-        return CameraPath(spec, np.broadcast_to(eye, (F, 3)).copy(),
-                          np.broadcast_to(target, (F, 3)).copy(), np.full(F, fov),
-                          params={"kind": kind, "eye_log": vals[0:3], "target_log": vals[3:6],
-                                  "fov": fov})
-    # player's own view
+        return _free_camera(spec, arg, F, s)
+    return _player_camera(spec, arg, motion, F, s)
+
+
+def _free_camera(spec: str, arg: str, F: int, s: dict) -> CameraPath:
+    """A fixed eye and target given as ``X,Y,Z,TX,TY,TZ[,FOV]`` in log coordinates.
+
+    Parameters
+    ----------
+    spec
+        The whole specification (for messages).
+    arg
+        Its argument after ``free:``.
+    F
+        Frames.
+    s
+        The kind's settings (``fov``: the default FOV).
+
+    Raises
+    ------
+    StimuliError
+        Not 6 or 7 numbers, a FOV outside 1..170 degrees, or the eye on the target.
+    """
+    try:
+        vals = [float(v) for v in arg.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (6, 7):
+        raise StimuliError(f"camera {spec!r}: expected free:X,Y,Z,TX,TY,TZ[,FOV] "
+                           "(log coordinates, metres; FOV in degrees)")
+    fov = vals[6] if len(vals) == 7 else s["fov"]
+    if not 1.0 <= fov <= 170.0:
+        raise StimuliError(f"camera {spec!r}: FOV {fov} is not between 1 and 170 degrees")
+    eye = to_world(np.array(vals[0:3]))
+    target = to_world(np.array(vals[3:6]))
+    if np.linalg.norm(target - eye) < 1e-6:
+        raise StimuliError(f"camera {spec!r}: eye and target are the same point")
+    return CameraPath(spec, np.broadcast_to(eye, (F, 3)).copy(),
+                      np.broadcast_to(target, (F, 3)).copy(), np.full(F, fov),
+                      params={"kind": "free", "eye_log": vals[0:3], "target_log": vals[3:6],
+                              "fov": fov})
+
+
+def _player_camera(spec: str, arg: str, motion, F: int, s: dict) -> CameraPath:
+    """A player's own view from his head joint, along the head's (smoothed) yaw.
+
+    Parameters
+    ----------
+    spec
+        The whole specification (for messages).
+    arg
+        The player id after ``player:`` (e.g. ``l3``).
+    motion
+        The clip's motion.
+    F
+        Frames.
+    s
+        The kind's settings (``smooth_s``, ``pitch``, ``fov``).
+
+    Raises
+    ------
+    StimuliError
+        The player is not in the clip.
+    """
     players = [str(p) for p in motion.players]
     if arg not in players:
         raise StimuliError(f"camera {spec!r}: no player {arg!r} in this clip "
@@ -201,7 +246,7 @@ def camera_path(spec: str, motion, defender_side: str = "l", aspect: float = 16 
     yaw = _smooth(yaw, s["smooth_s"])
     eye, target = player_view(eye, yaw, s["pitch"])
     return CameraPath(spec, eye, target, np.full(F, s["fov"]),
-                      params={"kind": kind, "player": arg, **s})
+                      params={"kind": "player", "player": arg, **s})
 
 
 # ---------------------------------------------------------------------------------------
