@@ -710,35 +710,21 @@ class Viewer:
         import pyglet
 
         t_start = time.monotonic()
-        t_first = None
-        counted = 0
-        img = None
+        loop = {"t_first": None, "counted": 0, "img": None, "said_wait": False}
         live = "server" in self.spec
-        said_wait = False
         if live and self.state is None:
-            host, port = self.spec["server"]
-            self.state, self.state_text = C.CONNECTING, f"connecting to {host}:{port}"
-            self.notice(f"vrc view: {self.state_text}")
-            self._said = C.headline(self.state_text)
-            self.states_seen.append(C.NAMES[C.CONNECTING])
+            self._announce_connecting()
         self._running = True
         try:
             while not self.closed:
                 now = time.monotonic()
                 if seconds is not None and now - t_start > seconds:
                     break
-                if t_first is None and now - t_start > wait_for_players and frames is not None:
+                if (loop["t_first"] is None and now - t_start > wait_for_players
+                        and frames is not None):
                     break
-                if live and self.state in (None, C.CONNECTING):
-                    if self.wait and not said_wait and now - t_start > 1.0:
-                        host, port = self.spec["server"]
-                        self.notice(f"vrc view: no server at {host}:{port} yet; waiting "
-                                    "(--wait; ctrl-c ends)")
-                        said_wait = True
-                    elif (not self.wait and self.connect_timeout is not None
-                          and now - t_start > self.connect_timeout):
-                        self.exit_reason = "no server"
-                        break
+                if live and self.state in (None, C.CONNECTING) and self._gave_up(now - t_start, loop):
+                    break
                 pyglet.clock.tick()
                 self.window.dispatch_events()
                 if not self.proc.is_alive():
@@ -747,26 +733,79 @@ class Viewer:
                     break
                 seq = self.buffer.sequence
                 if continuous or seq != self.seq or self._status_frames == 0:
-                    if self.draw():
-                        has_players = self.record["step"] >= 0 and self.record["present"].any()
-                        if has_players and t_first is None:
-                            t_first = time.monotonic()
-                        if frames is not None and has_players:
-                            counted += 1
-                            if counted >= frames and screenshot is not None:
-                                img = self.screenshot(screenshot)
-                        self.flip()
-                        if frames is not None and counted >= frames:
-                            break
-                    else:                   # nothing published yet
-                        time.sleep(0.005)
+                    if self._draw_pass(loop, frames, screenshot):
+                        break
                 else:
                     time.sleep(0.002)
-            if screenshot is not None and img is None and self.record is not None:
-                img = self.screenshot(screenshot)
+            if screenshot is not None and loop["img"] is None and self.record is not None:
+                loop["img"] = self.screenshot(screenshot)
         finally:
             self._running = False
-        return self.stats(time.monotonic() - (t_first or t_start))
+        return self.stats(time.monotonic() - (loop["t_first"] or t_start))
+
+    def _announce_connecting(self) -> None:
+        """Enter the connecting state and say so (a live view before its first record)."""
+        host, port = self.spec["server"]
+        self.state, self.state_text = C.CONNECTING, f"connecting to {host}:{port}"
+        self.notice(f"vrc view: {self.state_text}")
+        self._said = C.headline(self.state_text)
+        self.states_seen.append(C.NAMES[C.CONNECTING])
+
+    def _gave_up(self, waited: float, loop: dict) -> bool:
+        """While connecting: say once (after 1 s) that it waits with ``--wait``; without it,
+        give up after ``connect_timeout`` seconds.
+
+        Parameters
+        ----------
+        waited
+            Seconds since the loop started.
+        loop
+            The loop's state (``said_wait`` is set).
+
+        Returns
+        -------
+        bool
+            True when the loop ends (``exit_reason`` 'no server').
+        """
+        if self.wait and not loop["said_wait"] and waited > 1.0:
+            host, port = self.spec["server"]
+            self.notice(f"vrc view: no server at {host}:{port} yet; waiting "
+                        "(--wait; ctrl-c ends)")
+            loop["said_wait"] = True
+        elif (not self.wait and self.connect_timeout is not None
+              and waited > self.connect_timeout):
+            self.exit_reason = "no server"
+            return True
+        return False
+
+    def _draw_pass(self, loop: dict, frames: int | None, screenshot) -> bool:
+        """Draw the newest record and show it; count the frames that show players.
+
+        Parameters
+        ----------
+        loop
+            The loop's state: ``t_first`` (when players were first shown), ``counted``
+            (frames with players), ``img`` (the screenshot taken).
+        frames, screenshot
+            As for :meth:`run`.
+
+        Returns
+        -------
+        bool
+            True when ``frames`` frames with players have been shown (the loop ends).
+        """
+        if not self.draw():                 # nothing published yet
+            time.sleep(0.005)
+            return False
+        has_players = self.record["step"] >= 0 and self.record["present"].any()
+        if has_players and loop["t_first"] is None:
+            loop["t_first"] = time.monotonic()
+        if frames is not None and has_players:
+            loop["counted"] += 1
+            if loop["counted"] >= frames and screenshot is not None:
+                loop["img"] = self.screenshot(screenshot)
+        self.flip()
+        return frames is not None and loop["counted"] >= frames
 
     def stats(self, elapsed: float) -> dict:
         """The measured figures; what was not measured is None (JSON null, never NaN)."""
