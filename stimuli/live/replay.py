@@ -267,50 +267,25 @@ class ReplayServer:
         return True
 
     def _run_lifecycle(self, max_seconds):
+        """Serve ``games`` games, each through the server's phases, until stopped.
+
+        Each game: wait for a monitor, show an empty field ("no players"), the teams before
+        the kick-off, the log's play at its pace, the final frame at time over; then quit,
+        and after ``restart_s`` (if set) bind again for the next game.
+
+        Parameters
+        ----------
+        max_seconds
+            Stop after this long (None: no limit).
+        """
         t_end = None if max_seconds is None else time.monotonic() + max_seconds
-        dt = D.STEP_S / self.speed
         first_show = next(line for line in self.body if line.startswith("(show "))
         while self.games_played < self.games and not self._stop.is_set():
-            self.phase = "waiting for a monitor"
-            self.team, self.mode = ("null", "null", 0, 0), PLAYMODE_INDEX["before_kick_off"]
-            while not self.clients:
-                if not self._wait(time.monotonic() + 0.05, t_end):
-                    return
-            self.phase = "no players"
-            bko = PLAYMODE_INDEX["before_kick_off"]
-            if not self._phase_shows(lambda: f"(show 0 (pm {bko}) (tm null null 0 0) "
-                                     "((b) 0 0 0 0))", self.no_players_s, t_end):
+            if not self._until_kickoff(first_show, t_end):
                 return
-            self.phase = "before kick-off"
-            team = next((line for line in self.body if line.startswith("(team ")), None)
-            if team is not None:            # the teams have connected: their names, 0 : 0
-                self._track(team)
-                self.team = self.team[:2] + (0, 0)
-            self.mode = bko
-            self._broadcast(f"(team 0 {' '.join(str(v) for v in self.team)})")
-            self._broadcast("(playmode 0 before_kick_off)")
-            if not self._phase_shows(lambda: self.monitor_show(first_show), self.pre_kickoff_s,
-                                     t_end):
+            last = self._play(first_show, t_end)
+            if last is None:
                 return
-            self.phase = "play"
-            for line in self.body[:self.start_index]:
-                self._track(line)
-            next_t = time.monotonic()
-            last = first_show
-            for i in range(self.start_index, self.end_index):
-                line = self.body[i]
-                if not line.startswith("(show "):
-                    self._track(line)
-                    self._broadcast(line)
-                    continue
-                if not self._wait(next_t, t_end):
-                    return
-                self._poll_clients()
-                self._broadcast(self.monitor_show(line))
-                self.sent_at.append((i, time.monotonic()))
-                self.sent_shows += 1
-                last = line
-                next_t = max(next_t + dt, time.monotonic() - dt)
             self.phase = "time over"
             cycle = int(last[6:last.index(" ", 6)])
             self.mode = PLAYMODE_INDEX["time_over"]
@@ -318,19 +293,104 @@ class ReplayServer:
             if not self._phase_shows(lambda: self.monitor_show(last), self.final_s, t_end):
                 return
             self.games_played += 1
-            self.phase = "quit"
-            port = self.port
-            for addr in list(self.clients):
-                self._drop(addr)
-            self.sock.close()
-            if self.restart_s is None or self.games_played >= self.games:
+            if not self._quit_and_restart(t_end):
                 return
-            until = time.monotonic() + self.restart_s
-            while time.monotonic() < until:
-                if self._stop.is_set() or (t_end is not None and time.monotonic() > t_end):
-                    return
-                time.sleep(0.02)
-            self._bind(self.host, port)
+
+    def _until_kickoff(self, first_show: str, t_end) -> bool:
+        """The phases before play: waiting for a monitor, no players, before kick-off.
+
+        Parameters
+        ----------
+        first_show
+            The log's first show line (shown before the kick-off).
+        t_end
+            The monotonic time to stop at (None: none).
+
+        Returns
+        -------
+        bool
+            False when stopped (or out of time) meanwhile.
+        """
+        self.phase = "waiting for a monitor"
+        self.team, self.mode = ("null", "null", 0, 0), PLAYMODE_INDEX["before_kick_off"]
+        while not self.clients:
+            if not self._wait(time.monotonic() + 0.05, t_end):
+                return False
+        self.phase = "no players"
+        bko = PLAYMODE_INDEX["before_kick_off"]
+        if not self._phase_shows(lambda: f"(show 0 (pm {bko}) (tm null null 0 0) "
+                                 "((b) 0 0 0 0))", self.no_players_s, t_end):
+            return False
+        self.phase = "before kick-off"
+        team = next((line for line in self.body if line.startswith("(team ")), None)
+        if team is not None:            # the teams have connected: their names, 0 : 0
+            self._track(team)
+            self.team = self.team[:2] + (0, 0)
+        self.mode = bko
+        self._broadcast(f"(team 0 {' '.join(str(v) for v in self.team)})")
+        self._broadcast("(playmode 0 before_kick_off)")
+        return self._phase_shows(lambda: self.monitor_show(first_show), self.pre_kickoff_s, t_end)
+
+    def _play(self, first_show: str, t_end) -> str | None:
+        """Send the log's lines from ``start_index`` to ``end_index``, shows at their pace.
+
+        Parameters
+        ----------
+        first_show
+            The log's first show line.
+        t_end
+            The monotonic time to stop at (None: none).
+
+        Returns
+        -------
+        str or None
+            The last show line sent (``first_show`` if none), None when stopped meanwhile.
+        """
+        self.phase = "play"
+        dt = D.STEP_S / self.speed
+        for line in self.body[:self.start_index]:
+            self._track(line)
+        next_t = time.monotonic()
+        last = first_show
+        for i in range(self.start_index, self.end_index):
+            line = self.body[i]
+            if not line.startswith("(show "):
+                self._track(line)
+                self._broadcast(line)
+                continue
+            if not self._wait(next_t, t_end):
+                return None
+            self._poll_clients()
+            self._broadcast(self.monitor_show(line))
+            self.sent_at.append((i, time.monotonic()))
+            self.sent_shows += 1
+            last = line
+            next_t = max(next_t + dt, time.monotonic() - dt)
+        return last
+
+    def _quit_and_restart(self, t_end) -> bool:
+        """End the game as the server does (drop the monitors, close the socket); then, with
+        ``restart_s``, wait that long and bind the same port again.
+
+        Returns
+        -------
+        bool
+            True when a next game follows.
+        """
+        self.phase = "quit"
+        port = self.port
+        for addr in list(self.clients):
+            self._drop(addr)
+        self.sock.close()
+        if self.restart_s is None or self.games_played >= self.games:
+            return False
+        until = time.monotonic() + self.restart_s
+        while time.monotonic() < until:
+            if self._stop.is_set() or (t_end is not None and time.monotonic() > t_end):
+                return False
+            time.sleep(0.02)
+        self._bind(self.host, port)
+        return True
 
     def _track(self, line: str):
         m = _PM_RE.match(line)
