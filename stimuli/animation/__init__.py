@@ -77,19 +77,14 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     run_on, kick_on = condition_flags(condition)
     if detail == 0.0:
         run_on = kick_on = False         # the neutral pose of 'none'
-    tl = build_timeline(game, start_cycle, cycles)
     # The log's frame is left-handed as seen on the monitor (y points down): the engine works
     # in the physical, right-handed frame (y flipped, angles negated), so that the figures
     # are proper humans there (a player's left is on his left on the monitor), and flips back.
-    tl = to_physical(tl)
+    tl = to_physical(build_timeline(game, start_cycle, cycles))
     radius = float(game.server_param.get("ball_size", 0.085) or 0.085)
     root, heading, head_yaw, ball, ev = _paths(tl, game.kicks, radius)
     fe, p = heading.shape
-    # distance the root moves into each frame; a jump of more than half a teleport is a
-    # server move
-    step = np.zeros((fe, p))
-    step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
-    jumped = step > D.TELEPORT_M / 2
+    step, jumped = _root_steps(root)
     phase = None
     if run_on:
         pose, phase = _running_pose(tl, root, heading, ev, step, jumped, phase0, phase_cycle,
@@ -97,10 +92,8 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     else:
         pose = gait.world_pose(gait.neutral_params((fe, p)), root, heading, heading, hold=False)
     pose["heading"] = heading.copy()
-    anchors = None
-    kick_w = np.zeros((fe, p))
-    if kick_on:
-        kick_w, anchors = _add_kicks(pose, ev, heading, root, radius, detail)
+    kick_w, anchors = (_add_kicks(pose, ev, heading, root, radius, detail) if kick_on
+                       else (np.zeros((fe, p)), None))
     if run_on or kick_on:
         # server moves may jump; kicks turn and pitch the foot too: less for the ankle there
         max_step = np.where(kick_w > 0, D.MAX_FOOT_STEP_KICK_M, D.MAX_FOOT_STEP_M)
@@ -109,8 +102,7 @@ def animate(game: Game, start_cycle: int, cycles: int = 200, condition: str = "b
     gait.keep_above_ground(pose)
     motion = _to_motion(tl, pose, root, head_yaw, ball, ev if kick_on else None, radius,
                         condition)
-    motion.extended_phase = phase                       # for chained windows (live viewer)
-    motion.extended_start = float(tl.cycles[0])
+    motion.extended_phase, motion.extended_start = phase, float(tl.cycles[0])  # live viewer
     motion.detail = detail
     return motion
 
@@ -141,6 +133,28 @@ def _paths(tl, log_kicks: np.ndarray, radius: float) -> tuple:
     ev = kk.find_kicks(tl, log_kicks, ball, root_log, heading)
     root = root_log + kk.root_shift(ev, root_log)
     return root, heading, head_yaw, ball, ev
+
+
+def _root_steps(root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distance the root moves into each frame, and the server moves (a jump of more
+    than half a teleport).
+
+    Parameters
+    ----------
+    root
+        (Fe, P, 2) root positions.
+
+    Returns
+    -------
+    step : numpy.ndarray
+        (Fe, P) metres (0 at frame 0).
+    jumped : numpy.ndarray
+        (Fe, P) bool.
+    """
+    fe, p = root.shape[:2]
+    step = np.zeros((fe, p))
+    step[1:] = np.hypot(*np.diff(root, axis=0).transpose(2, 0, 1))
+    return step, step > D.TELEPORT_M / 2
 
 
 def _running_pose(tl, root: np.ndarray, heading: np.ndarray, ev, step: np.ndarray,

@@ -124,19 +124,16 @@ def score_windows(game: Game, cycles: int = defaults.CYCLES,
     log = Path(str(game.path)).name
     names = tuple(game.team_names) if game.team_names else (None, None)
     cf = game.cycle_frames()
-    C = int(cf.size)
-    W = C - n + 1
+    W = int(cf.size) - n + 1
     if W <= 0:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in WINDOW_COLUMNS})
-
     t = game.time[cf].astype(np.int64)
     first = np.arange(W)
     last = first + n - 1
     valid, end_goal = _validity(game, t, n, first, last)
 
-    pm = game.playmode[cf]
-    play_on = pm == _PLAY_ON
-    stoppage = (~play_on) & ~np.isin(pm, _GOAL_MODES)
+    play_on = game.playmode[cf] == _PLAY_ON
+    stoppage = (~play_on) & ~np.isin(game.playmode[cf], _GOAL_MODES)
     bxy, relocated, path_x = _ball_path(game, cf, t, s)
     near = _nearest_to_ball(game, cf, bxy, play_on)
     play_on_count = _window_sums(play_on.astype(np.float64), first, last)
@@ -448,8 +445,7 @@ def _side_table(c: dict, r: dict, ro: dict, side: str, code: int, other_code: in
         What both sides share: ``log``, ``names``, ``t``, ``n``, ``first``, ``last``,
         ``valid``, ``end_goal``, ``play_on_count``, ``stop``, ``roster``.
     r, ro
-        The attacker's and the defender's features (:func:`_advance` plus ``entries``,
-        ``shots``, ``kicks``, ``near``).
+        The attacker's and the defender's features (:func:`_advance`, ``entries``, ...).
     side
         'l' or 'r', the attacker.
     code, other_code

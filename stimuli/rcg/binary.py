@@ -728,9 +728,8 @@ def _read_others(data: bytes, others: list, times: np.ndarray, path: str,
     Returns
     -------
     meta : dict
-        ``team_names``, ``final_score``, ``server_param``, ``player_param``,
-        ``player_types``, ``playmode_changes`` and ``messages`` as :func:`parse_binary`
-        returns them (v3; v2 takes teams and play modes from the shows).
+        ``team_names``, ``server_param``, ``player_param``, ``player_types``,
+        ``playmode_changes``, ``messages``, ``final_score`` as :func:`parse_binary` has them.
     pm_marks, score_marks : list
         ``(frame index, play mode)`` and ``(frame index, score)`` of every PM and TEAM record.
     skipped : int
@@ -763,18 +762,36 @@ def _read_others(data: bytes, others: list, times: np.ndarray, path: str,
             after = int(times[i]) if i < F else (int(times[-1]) if F else 0)
             meta["playmode_changes"].append((after, PLAYMODES[pm]))
         elif mode == TEAM_MODE:
-            t = np.frombuffer(data, TEAM_T, count=2, offset=off)
-            problem = _team_problem(t)
-            if problem and not lenient:
-                raise LogError(path, f"record at byte {off - 2}: TEAM_MODE {problem}")
-            if problem:
-                skipped += 1
-                continue
-            meta["team_names"], meta["final_score"] = _teams(t)
-            score_marks.append((i, meta["final_score"]))
+            teams = _read_team(data, off, path, lenient)
+            skipped += teams is None
+            if teams is not None:
+                meta["team_names"], meta["final_score"] = teams
+                score_marks.append((i, meta["final_score"]))
         elif mode in (PARAM_MODE, PPARAM_MODE, PT_MODE):
             _read_params(data, mode, off, meta)
     return meta, pm_marks, score_marks, skipped
+
+
+def _read_team(data: bytes, off: int, path: str, lenient: bool) -> tuple | None:
+    """The team names and score of the TEAM record at payload offset ``off``.
+
+    Returns
+    -------
+    tuple or None
+        ``(names, score)`` as :func:`_teams` gives them; None for a damaged record (lenient).
+
+    Raises
+    ------
+    LogError
+        Not lenient, and the record cannot be real.
+    """
+    t = np.frombuffer(data, TEAM_T, count=2, offset=off)
+    problem = _team_problem(t)
+    if not problem:
+        return _teams(t)
+    if not lenient:
+        raise LogError(path, f"record at byte {off - 2}: TEAM_MODE {problem}")
+    return None
 
 
 def _read_params(data: bytes, mode: int, off: int, meta: dict) -> None:

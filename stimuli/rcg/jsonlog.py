@@ -268,15 +268,7 @@ def _read_show_chunk(f: dict, texts: list, numbers: list, c0: int, c1: int, keep
             f["time"][i] = int(show["time"])
             b = show["ball"]
             f["ball"][i] = (b["x"], b["y"], b.get("vx", nan), b.get("vy", nan))
-            players = show["players"]
-            for p in players:
-                try:
-                    rows.append(_GET(p))
-                except KeyError:
-                    rows.append(_get_slow(p))
-                if len(p) > _N_BASE:
-                    extras.append((len(rows) - 1, p))
-            idx.extend([i] * len(players))
+            _player_rows(show["players"], i, idx, rows, extras)
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             if lenient:
                 keep[i] = False
@@ -287,6 +279,26 @@ def _read_show_chunk(f: dict, texts: list, numbers: list, c0: int, c1: int, keep
             raise LogError(path, f"bad show record: {exc}; expected time, ball {{x, y, vx, vy}} "
                            "and players [{side, unum, x, y, ...}]", line=lineno) from None
     return idx, rows, extras
+
+
+def _player_rows(players: list, i: int, idx: list, rows: list, extras: list) -> None:
+    """Append one show's players: their frame to ``idx``, their :data:`_BASE_KEYS` tuple to
+    ``rows`` and, for those with optional fields, ``(row index, player)`` to ``extras``.
+
+    Raises
+    ------
+    KeyError, TypeError, AttributeError
+        A player record is not a dict with side, unum, x and y (``rows`` may then hold some
+        of this show's players: the caller drops them).
+    """
+    for p in players:
+        try:
+            rows.append(_GET(p))
+        except KeyError:
+            rows.append(_get_slow(p))
+        if len(p) > _N_BASE:
+            extras.append((len(rows) - 1, p))
+    idx.extend([i] * len(players))
 
 
 def _fill_players(f: dict, idx: list, rows: list, path: str,
