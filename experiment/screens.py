@@ -382,13 +382,18 @@ class Display:
         self._text.pos = (0, 0.25)
         self._hint.text = self.texts["choice_hint"]
         self.win.mouseVisible = True
-        clicks = Clicks(self.mouse, self._boxes)
+        return self._wait_choice(Clicks(self.mouse, self._boxes), self._boxes,
+                                 {"a": "A", "b": "B"})
+
+    def _wait_choice(self, clicks, buttons: dict, keymap: dict) -> tuple[str, float, str]:
+        """Draw the question and ``buttons`` each frame until a key of ``keymap`` or a click on a
+        button: (choice, seconds from the screen's onset, "keys" or "mouse")."""
         try:
             while True:
-                t = self.frame(self._text, self._hint, *self._boxes.values())
+                t = self.frame(self._text, self._hint, *buttons.values())
                 for k, kt in self.keys:
-                    if k in ("a", "b"):
-                        return k.upper(), kt - self.screen.onset, "keys"
+                    if k in keymap:
+                        return keymap[k], kt - self.screen.onset, "keys"
                 hit = clicks.update()
                 if hit is not None:
                     return hit, t - self.screen.onset, "mouse"
@@ -469,18 +474,7 @@ class Display:
         self._hint.text = hint
         self.win.mouseVisible = True
         clicks = Clicks(self.mouse, buttons)
-        try:
-            while True:
-                t = self.frame(self._text, self._hint, *buttons.values())
-                for k, kt in self.keys:
-                    if k in keymap:
-                        return keymap[k], kt - self.screen.onset, "keys"
-                hit = clicks.update()
-                if hit is not None:
-                    return hit, t - self.screen.onset, "mouse"
-        finally:
-            self._text.pos = (0, 0)
-            self.win.mouseVisible = False
+        return self._wait_choice(clicks, buttons, keymap)
 
     def ask_answer(self, trial, task: str, question: str, **info) -> tuple[str, float, str]:
         """The 2ifc answer ("1" or "2": keys 1/2 or left/right, or a click) or the yesno one

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 from formats.errors import FormatError
+from formats.schemas import validator
 
 FORMAT = "vrc-stimulus-set"
 FORMAT_VERSION = 1
@@ -39,14 +39,6 @@ TEAM_KEYS = ("team", "rank", "games", "wins", "draws", "losses", "goals_for", "g
              "points")
 SCHEMA_FILE = Path(__file__).with_name("schemas") / "manifest.schema.json"
 
-
-@lru_cache(maxsize=None)
-def _validator():
-    import jsonschema
-    schema = json.loads(SCHEMA_FILE.read_text(encoding="utf-8"))
-    cls = jsonschema.validators.validator_for(schema)
-    cls.check_schema(schema)
-    return cls(schema)
 
 
 def read_manifest(path, *, missing: str = "expected a stimulus set from `vrc stimuli build`"
@@ -128,7 +120,7 @@ def manifest_problems(m: dict, where: str = MANIFEST) -> Checked:
     problem of each), in the order of the file."""
     out = Checked()
     seen: set[tuple] = set()
-    for err in sorted(_validator().iter_errors(m), key=_file_order):
+    for err in sorted(validator("manifest.schema.json").iter_errors(m), key=_file_order):
         path = list(err.absolute_path)
         entry = tuple(path[:2]) if len(path) >= 2 and path[0] in ("clips", "sequences") \
             else tuple(path)

@@ -11,10 +11,10 @@ reader relies on it, docs/session.md says what it means.
 from __future__ import annotations
 
 import json
-from functools import lru_cache
 from pathlib import Path
 
 from formats.errors import FormatError
+from formats.schemas import validator
 
 SESSION_FILE = "session.json"
 SESSION_FORMAT = "vrc-session"
@@ -27,19 +27,11 @@ SESSION_KEYS: tuple[str, ...] = (
 SCHEMA_FILE = Path(__file__).with_name("schemas") / "session.schema.json"
 
 
-@lru_cache(maxsize=None)
-def _validator():
-    import jsonschema
-    schema = json.loads(SCHEMA_FILE.read_text(encoding="utf-8"))
-    cls = jsonschema.validators.validator_for(schema)
-    cls.check_schema(schema)
-    return cls(schema)
-
 
 def session_problems(d, where: str = SESSION_FILE) -> list[str]:
     """The problems of a parsed session.json, one line each (empty: it is sound)."""
     out: list[str] = []
-    for err in sorted(_validator().iter_errors(d), key=lambda e: [str(p) for p in e.absolute_path]):
+    for err in sorted(validator("session.schema.json").iter_errors(d), key=lambda e: [str(p) for p in e.absolute_path]):
         path = ".".join(str(p) for p in err.absolute_path)
         if err.validator == "required":
             missing = [k for k in err.validator_value if k not in err.instance]
