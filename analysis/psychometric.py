@@ -22,7 +22,7 @@ log units for the Weibull).
 **Simulated observer** (:class:`WeibullObserver`, :func:`parse_observer`): the spec
 ``"weibull:threshold=0.35,slope=3,lapse=0.02"`` (also ``guess=``; default 0.5 for 2IFC) gives
 P(correct | x) = guess + (1 - guess - lapse) * (1 - 2 ** (-(x / threshold) ** slope)): exactly
-halfway between guess and 1 - lapse at x = threshold. numpy only.
+halfway between guess and 1 - lapse at x = threshold (:mod:`formats.observer`, the session's).
 
 Schütt, H. H., Harmeling, S., Macke, J. H., & Wichmann, F. A. (2016). Painfree and accurate
 Bayesian estimation of psychometric functions for (potentially) overdispersed data.
@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from analysis.errors import AnalysisError
+from formats.observer import Weibull, parse_observer as _parse_observer
 
 #: Keys of ``results.json["psychometric"][participant][condition]``.
 KEYS = ("threshold", "ci_low", "ci_high", "slope", "width", "lapse", "guess", "guess_from",
@@ -51,52 +51,15 @@ EXPERIMENTS = {"2ifc": ("2AFC", 0.5), "yesno": ("yes/no", None)}
 THRESHOLD_GRID_STEPS = 160
 
 
-# -- the simulated observer ----------------------------------------------------------------
-@dataclass(frozen=True)
-class WeibullObserver:
-    """A Weibull psychometric function (see the module docstring)."""
-
-    threshold: float
-    slope: float
-    lapse: float = 0.0
-    guess: float = 0.5
-
-    def p_correct(self, x) -> np.ndarray:
-        """P(correct) at stimulus values ``x`` (distances |reference - level| for 2IFC)."""
-        x = np.abs(np.asarray(x, float))
-        core = 1.0 - np.exp2(-(x / self.threshold) ** self.slope)
-        return self.guess + (1.0 - self.guess - self.lapse) * core
-
-    def respond(self, x, rng: np.random.Generator) -> np.ndarray:
-        """Correct (True) or not, one draw per value of ``x``."""
-        return rng.random(np.shape(x)) < self.p_correct(x)
+# -- the simulated observer (defined once, in formats.observer) ------------------------------
+#: The observer's function (P(correct | x), or P("reduced") in yes/no): :class:`formats.observer.Weibull`.
+WeibullObserver = Weibull
 
 
-def parse_observer(spec: str) -> WeibullObserver:
-    """``"weibull:threshold=0.35,slope=3,lapse=0.02[,guess=0.5]"`` -> :class:`WeibullObserver`."""
-    where = f"observer {spec!r}"
-    kind, _, rest = str(spec).partition(":")
-    if kind.strip().lower() != "weibull":
-        raise AnalysisError(f"{where}: expected 'weibull:threshold=T,slope=B,lapse=L'")
-    vals = {}
-    for part in filter(None, (p.strip() for p in rest.split(","))):
-        k, eq, v = part.partition("=")
-        if not eq or k.strip() not in ("threshold", "slope", "lapse", "guess"):
-            raise AnalysisError(f"{where}: {part!r}: expected threshold=, slope=, lapse= or guess=")
-        try:
-            vals[k.strip()] = float(v)
-        except ValueError:
-            raise AnalysisError(f"{where}: {part!r}: expected a number after '='") from None
-    if "threshold" not in vals or "slope" not in vals:
-        raise AnalysisError(f"{where}: expected at least threshold= and slope=")
-    obs = WeibullObserver(vals["threshold"], vals["slope"], vals.get("lapse", 0.0),
-                          vals.get("guess", 0.5))
-    # the session's limits (experiment/procedures/observer.py): one spec, one observer
-    if not (obs.threshold > 0 and obs.slope > 0 and 0 <= obs.lapse < 0.5 and 0 <= obs.guess < 1
-            and obs.guess + obs.lapse < 1):
-        raise AnalysisError(f"{where}: expected threshold > 0, slope > 0, 0 <= lapse < 0.5, "
-                            "0 <= guess and guess + lapse < 1")
-    return obs
+def parse_observer(spec: str, task: str = "2ifc") -> WeibullObserver:
+    """``"weibull:threshold=0.35,slope=3,lapse=0.02[,guess=0.5]"`` -> :class:`WeibullObserver`
+    (:func:`formats.observer.parse_observer`; one-line :class:`AnalysisError` otherwise)."""
+    return _parse_observer(spec, task, error=AnalysisError)
 
 
 def simulate_2ifc(observer: WeibullObserver, levels, repeats: int, reference: float = 1.0,

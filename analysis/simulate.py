@@ -32,6 +32,7 @@ import pandas as pd
 from analysis import defaults
 from analysis.errors import AnalysisError
 from analysis.load import Ranks
+from formats.observer import DEFAULT_GUESS
 from formats.trials import PROCEDURE_COLUMNS
 
 
@@ -314,7 +315,7 @@ class _RatingDesign:
 TASK_COLUMNS = PROCEDURE_COLUMNS
 #: A yes/no observer's false-alarm rate (its ``guess``) where the spec gives none: 0, as the
 #: session's observer (experiment/procedures/observer.py), so that one spec is one observer.
-YESNO_GUESS = 0.0
+YESNO_GUESS = DEFAULT_GUESS["yesno"]
 
 
 def task_observer(spec: str, task: str):
@@ -325,11 +326,8 @@ def task_observer(spec: str, task: str):
     | d), the same function with ``guess`` the false-alarm rate at d = 0 (default
     :data:`YESNO_GUESS`): a simple yes/no observer whose hits rise with the distance.
     """
-    from analysis.psychometric import WeibullObserver, parse_observer
-    obs = parse_observer(spec)
-    if task == "yesno" and "guess=" not in str(spec).replace(" ", ""):
-        obs = WeibullObserver(obs.threshold, obs.slope, obs.lapse, YESNO_GUESS)
-    return obs
+    from analysis.psychometric import parse_observer
+    return parse_observer(spec, task)     # yesno without guess=: formats.observer's 0
 
 
 def constant_picks(study: dict, sequences: list[str], rng: np.random.Generator) -> list[dict]:
