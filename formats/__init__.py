@@ -14,6 +14,7 @@ Layout (one module per file or per helper kind):
   the holder's host, PID and start time.
 - ``signals``     -- the one guard that holds SIGINT/SIGTERM/SIGHUP during critical writes.
 - ``cells``       -- CSV text cells escaped against spreadsheet formulas, CSV rows as bytes.
+- ``observer``    -- the simulated observer's spec and its Weibull function.
 - ``ids``         -- participant IDs that can name a folder on every lab computer.
 - ``conditions``  -- condition names and their features (the paper's none/run/kick/both).
 - ``study``       -- the ``Study`` type, ``paper_study()``, ``Study.from_manifest``,
