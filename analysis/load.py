@@ -17,6 +17,7 @@ import pandas as pd
 from analysis import defaults, sets
 from analysis.errors import AnalysisError
 from analysis.study import condition_names, grade_range, procedure_of, study_for_file, task_of
+from formats.manifest import manifest_content_sha256
 from formats.trials import PROCEDURE_COLUMNS, missing_columns
 from formats.cells import FORMULA_START, unescape_cell
 from formats.files import sha256_file
@@ -238,14 +239,6 @@ def read_stimulus_set(stimuli_dir: str | Path) -> Ranks:
     return Ranks(ranks, str(mpath), seq_table, manifest_sha256=hashlib.sha256(raw).hexdigest(),
                  content_sha256=manifest_content_sha256(manifest), manifest=manifest)
 
-
-def manifest_content_sha256(manifest: dict) -> str:
-    """sha256 of a manifest's content without its ``created`` time, as session.json records it
-    (``stimuli.content_sha256``; the same rule as ``experiment.stimset``, which analysis does
-    not import): a rebuild that gives the same set has the same value."""
-    body = {k: v for k, v in manifest.items() if k != "created"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False,
-                                     default=str).encode("utf-8")).hexdigest()
 
 
 def read_ranks(teams: str | Path | None = None, stimuli: str | Path | None = None) -> Ranks:

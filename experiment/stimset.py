@@ -7,7 +7,6 @@ clip. The manifest format is the one of ``stimuli.stimset`` (format "vrc-stimulu
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +15,8 @@ from experiment.errors import SessionError
 from experiment.study import condition_names, study_of
 from formats.errors import FormatError
 from formats.files import sha256_file
-from formats.manifest import FORMAT, FORMAT_VERSION, manifest_problems, read_manifest
+from formats.manifest import (FORMAT, FORMAT_VERSION, manifest_content_sha256,  # noqa: F401
+                             manifest_problems, read_manifest)
 from formats.manifest import REQUIRED_CLIP_KEYS as _CLIP_KEYS
 from formats.manifest import REQUIRED_SEQUENCE_KEYS as _SEQ_KEYS
 
@@ -223,13 +223,6 @@ def read_clip(clip: Clip) -> bytes:
                           f"session started)")
     return data
 
-
-def manifest_content_sha256(manifest: dict) -> str:
-    """sha256 of a manifest's content without its ``created`` time: a rebuild that gives the
-    same set has the same value."""
-    body = {k: v for k, v in manifest.items() if k != "created"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False,
-                                     default=str).encode("utf-8")).hexdigest()
 
 
 def verify_stimulus_set(folder: Path | str, *, check_hashes: bool = True) -> list[str]:

@@ -12,6 +12,7 @@ docs/manifest.md says what it means.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -142,3 +143,11 @@ def validate_manifest(m: dict, where: str = MANIFEST) -> dict:
         more = len(checked.problems) - 1
         raise FormatError(checked.problems[0] + (f" (and {more} more)" if more else ""))
     return m
+
+
+def manifest_content_sha256(manifest: dict) -> str:
+    """sha256 of a manifest's content without its ``created`` time, as session.json records it
+    (``stimuli.content_sha256``): a rebuild that gives the same set has the same value."""
+    body = {k: v for k, v in manifest.items() if k != "created"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False,
+                                     default=str).encode("utf-8")).hexdigest()
