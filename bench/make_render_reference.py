@@ -4,6 +4,7 @@ Run it with the renderer whose frames are the reference (the one before the shar
 renderer, commit 55ad563 of main) first on the path, e.g. from a copy of that commit:
 
     git archive 55ad563 stimuli vrc | tar -x -C /tmp/ref
+    cp stimuli/video.py /tmp/ref/stimuli/video.py   # the encoder as today (input tagged BT.709)
     PYTHONPATH=/tmp/ref python bench/make_render_reference.py tests/fixtures/render_reference \
         "stimuli/ of commit 55ad563"
 

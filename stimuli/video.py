@@ -93,15 +93,21 @@ class VideoWriter:
         self.hash_cpu_s = self.pipe_cpu_s = 0.0    # CPU of the writer thread (benchmarks)
         self._hash = hashlib.sha256()
         self.frames_sha256 = None
+        tags = ["-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+                "-color_range", "tv"]
         cmd = [ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-y",
                "-f", "rawvideo", "-pix_fmt", pix_fmt, "-s", f"{self.width}x{self.height}",
-               "-r", str(self.fps), "-i", "pipe:0", "-an"]
+               "-r", str(self.fps)]
+        if pix_fmt == "yuv420p":
+            # the I420 frames are BT.709 limited range already: said so, ffmpeg passes them to
+            # the encoder as they are. Untagged, it took them for BT.601 and converted them to
+            # the output's BT.709 through RGB: a colour shift, and 5 ms of CPU a 720p frame.
+            cmd += tags
+        cmd += ["-i", "pipe:0", "-an"]
         if pix_fmt != "yuv420p":      # RGB in: ffmpeg converts, with the same matrix
             cmd += ["-vf", "scale=out_color_matrix=bt709:out_range=tv"]
         cmd += ["-c:v", D.VIDEO_CODEC, "-preset", preset, "-crf", str(crf),
-               "-pix_fmt", D.PIXEL_FORMAT, "-r", str(self.fps),
-               "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
-               "-color_range", "tv",
+               "-pix_fmt", D.PIXEL_FORMAT, "-r", str(self.fps), *tags,
                "-flags", "+bitexact", "-fflags", "+bitexact", "-map_metadata", "-1",
                "-movflags", "+faststart"]
         if threads:

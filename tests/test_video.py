@@ -67,6 +67,25 @@ def test_decoded_frames_match_the_input(tmp_path):
         frame_at(path, 99)
 
 
+def test_i420_frames_reach_the_encoder_unconverted(tmp_path):
+    # the renderer's I420 is BT.709 already: a pitch green must come back as it went in (an
+    # untagged input was taken for BT.601 and converted: Y off by about 6 levels, U/V more)
+    import av
+    yy = np.mgrid[0:H, 0:W][0]
+    y = (60 + yy * 100 // H).astype(np.uint8)
+    uv = np.concatenate([np.full(W * H // 4, 100, np.uint8), np.full(W * H // 4, 90, np.uint8)])
+    frame = y.tobytes() + uv.tobytes()
+    path = tmp_path / "green.mp4"
+    with VideoWriter(path, W, H, pix_fmt="yuv420p", crf=12) as vw:
+        for _ in range(5):
+            vw.write(frame)
+    with av.open(str(path)) as box:
+        got = next(box.decode(video=0)).to_ndarray(format="yuv420p").ravel().astype(int)
+    want = np.frombuffer(frame, np.uint8).astype(int)
+    assert np.abs(got[:W * H] - want[:W * H]).mean() < 1.0                 # Y
+    assert np.abs(got[W * H:] - want[W * H:]).mean() < 1.0                 # U, V
+
+
 def test_writer_errors(tmp_path):
     with pytest.raises(StimuliError, match="even"):
         VideoWriter(tmp_path / "x.mp4", 321, 180)
