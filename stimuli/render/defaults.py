@@ -83,12 +83,14 @@ CAMERA_SETTINGS = {
 #: Near and far clip planes (metres).
 NEAR, FAR = 0.1, 600.0
 
-#: Video encoding (libx264 through the ffmpeg binary of imageio-ffmpeg). "superfast" costs
-#: about 11 ms of CPU a 1280x720 frame of these scenes against 17 ms for "veryfast" (files
-#: about twice as big at the same CRF); on a 2-core machine that is the difference between
-#: the encoder keeping up with the renderer or not. Any preset can be chosen per build.
+#: Video encoding (libx264 through the ffmpeg binary of imageio-ffmpeg). "ultrafast" at CRF 18
+#: costs about 5 ms of CPU a 1280x720 frame of these scenes against 10 ms for "superfast" and
+#: 17 ms for "veryfast", with the same fidelity (SSIM against the rendered frames: mean 0.9985,
+#: lowest 0.9976, superfast 0.9975) in files about 1.7 times as big (no CABAC, deblocking or
+#: B-frames, which also makes them cheaper to decode). On a 2-core machine the encoder is half
+#: the CPU of a clip. Any preset can be chosen per build.
 VIDEO_CODEC = "libx264"
-VIDEO_PRESET = "superfast"
+VIDEO_PRESET = "ultrafast"
 VIDEO_CRF = 18
 PIXEL_FORMAT = "yuv420p"
 

@@ -79,7 +79,7 @@ class Study:
     view_span: float | None = None   # None: the camera's default (render/defaults.py)
     resolution: tuple[int, int] = (1280, 720)
     antialias: str = "msaa4"
-    preset: str = "superfast"
+    preset: str = "ultrafast"
     crf: int = 18
     sound: bool = False
     mux_sound: bool = False
@@ -496,7 +496,7 @@ def study_of_manifest(manifest: dict) -> Study | None:
                  fps=render.get("fps", 20), view_span=render.get("view_span"),
                  resolution=parse_resolution(render.get("resolution", "1280x720")),
                  antialias=render.get("antialias", "msaa4"),
-                 preset=render.get("preset", "superfast"), crf=render.get("crf", 18),
+                 preset=render.get("preset", "ultrafast"), crf=render.get("crf", 18),
                  sound=render.get("sound", False), mux_sound=render.get("mux_sound", False),
                  equivalence_bound=(d.get("analysis") or {}).get("equivalence_bound"),
                  task=d.get("task"), procedure=d.get("procedure"),
