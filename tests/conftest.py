@@ -88,3 +88,45 @@ def pytest_runtest_teardown(item):
         _EGL_SEEN.append(item.nodeid)       # reported once, at the test that made it
         pytest.fail(f"{item.nodeid} made an EGL context in the test process (render in a child "
                     "process)", pytrace=False)
+
+
+@pytest.fixture()
+def server(site, tmp_path):
+    """The online server (experiment.online) on a free port, serving the module's ``site``
+    fixture into this test's folder, in a thread; shut down after the test."""
+    import threading
+
+    from experiment.online.server import make_server
+
+    srv = make_server(site, tmp_path / "data", port=0, log=lambda m: None)
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+@pytest.fixture()
+def tmpfs():
+    """``tmpfs(path, size)`` mounts a small tmpfs there (a disk that fills up; root only, the
+    test is skipped elsewhere); whatever is still mounted is unmounted after the test."""
+    import shutil
+    import subprocess
+
+    mounted: list[Path] = []
+
+    def mount(path: Path, size: str) -> Path:
+        if os.geteuid() != 0 or shutil.which("mount") is None:
+            pytest.skip("a small tmpfs needs root (the injected-ENOSPC tests cover the writers)")
+        path.mkdir(parents=True, exist_ok=True)
+        res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                             capture_output=True, text=True)
+        if res.returncode:
+            pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
+        mounted.append(path)
+        return path
+
+    yield mount
+    for path in reversed(mounted):
+        if os.path.ismount(path):
+            subprocess.run(["umount", "-l", str(path)], capture_output=True)

@@ -8,12 +8,12 @@ import pytest
 from experiment.design import make_trials, participant_seed
 from experiment.errors import SessionError
 from experiment.stimset import load_stimulus_set
-from stimset_fixture import make_synthetic_set as make_stimulus_set
+from stimset_fixture import make_synthetic_set
 
 
 @pytest.fixture(scope="module")
 def sset(tmp_path_factory):
-    return load_stimulus_set(make_stimulus_set(tmp_path_factory.mktemp("set") / "stim", frames=4))
+    return load_stimulus_set(make_synthetic_set(tmp_path_factory.mktemp("set") / "stim", frames=4))
 
 
 def test_main_trials_are_every_clip_once(sset):
@@ -84,7 +84,7 @@ def test_trials_are_sequences_times_the_studys_conditions(tmp_path):
     from experiment.design import apply_study
     from experiment.session import SessionConfig
     from experiment.study import anchors, grade_range, simulated_condition_effect
-    folder = _with_study(make_stimulus_set(tmp_path / "s", frames=4, n_sequences=3),
+    folder = _with_study(make_synthetic_set(tmp_path / "s", frames=4, n_sequences=3),
                          ["none", "kick", "both"],
                          {"practice": 2, "break_every": 4, "grade_min": 1, "grade_max": 7,
                           "anchor_low": "weak", "anchor_high": None})
@@ -105,7 +105,7 @@ def test_trials_are_sequences_times_the_studys_conditions(tmp_path):
 
 def test_a_set_missing_a_clip_of_its_study_is_refused(tmp_path):
     import json
-    folder = _with_study(make_stimulus_set(tmp_path / "s", frames=4, n_sequences=2),
+    folder = _with_study(make_synthetic_set(tmp_path / "s", frames=4, n_sequences=2),
                          ["none", "both"])
     man = json.loads((folder / "manifest.json").read_text())
     man["clips"] = man["clips"][1:]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import http.client
 import json
-import threading
 
 import pytest
 
@@ -17,7 +16,6 @@ from experiment.design import make_trials
 from experiment.errors import SessionError
 from experiment.online import defaults
 from experiment.online.records import DataSink
-from experiment.online.server import make_server
 from experiment.online.site import build_site, colour_name, load_texts
 from experiment.store import FRAME_COLUMNS, TRIAL_COLUMNS
 from stimset_fixture import make_synthetic_set
@@ -28,16 +26,6 @@ def site(tmp_path_factory):
     base = tmp_path_factory.mktemp("online")
     sset = make_synthetic_set(base / "set", frames=8, resolution=(32, 18), n_sequences=2)
     return build_site(sset, base / "site", practice=2, jatos=True, log=lambda m: None)
-
-
-@pytest.fixture()
-def server(site, tmp_path):
-    srv = make_server(site, tmp_path / "data", port=0, log=lambda m: None)
-    th = threading.Thread(target=srv.serve_forever, daemon=True)
-    th.start()
-    yield srv
-    srv.shutdown()
-    srv.server_close()
 
 
 SECRETS: dict[tuple[str, str], str] = {}        # (data folder, participant) -> the session's secret

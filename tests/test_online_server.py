@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import socket
 import statistics
@@ -39,16 +38,6 @@ def site(tmp_path_factory):
     base = tmp_path_factory.mktemp("online-server")
     sset = make_synthetic_set(base / "set", frames=8, resolution=(32, 18), n_sequences=2)
     return build_site(sset, base / "site", practice=2, log=lambda m: None)
-
-
-@pytest.fixture()
-def server(site, tmp_path):
-    srv = make_server(site, tmp_path / "data", port=0, log=lambda m: None)
-    th = threading.Thread(target=srv.serve_forever, daemon=True)
-    th.start()
-    yield srv
-    srv.shutdown()
-    srv.server_close()
 
 
 def _free_port() -> int:
@@ -406,20 +395,10 @@ def test_sigterm_finishes_the_posts_in_flight(site, tmp_path):
     assert (data / "TERM" / "trials.csv").read_text().count("\n") == 2
 
 
-# --- a full disk: a small tmpfs (root), as tests/test_safety_session.py mounts one ---------
-def _tmpfs(path: Path, size: str) -> None:
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("a small tmpfs needs root")
-    path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                         capture_output=True, text=True)
-    if res.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
-
-
-def test_a_full_disk_never_stores_a_trial_without_its_frames(site, tmp_path):
+# --- a full disk: a small tmpfs (root; the conftest fixture) --------------------------------
+def test_a_full_disk_never_stores_a_trial_without_its_frames(site, tmp_path, tmpfs):
     disk = tmp_path / "disk"
-    _tmpfs(disk, "2m")
+    tmpfs(disk, "2m")
     try:
         srv = make_server(site, disk / "data", port=0, log=lambda m: None)
         th = threading.Thread(target=srv.serve_forever, daemon=True)

@@ -219,16 +219,6 @@ def test_exclude_skips_a_damaged_file_unread(data, teams, tmp_path):
         load_trials(data, read_teams_csv(teams), exclude=["sim03", "sim09"])
 
 
-def _tmpfs(path: Path, size: str) -> None:
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("a small tmpfs needs root")
-    path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                         capture_output=True, text=True)
-    if res.returncode:
-        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
-
-
 def _fill(disk: Path, leave: int) -> None:
     """Fill the file system of ``disk`` up to ``leave`` bytes free."""
     st = os.statvfs(disk)
@@ -236,11 +226,11 @@ def _fill(disk: Path, leave: int) -> None:
         fh.write(bytes(max(st.f_bavail * st.f_frsize - leave, 0)))
 
 
-def test_analyze_on_a_full_disk(data, teams, tmp_path):
+def test_analyze_on_a_full_disk(data, teams, tmp_path, tmpfs):
     """A full --out (issue 27: a traceback from savefig): one line, exit 2, no half-written
     report; an older report in --out stays as it was; with room again, the report is whole."""
     full = tmp_path / "full"
-    _tmpfs(full, "512k")                      # the figures fit, the report does not
+    tmpfs(full, "512k")                       # the figures fit, the report does not
     try:
         res = _analyze(data, teams, full / "report")
         line = _one_line(res)
@@ -252,7 +242,7 @@ def test_analyze_on_a_full_disk(data, teams, tmp_path):
     old = tmp_path / "old"
     assert _analyze(data, teams, old).returncode == 0
     disk = tmp_path / "disk"
-    _tmpfs(disk, "4m")
+    tmpfs(disk, "4m")
     try:
         shutil.copytree(old, disk / "report")
         before = {p.relative_to(disk): p.read_bytes() for p in disk.rglob("*") if p.is_file()}

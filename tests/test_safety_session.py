@@ -169,24 +169,14 @@ def test_clip_swapped_mid_session_stops_cleanly(synth, tmp_path, xdisplay):
     assert rows[-1]["stimulus_sha256"] == last.sha256
 
 
-def _tmpfs(path: Path, size: str) -> None:
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("a small tmpfs needs root (the injected-ENOSPC tests cover the store)")
-    path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                         capture_output=True, text=True)
-    if res.returncode:
-        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
-
-
 def _umount(path: Path) -> None:
     subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
 @pytest.mark.xvfb
-def test_full_disk_at_start_and_mid_session(synth, tmp_path, xdisplay):
+def test_full_disk_at_start_and_mid_session(synth, tmp_path, xdisplay, tmpfs):
     small = tmp_path / "small"
-    _tmpfs(small, "1m")
+    tmpfs(small, "1m")
     try:
         res = _run(synth, small, "D1", timeout=120)
         assert res.returncode == 2
@@ -196,7 +186,7 @@ def test_full_disk_at_start_and_mid_session(synth, tmp_path, xdisplay):
     finally:
         _umount(small)
     disk = tmp_path / "disk"
-    _tmpfs(disk, "24m")
+    tmpfs(disk, "24m")
     try:
         folder = disk / "D2"
         proc = _start(synth, disk, "D2")

@@ -7,12 +7,12 @@ import pytest
 
 from experiment.errors import SessionError
 from experiment.stimset import load_stimulus_set, sha256_file, verify_stimulus_set
-from stimset_fixture import make_synthetic_set as make_stimulus_set
+from stimset_fixture import make_synthetic_set
 
 
 @pytest.fixture(scope="module")
-def small_set(tmp_path_factory):
-    return make_stimulus_set(tmp_path_factory.mktemp("set") / "stim", n_sequences=2, frames=10)
+def synthetic_set(tmp_path_factory):
+    return make_synthetic_set(tmp_path_factory.mktemp("set") / "stim", n_sequences=2, frames=10)
 
 
 def _copy(src, dst):
@@ -21,10 +21,10 @@ def _copy(src, dst):
     return dst
 
 
-def test_good_set_loads(small_set):
-    sset = load_stimulus_set(small_set)
+def test_good_set_loads(synthetic_set):
+    sset = load_stimulus_set(synthetic_set)
     assert len(sset.clips) == 8
-    man = json.loads((small_set / "manifest.json").read_text())
+    man = json.loads((synthetic_set / "manifest.json").read_text())
     seq = {s["sequence_id"]: s for s in man["sequences"]}
     for c in sset.clips:
         assert c.path.is_file() and sha256_file(c.path) == c.sha256
@@ -33,11 +33,11 @@ def test_good_set_loads(small_set):
         assert c.team_b == seq[c.sequence_id]["attacker"]
         assert c.rank_a == seq[c.sequence_id]["defender_rank"]
     assert sset.n_teams == 4
-    assert verify_stimulus_set(small_set) == []
+    assert verify_stimulus_set(synthetic_set) == []
 
 
-def test_damaged_clip_is_named(small_set, tmp_path):
-    d = _copy(small_set, tmp_path / "s")
+def test_damaged_clip_is_named(synthetic_set, tmp_path):
+    d = _copy(synthetic_set, tmp_path / "s")
     clip = d / "videos" / "s02_kick.mp4"
     with open(clip, "ab") as fh:
         fh.write(b"\0")
@@ -47,8 +47,8 @@ def test_damaged_clip_is_named(small_set, tmp_path):
         load_stimulus_set(d)
 
 
-def test_missing_clip_and_bad_manifest(small_set, tmp_path):
-    d = _copy(small_set, tmp_path / "s")
+def test_missing_clip_and_bad_manifest(synthetic_set, tmp_path):
+    d = _copy(synthetic_set, tmp_path / "s")
     (d / "videos" / "s01_none.mp4").unlink()
     assert any("s01_none.mp4" in p and "missing" in p for p in verify_stimulus_set(d))
     (d / "manifest.json").write_text('{"format": "vrc-stimulus-set",\n "format_version": 1,,}')
