@@ -133,22 +133,28 @@ def _build(dest: Path, cycles: int, resolution: tuple[int, int]) -> None:
                            f"\n{res.stderr[-4000:]}")
 
 
-def _built_set(cycles: int, resolution: tuple[int, int]) -> Path:
-    """The folder of the built set: built by this call, or earlier by any process of the run."""
+def built_once(name: str, build) -> Path:
+    """The folder ``name`` made by ``build(folder)`` once per test run (by whichever process
+    of the run needs it first; the others wait for it): read-only, copy it to change it."""
     if not _CACHE:
-        src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / "set"
-        _build(src, cycles, resolution)
+        src = Path(tempfile.mkdtemp(prefix="vrc-stimset-")) / name
+        build(src)
         return src
-    name = f"set-c{cycles}-{resolution[0]}x{resolution[1]}"
     src = _CACHE[0] / name
     _CACHE[0].mkdir(parents=True, exist_ok=True)
     with FileLock(str(_CACHE[0] / f"{name}.lock")):
         if not src.is_dir():          # renamed into place only once complete
             part = _CACHE[0] / f"{name}.part-{os.getpid()}"
             shutil.rmtree(part, ignore_errors=True)
-            _build(part, cycles, resolution)
+            build(part)
             part.rename(src)
     return src
+
+
+def _built_set(cycles: int, resolution: tuple[int, int]) -> Path:
+    """The folder of the built set: built by this call, or earlier by any process of the run."""
+    return built_once(f"set-c{cycles}-{resolution[0]}x{resolution[1]}",
+                      lambda dest: _build(dest, cycles, resolution))
 
 
 def make_stimulus_set(out_dir: Path | str, *, frames: int = 40,

@@ -383,18 +383,27 @@ anchor_high = "brilliant"
 """
 
 
-@pytest.fixture(scope="module")
-def three_set(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("three")
+def _build_three(tmp):
+    tmp.mkdir(parents=True)
     path = tmp / "three.toml"
     path.write_text(THREE)
-    out = tmp / "set"
     res = subprocess.run([sys.executable, "-m", "vrc", "stimuli", "build", "--study", str(path),
-                          *map(str, LOGS), "--out", str(out), "--jobs", "2", "--no-progress"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+                          *map(str, LOGS), "--out", str(tmp / "set"), "--jobs", "2",
+                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     assert "36 clips of 12 sequences x 3 conditions (none_wide, both7, top_both)" in res.stdout
-    return path, out
+
+
+@pytest.fixture()
+def three_set(tmp_path):
+    """The three-condition set, built once per test run (the tests run on different xdist
+    workers); each test gets its own copy (the first rebuilds it in place)."""
+    import shutil
+
+    from stimset_fixture import built_once
+    src = built_once("three-conditions", _build_three)
+    shutil.copytree(src, tmp_path / "three")
+    return tmp_path / "three" / "three.toml", tmp_path / "three" / "set"
 
 
 @pytest.mark.gl
