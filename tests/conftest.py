@@ -20,18 +20,42 @@ SHARED_LOGS = SHARED / "logs"
 
 
 # Modules with tests of a minute or more (sessions in real windows, browsers, mutation sweeps),
-# longest first: under xdist they start at once, and the run ends on short tests instead of one
-# worker finishing a long session alone.
-SLOW_MODULES = ("test_session.py", "test_online_browser.py", "test_safety_session.py",
-                "test_rcg_mutation.py", "test_study.py", "test_rcg_safety.py", "test_player.py",
-                "test_rcg.py")
+# longest first, with their rough share of a run (seconds on 2 idle cores).
+SLOW_MODULES = {"test_session.py": 240, "test_online_browser.py": 120, "test_safety_session.py": 120,
+                "test_rcg_mutation.py": 90, "test_study.py": 90, "test_rcg_safety.py": 60,
+                "test_player.py": 60, "test_rcg.py": 45}
 
 
 def pytest_collection_modifyitems(config, items):
-    """Under xdist, the slow modules first (a stable sort: each module stays in one piece)."""
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        rank = {name: i for i, name in enumerate(SLOW_MODULES)}
-        items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+    """Under xdist, every worker starts on slow modules: worksteal hands worker k the k-th
+    contiguous share of the collection (and steals from the end of a share), so the slow
+    modules are dealt out (whole, the heaviest first, to the lightest share) to the starts of
+    the shares, and the run ends on short tests instead of one worker finishing a long
+    session alone. Every worker sorts the same way (xdist checks that the orders agree)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    if not os.environ.get("PYTEST_XDIST_WORKER") or workers < 2:
+        return
+    modules: dict[str, list] = {}
+    for item in items:
+        modules.setdefault(item.path.name, []).append(item)
+    shares: list[list] = [[] for _ in range(workers)]
+    load = [0.0] * workers
+    for name in sorted(SLOW_MODULES, key=lambda m: -SLOW_MODULES[m]):
+        if name in modules:
+            k = load.index(min(load))
+            shares[k] += modules.pop(name)
+            load[k] += SLOW_MODULES[name]
+    rest = [item for group in modules.values() for item in group]
+    ends, left = [], len(items)                     # the shares worksteal sends at the start
+    for k in range(workers):
+        left -= left // (workers - k)
+        ends.append(len(items) - left)
+    order: list = []
+    for end, share in zip(ends, shares):
+        room = max(0, end - len(order) - len(share))
+        order += share + rest[:room]
+        rest = rest[room:]
+    items[:] = order + rest
 
 
 def shared_run_folder(tmp_path_factory) -> Path:
