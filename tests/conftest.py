@@ -78,6 +78,18 @@ def _stimulus_set_cache(tmp_path_factory):
     stimset_fixture.use_shared_cache(shared_run_folder(tmp_path_factory) / "stimsets")
 
 
+#: The four teams of the paper's Table 1 as a teams.csv (rank and goals).
+TEAMS = "team,rank,goals_for,goals_against\nSopra1,1,34,0\nSopra3,2,14,10\nSopra4,3,3,10\nKrislet,4,0,31\n"
+
+
+@pytest.fixture()
+def teams(tmp_path) -> Path:
+    """A teams.csv of the four teams (:data:`TEAMS`) in the test's folder."""
+    p = tmp_path / "teams.csv"
+    p.write_text(TEAMS)
+    return p
+
+
 @pytest.fixture(scope="session")
 def shared_logs() -> Path:
     if not SHARED_LOGS.is_dir():

@@ -12,14 +12,7 @@ from analysis.errors import AnalysisError
 from analysis.load import load_trials, read_ranks, read_stimulus_set, read_teams_csv
 from analysis.simulate import simulate_sessions
 
-TEAMS = "team,rank,goals_for,goals_against\nSopra1,1,34,0\nSopra3,2,14,10\nSopra4,3,3,10\nKrislet,4,0,31\n"
-
-
-@pytest.fixture()
-def teams(tmp_path) -> Path:
-    p = tmp_path / "teams.csv"
-    p.write_text(TEAMS)
-    return p
+from conftest import TEAMS
 
 
 @pytest.fixture()

@@ -18,16 +18,9 @@ from analysis.load import load_trials, read_teams_csv
 from analysis.simulate import simulate_sessions
 from experiment.errors import SessionError
 from experiment.store import SessionStore
+from conftest import TEAMS
 
 ROOT = Path(__file__).resolve().parents[1]
-TEAMS = "team,rank\nSopra1,1\nSopra3,2\nSopra4,3\nKrislet,4\n"
-
-
-@pytest.fixture()
-def teams(tmp_path) -> Path:
-    p = tmp_path / "teams.csv"
-    p.write_text(TEAMS)
-    return p
 
 
 @pytest.fixture()
