@@ -108,7 +108,7 @@ class Study:
     view_span: float | None = None   # None: the camera's default (DEFAULT_VIEW_SPAN)
     resolution: tuple[int, int] = (1280, 720)
     antialias: str = "msaa4"
-    preset: str = "superfast"
+    preset: str = "ultrafast"
     crf: int = 18
     sound: bool = False
     mux_sound: bool = False

@@ -20,18 +20,42 @@ SHARED_LOGS = SHARED / "logs"
 
 
 # Modules with tests of a minute or more (sessions in real windows, browsers, mutation sweeps),
-# longest first: under xdist they start at once, and the run ends on short tests instead of one
-# worker finishing a long session alone.
-SLOW_MODULES = ("test_session.py", "test_online_browser.py", "test_safety_session.py",
-                "test_rcg_mutation.py", "test_study.py", "test_rcg_safety.py", "test_player.py",
-                "test_rcg.py")
+# longest first, with their rough share of a run (seconds on 2 idle cores).
+SLOW_MODULES = {"test_session.py": 240, "test_online_browser.py": 120, "test_safety_session.py": 120,
+                "test_rcg_mutation.py": 90, "test_study.py": 90, "test_rcg_safety.py": 60,
+                "test_player.py": 60, "test_rcg.py": 45}
 
 
 def pytest_collection_modifyitems(config, items):
-    """Under xdist, the slow modules first (a stable sort: each module stays in one piece)."""
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        rank = {name: i for i, name in enumerate(SLOW_MODULES)}
-        items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+    """Under xdist, every worker starts on slow modules: worksteal hands worker k the k-th
+    contiguous share of the collection (and steals from the end of a share), so the slow
+    modules are dealt out (whole, the heaviest first, to the lightest share) to the starts of
+    the shares, and the run ends on short tests instead of one worker finishing a long
+    session alone. Every worker sorts the same way (xdist checks that the orders agree)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    if not os.environ.get("PYTEST_XDIST_WORKER") or workers < 2:
+        return
+    modules: dict[str, list] = {}
+    for item in items:
+        modules.setdefault(item.path.name, []).append(item)
+    shares: list[list] = [[] for _ in range(workers)]
+    load = [0.0] * workers
+    for name in sorted(SLOW_MODULES, key=lambda m: -SLOW_MODULES[m]):
+        if name in modules:
+            k = load.index(min(load))
+            shares[k] += modules.pop(name)
+            load[k] += SLOW_MODULES[name]
+    rest = [item for group in modules.values() for item in group]
+    ends, left = [], len(items)                     # the shares worksteal sends at the start
+    for k in range(workers):
+        left -= left // (workers - k)
+        ends.append(len(items) - left)
+    order: list = []
+    for end, share in zip(ends, shares):
+        room = max(0, end - len(order) - len(share))
+        order += share + rest[:room]
+        rest = rest[room:]
+    items[:] = order + rest
 
 
 def shared_run_folder(tmp_path_factory) -> Path:
@@ -52,6 +76,18 @@ def _stimulus_set_cache(tmp_path_factory):
     import stimset_fixture
 
     stimset_fixture.use_shared_cache(shared_run_folder(tmp_path_factory) / "stimsets")
+
+
+#: The four teams of the paper's Table 1 as a teams.csv (rank and goals).
+TEAMS = "team,rank,goals_for,goals_against\nSopra1,1,34,0\nSopra3,2,14,10\nSopra4,3,3,10\nKrislet,4,0,31\n"
+
+
+@pytest.fixture()
+def teams(tmp_path) -> Path:
+    """A teams.csv of the four teams (:data:`TEAMS`) in the test's folder."""
+    p = tmp_path / "teams.csv"
+    p.write_text(TEAMS)
+    return p
 
 
 @pytest.fixture(scope="session")
@@ -88,3 +124,74 @@ def pytest_runtest_teardown(item):
         _EGL_SEEN.append(item.nodeid)       # reported once, at the test that made it
         pytest.fail(f"{item.nodeid} made an EGL context in the test process (render in a child "
                     "process)", pytrace=False)
+
+
+@pytest.fixture()
+def server(site, tmp_path):
+    """The online server (experiment.online) on a free port, serving the module's ``site``
+    fixture into this test's folder, in a thread; shut down after the test."""
+    import threading
+
+    from experiment.online.server import make_server
+
+    srv = make_server(site, tmp_path / "data", port=0, log=lambda m: None)
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+@pytest.fixture()
+def tmpfs():
+    """``tmpfs(path, size)`` mounts a small tmpfs there (a disk that fills up; root only, the
+    test is skipped elsewhere); whatever is still mounted is unmounted after the test."""
+    import shutil
+    import subprocess
+
+    mounted: list[Path] = []
+
+    def mount(path: Path, size: str) -> Path:
+        if os.geteuid() != 0 or shutil.which("mount") is None:
+            pytest.skip("a small tmpfs needs root (the injected-ENOSPC tests cover the writers)")
+        path.mkdir(parents=True, exist_ok=True)
+        res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                             capture_output=True, text=True)
+        if res.returncode:
+            pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
+        mounted.append(path)
+        return path
+
+    yield mount
+    for path in reversed(mounted):
+        if os.path.ismount(path):
+            subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+# -- CPU time per test (VRC_TEST_CPU=FILE): wall times say little on a loaded machine --------
+def _cpu_s() -> float:
+    import resource
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """With VRC_TEST_CPU=FILE, each test's CPU seconds (set-up, call and teardown; this process
+    and the children it waited for: builds, sessions) are appended to FILE."""
+    out = os.environ.get("VRC_TEST_CPU")
+    t0 = _cpu_s() if out else 0.0
+    yield
+    if out:
+        with open(out, "a") as fh:           # one short line: an atomic append
+            fh.write(f"{_cpu_s() - t0:.2f}\t{item.nodeid}\n")
+
+
+def pytest_terminal_summary(terminalreporter):
+    out = os.environ.get("VRC_TEST_CPU")
+    if out and not os.environ.get("PYTEST_XDIST_WORKER") and os.path.exists(out):
+        rows = sorted((line.split("\t", 1) for line in open(out).read().splitlines()),
+                      key=lambda r: -float(r[0]))
+        terminalreporter.write_sep("=", f"CPU seconds per test (of {sum(float(r[0]) for r in rows):.0f})")
+        for cpu, nodeid in rows[:25]:
+            terminalreporter.write_line(f"{float(cpu):8.2f}s cpu  {nodeid}")
