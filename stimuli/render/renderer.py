@@ -111,7 +111,16 @@ class Renderer:
         self.sun /= np.linalg.norm(self.sun)
         self.static_boxes = scene.goal_boxes(self.goal_width)
 
-        # programs
+        self._make_programs(ctx)
+        self._make_geometry(ctx)
+        self._make_targets(ctx, width, height, output)
+        self.max_rects = 16        # (the objects are drawn once, whatever the count)
+        self.boxes_per_player = 15
+        self.last_rects: list = []
+        self.timer = None          # a StageTimer: per-stage times (vrc bench render)
+
+    def _make_programs(self, ctx) -> None:
+        """The shader programs and their constant uniforms (sun, ambient, shadows)."""
         self.p_box = ctx.program(vertex_shader=scene.BOX_VS, fragment_shader=scene.LIT_FS)
         self.p_ball = ctx.program(vertex_shader=scene.BALL_VS, fragment_shader=scene.LIT_FS)
         self.p_shadow = ctx.program(vertex_shader=scene.SHADOW_VS, fragment_shader=scene.SHADOW_FS)
@@ -132,7 +141,8 @@ class Renderer:
         self.p_shadow["u_strength"].value = D.SHADOW_STRENGTH
         self.p_resolve["u_image"].value = 0
 
-        # geometry
+    def _make_geometry(self, ctx) -> None:
+        """The meshes, the instance buffer of the boxes and their vertex arrays."""
         cube = ctx.buffer(scene.unit_cube().tobytes())
         sphere_mesh = scene.uv_sphere()
         sphere = ctx.buffer(sphere_mesh.tobytes())
@@ -149,8 +159,8 @@ class Renderer:
                                     (self.inst, "3f 3f 3f 3f 12x/i", *names[:4])])
             for prog in (self.p_shadow, self.p_shadow_apply))
         self.vao_ball = ctx.vertex_array(self.p_ball, [(sphere, "3f 3f", "in_pos", "in_normal")])
-        ground_buf = ctx.buffer(scene.ground_quad().tobytes())
-        self.vao_ground = ctx.vertex_array(self.p_ground, [(ground_buf, "3f", "in_pos")])
+        self._ground_buf = ctx.buffer(scene.ground_quad().tobytes())
+        self.vao_ground = ctx.vertex_array(self.p_ground, [(self._ground_buf, "3f", "in_pos")])
         nets = scene.net_quads(self.goal_width)
         self.vao_net = ctx.vertex_array(self.p_net, [(ctx.buffer(nets.tobytes()), "3f 2f",
                                                       "in_pos", "in_uv")])
@@ -158,6 +168,9 @@ class Renderer:
         self.vao_resolve = ctx.vertex_array(self.p_resolve, [])
         # (the resolve pass only runs inside the antialiased rectangles)
 
+    def _make_targets(self, ctx, width: int, height: int, output: str) -> None:
+        """The render targets: the shared layer, the main image (read back), the
+        multisampled one, and for ``yuv420p`` the I420 conversion's; the read-back buffers."""
         # render targets: the shared layer (ground and sky; its colour is sampled by the
         # per-condition passes), the main image (read back) and the multisampled one for the
         # rectangles that hold the players, goals, ball and shadows
@@ -172,7 +185,7 @@ class Renderer:
                                          fragment_shader=scene.COPY_FS)
         self.p_copy_ground["u_colour"].value = 0
         self.vao_copy_ground = ctx.vertex_array(self.p_copy_ground,
-                                                [(ground_buf, "3f", "in_pos")])
+                                                [(self._ground_buf, "3f", "in_pos")])
         self.main_tex = ctx.texture(size, 4)
         self.fbo_main = ctx.framebuffer(color_attachments=[self.main_tex],
                                         depth_attachment=ctx.depth_renderbuffer(size))
@@ -199,10 +212,6 @@ class Renderer:
             self.fbo_read = self.fbo_main
             self.frame_bytes = width * height * 4
         self.pbos = [ctx.buffer(reserve=self.frame_bytes) for _ in range(2)]
-        self.max_rects = 16        # (the objects are drawn once, whatever the count)
-        self.boxes_per_player = 15
-        self.last_rects: list = []
-        self.timer = None          # a StageTimer: per-stage times (vrc bench render)
 
     def describe(self) -> dict:
         """Settings that change the frames (for the manifest)."""

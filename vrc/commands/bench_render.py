@@ -121,72 +121,14 @@ def _print_stages(stages: dict, frames: int, conds: int) -> None:
 
 
 def run(args) -> int:
-    import glob
+    """``vrc bench render``: the render alone, end to end per job count, and the stages."""
     import multiprocessing as mp
     import os
-    import time
-    from pathlib import Path
-
-    from stimuli.attacks import select_sequences
-    from stimuli.stimset import parse_resolution
-    from stimuli.errors import StimuliError
-    from stimuli.rcg import read_game
 
     if getattr(args, "compare", None):
-        import subprocess
-        import sys
-
-        other = Path(args.compare).resolve()
-        if not (other / "stimuli" / "render").is_dir():
-            raise StimuliError(f"--compare {args.compare}: no stimuli/render package in {other}")
-        argv = [a for a in sys.argv[1:]]
-        if "--compare" in argv:
-            i = argv.index("--compare")
-            del argv[i:i + 2]
-        argv = [a for a in argv if not a.startswith("--compare=")]
-        print(f"== this checkout ({Path(__file__).resolve().parents[2]})", flush=True)
-        args.compare = None
-        rc = run(args)
-        print(f"== compare: {other}", flush=True)
-        # the other checkout's packages first on the path (``-m vrc`` would put the current
-        # folder first, which is usually this checkout)
-        code = ("import runpy, sys; sys.path.insert(0, sys.argv[1]); sys.argv = ['vrc'] + "
-                "sys.argv[2:]; runpy.run_module('vrc', run_name='__main__')")
-        sub = subprocess.run([sys.executable, "-c", code, str(other)] + argv, check=False)
-        return rc or sub.returncode
-    w, h = parse_resolution(args.resolution)
-    if args.frames < 2 or args.frames % 2:
-        raise StimuliError(f"--frames {args.frames}: expected an even number >= 2")
-    try:
-        job_counts = [int(v) for v in str(args.jobs).split(",")]
-    except ValueError:
-        job_counts = []
-    if not job_counts or min(job_counts) < 1:
-        raise StimuliError(f"--jobs {args.jobs}: expected counts >= 1, e.g. 1,2")
-    log = args.log
-    if log is None:
-        found = sorted(glob.glob(str(Path(__file__).resolve().parents[2] / "data" / "logs"
-                                     / "g02_*.rcg.gz")))
-        if not found:
-            raise StimuliError("no --log given and no data/logs/g02_*.rcg.gz")
-        log = found[0]
-    cycles = args.frames // 2
-    game = read_game(log)
-    sel = select_sequences([game], cycles=cycles)
-    if not len(sel.table):
-        raise StimuliError(f"{log}: no attack sequence of {cycles} cycles")
-    start = int(sel.table["start_cycle"].iloc[0])
-    print(f"log {Path(log).name}, cycles {start}..{start + cycles - 1}, {w}x{h}, "
-          f"antialias {args.antialias}, preset {args.preset}, camera {args.camera}, "
-          f"frames to the encoder: {args.output}, "
-          f"{os.cpu_count()} CPUs, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '(unset)')}")
-    from stimuli.render.gl import describe
-    print(f"OpenGL: {describe()['renderer']}")
-    t0 = time.perf_counter()
-    from stimuli.animation import animate
-    animate(game, start, cycles, condition="both")
-    print(f"animation: {time.perf_counter() - t0:.3f} s for {args.frames} frames")
-
+        return _compare(args)
+    w, h, job_counts = _parse(args)
+    log, start, cycles = _sequence(args)
     conds = list(CONDITIONS[:args.conditions])
     runs = ([] if args.skip_render_only else [("render", 1)]) + \
         [("end-to-end", n) for n in job_counts] + \
@@ -217,15 +159,101 @@ def run(args) -> int:
               f"{total_wall:.2f} s), CPU {cpu_ms:.1f} ms/frame, peak memory {rss:.0f} MB "
               f"(encoder {rss_c:.0f} MB)")
         if mode == "end-to-end":
-            hash_ms = 1000 * sum(r[6][0] for r in res) / frames
-            pipe_ms = 1000 * sum(r[6][1] for r in res) / frames
-            enc_ms = 1000 * sum(r[7] for r in res) / frames
-            print(f"  encoder, CPU ms per frame: ffmpeg (libx264, {args.preset}) {enc_ms:.2f}, "
-                  f"frame hash (SHA-256) {hash_ms:.2f}, pipe write {pipe_ms:.2f}; rendering "
-                  f"and the rest {cpu_ms - enc_ms - hash_ms - pipe_ms:.2f}")
-            ok = fps >= TARGET_FPS
-            ncpu = os.cpu_count() or 1
-            print(f"  target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
-                  f"a 48-clip set of {args.frames} frames: {48 * args.frames / fps / 60:.1f} min; "
-                  f"CPU-bound ceiling on {ncpu} idle cores: {1000 * ncpu / cpu_ms:.0f} frames/s")
+            _print_encoder(args, res, frames, fps, cpu_ms)
     return 0
+
+
+def _compare(args) -> int:
+    """This checkout, then the other one (``--compare DIR``) with the same options."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from stimuli.errors import StimuliError
+    other = Path(args.compare).resolve()
+    if not (other / "stimuli" / "render").is_dir():
+        raise StimuliError(f"--compare {args.compare}: no stimuli/render package in {other}")
+    argv = [a for a in sys.argv[1:]]
+    if "--compare" in argv:
+        i = argv.index("--compare")
+        del argv[i:i + 2]
+    argv = [a for a in argv if not a.startswith("--compare=")]
+    print(f"== this checkout ({Path(__file__).resolve().parents[2]})", flush=True)
+    args.compare = None
+    rc = run(args)
+    print(f"== compare: {other}", flush=True)
+    # the other checkout's packages first on the path (``-m vrc`` would put the current
+    # folder first, which is usually this checkout)
+    code = ("import runpy, sys; sys.path.insert(0, sys.argv[1]); sys.argv = ['vrc'] + "
+            "sys.argv[2:]; runpy.run_module('vrc', run_name='__main__')")
+    sub = subprocess.run([sys.executable, "-c", code, str(other)] + argv, check=False)
+    return rc or sub.returncode
+
+
+def _parse(args) -> tuple[int, int, list[int]]:
+    """(width, height, job counts) of the options, or a one-line error."""
+    from stimuli.errors import StimuliError
+    from stimuli.stimset import parse_resolution
+    w, h = parse_resolution(args.resolution)
+    if args.frames < 2 or args.frames % 2:
+        raise StimuliError(f"--frames {args.frames}: expected an even number >= 2")
+    try:
+        job_counts = [int(v) for v in str(args.jobs).split(",")]
+    except ValueError:
+        job_counts = []
+    if not job_counts or min(job_counts) < 1:
+        raise StimuliError(f"--jobs {args.jobs}: expected counts >= 1, e.g. 1,2")
+    return w, h, job_counts
+
+
+def _sequence(args) -> tuple[str, int, int]:
+    """(log, start cycle, cycles) of the first attack sequence of ``--log`` (default: the
+    bundled g02 game) as long as ``--frames``; prints the settings and the animation's time."""
+    import glob
+    import os
+    import time
+    from pathlib import Path
+
+    from stimuli.attacks import select_sequences
+    from stimuli.errors import StimuliError
+    from stimuli.rcg import read_game
+    log = args.log
+    if log is None:
+        found = sorted(glob.glob(str(Path(__file__).resolve().parents[2] / "data" / "logs"
+                                     / "g02_*.rcg.gz")))
+        if not found:
+            raise StimuliError("no --log given and no data/logs/g02_*.rcg.gz")
+        log = found[0]
+    cycles = args.frames // 2
+    game = read_game(log)
+    sel = select_sequences([game], cycles=cycles)
+    if not len(sel.table):
+        raise StimuliError(f"{log}: no attack sequence of {cycles} cycles")
+    start = int(sel.table["start_cycle"].iloc[0])
+    print(f"log {Path(log).name}, cycles {start}..{start + cycles - 1}, {args.resolution}, "
+          f"antialias {args.antialias}, preset {args.preset}, camera {args.camera}, "
+          f"frames to the encoder: {args.output}, "
+          f"{os.cpu_count()} CPUs, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '(unset)')}")
+    from stimuli.render.gl import describe
+    print(f"OpenGL: {describe()['renderer']}")
+    t0 = time.perf_counter()
+    from stimuli.animation import animate
+    animate(game, start, cycles, condition="both")
+    print(f"animation: {time.perf_counter() - t0:.3f} s for {args.frames} frames")
+    return log, start, cycles
+
+
+def _print_encoder(args, res: list, frames: int, fps: float, cpu_ms: float) -> None:
+    """The end-to-end run's encoder figures and the target."""
+    import os
+    hash_ms = 1000 * sum(r[6][0] for r in res) / frames
+    pipe_ms = 1000 * sum(r[6][1] for r in res) / frames
+    enc_ms = 1000 * sum(r[7] for r in res) / frames
+    print(f"  encoder, CPU ms per frame: ffmpeg (libx264, {args.preset}) {enc_ms:.2f}, "
+          f"frame hash (SHA-256) {hash_ms:.2f}, pipe write {pipe_ms:.2f}; rendering "
+          f"and the rest {cpu_ms - enc_ms - hash_ms - pipe_ms:.2f}")
+    ok = fps >= TARGET_FPS
+    ncpu = os.cpu_count() or 1
+    print(f"  target >= {TARGET_FPS:g} frames/s end to end: {'met' if ok else 'NOT met'}; "
+          f"a 48-clip set of {args.frames} frames: {48 * args.frames / fps / 60:.1f} min; "
+          f"CPU-bound ceiling on {ncpu} idle cores: {1000 * ncpu / cpu_ms:.0f} frames/s")
