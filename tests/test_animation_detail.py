@@ -197,7 +197,7 @@ def test_clip_job_key_at_full_detail_is_unchanged():
                   cycles=20, defender_side="l", width=320, height=180, camera="corner",
                   antialias="msaa4", preset="superfast", crf=18, sound=False, mux_sound=False)
     d = dataclasses.asdict(job)
-    for k in ("log_path", "threads", "detail", "file_stem"):   # fields key() leaves out
+    for k in ("log_path", "threads", "detail", "file_stem", "axis"):   # fields key() leaves out
         d.pop(k)
     d.update(log_sha256="a", software={}, colours=C.D.TEAM_COLOURS,
              camera_settings=C.D.CAMERA_SETTINGS)
