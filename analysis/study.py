@@ -16,7 +16,8 @@ from pathlib import Path
 
 from analysis import defaults
 from analysis.errors import AnalysisError
-from formats.study import paper_study_dict
+from formats.errors import FormatError
+from formats.study import equivalence_bound_value, paper_study_dict
 from formats.tasks import TASKS
 
 
@@ -133,14 +134,9 @@ def equivalence_bound(study: dict, where: str = "the study") -> tuple[float, str
         lo, hi = grade_range(study if isinstance(study, dict) else {})
         v = (hi - lo) * defaults.EQUIVALENCE_BOUND_SHARE
         src = f"the default, {defaults.EQUIVALENCE_BOUND_SHARE:.3g} of the grade scale {lo:g}..{hi:g}"
-    text = v.strip().lower() if isinstance(v, str) else None
-    num = v if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-    if text is not None and text.endswith("dz"):
-        try:
-            num = float(text[:-2])
-        except ValueError:
-            num = None
-    if num is None or not num > 0 or num == float("inf"):
+    try:
+        num, dz = equivalence_bound_value(v)
+    except FormatError:
         raise AnalysisError(f"{where}: [analysis] equivalence_bound = {v!r}: expected a positive "
-                            f'number (grade points) or a text like "0.5 dz"')
-    return float(num), ("dz" if text is not None else "grade points"), src
+                            f'number (grade points) or a text like "0.5 dz"') from None
+    return num, ("dz" if dz else "grade points"), src

@@ -277,9 +277,9 @@ _TYPE_WORDS = {str: "a text in quotes", int: "a whole number", float: "a number"
                bool: "true or false"}
 
 
-def parse_equivalence_bound(value, where: str = ""):
-    """``[analysis] equivalence_bound``: a positive number (grade points) or a text "D dz" (D > 0,
-    the bound as a standardised paired difference); returns the number or the text "D dz"."""
+def equivalence_bound_value(value, where: str = "") -> tuple[float, bool]:
+    """``[analysis] equivalence_bound`` read: (the number, whether it is in dz), from a positive
+    number (grade points) or a text "D dz" (D > 0, a standardised paired difference)."""
     text = value.strip().lower() if isinstance(value, str) else None
     num = value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
     if text is not None and text.endswith("dz"):
@@ -290,7 +290,14 @@ def parse_equivalence_bound(value, where: str = ""):
     if num is None or not math.isfinite(num) or num <= 0:
         raise FormatError(f"{where} equivalence_bound = {show(value)}: expected a positive number "
                           f'(grade points) or a text like "0.5 dz"')
-    return f"{num:g} dz" if text is not None else float(num)
+    return float(num), text is not None
+
+
+def parse_equivalence_bound(value, where: str = ""):
+    """``[analysis] equivalence_bound``: a positive number (grade points) or a text "D dz" (D > 0,
+    the bound as a standardised paired difference); returns the number or the text "D dz"."""
+    num, dz = equivalence_bound_value(value, where)
+    return f"{num:g} dz" if dz else num
 
 
 def _typed(value, name: str, where: str):
