@@ -84,7 +84,7 @@ VSYNC_RANGE_HZ: tuple[float, float] = (20.0, 240.0)
 #: least, until the nominal schedule is reached again). No policy ever skips a frame.
 LATE_POLICY: str = "hold"
 LATE_POLICIES: tuple[str, ...] = ("hold", "catch-up")
-#: Decoded frames held ahead of the screen (RGB, so about 2.6 MiB each at 1280x720: 44 MiB).
+#: Decoded frames held ahead of the screen (RGBA, so about 3.5 MiB each at 1280x720: 59 MiB).
 PLAYER_QUEUE_FRAMES: int = 16
 
 # --- simulated participant (--simulate) -------------------------------------------------------

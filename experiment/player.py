@@ -4,9 +4,12 @@ PsychoPy's MovieStim picks the frame by the wall clock and skips frames when a f
 :class:`ClipPlayer` picks it by **flip count**: at refresh rate R and clip rate f, frame i is on
 screen from flip ``floor(i*R/f)`` to the flip before ``floor((i+1)*R/f)`` (60 Hz, 20 fps: 3 flips
 each; 60 Hz, 7 fps: 8 or 9). A thread decodes the clip with PyAV ahead of the screen into a
-bounded queue (:data:`experiment.defaults.PLAYER_QUEUE_FRAMES` frames, about 2.6 MiB each at
-1280x720, so memory stays flat); the main thread uploads each frame once into a texture (two
-textures in turn, the next frame uploaded while the current one is held) and draws it.
+bounded queue (:data:`experiment.defaults.PLAYER_QUEUE_FRAMES` frames, RGBA, about 3.5 MiB each
+at 1280x720, so memory stays flat); the main thread uploads each frame once into a texture (two
+textures in turn, the next frame uploaded while the current one is held) and draws it. The
+frames are RGBA because software OpenGL (llvmpipe) copies RGBA into an RGBA texture as it is
+but converts RGB pixel by pixel: 0.5 instead of 5 ms a 1280x720 frame on the main thread,
+while PyAV's conversion to RGBA costs the decoding thread no more than to RGB.
 
 A frame that is not decoded when its flip comes is never skipped: the previous frame is held one
 more flip and that flip is recorded as late. Policy ``"hold"`` (the default) then gives every
@@ -200,7 +203,7 @@ def summarize(log: list[Flip], player: "ClipPlayer | None" = None) -> PlayStats:
 
 
 class _Decoder(threading.Thread):
-    """Decodes the clip into a bounded queue of (index, pts, RGB array); then _EOF."""
+    """Decodes the clip into a bounded queue of (index, pts, RGBA array); then _EOF."""
 
     def __init__(self, source, maxsize: int, delay: Callable[[int], float] | None):
         super().__init__(daemon=True, name="clip-decoder")
@@ -240,7 +243,7 @@ class _Decoder(threading.Thread):
                         fr = next(frames)
                     except StopIteration:
                         break
-                    arr = np.ascontiguousarray(fr.to_ndarray(format="rgb24"))
+                    arr = np.ascontiguousarray(fr.to_ndarray(format="rgba"))
                     self.decode_s.append(time.perf_counter() - t0)
                     if self.delay is not None:           # test hook: a slow decoder
                         d = self.delay(i)
@@ -271,7 +274,7 @@ class _Textures:
         for tid in self.ids:
             GL.glGenTextures(1, ctypes.byref(tid))
             GL.glBindTexture(GL.GL_TEXTURE_2D, tid)
-            GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, width, height, 0, GL.GL_RGB,
+            GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, GL.GL_RGBA8, width, height, 0, GL.GL_RGBA,
                             GL.GL_UNSIGNED_BYTE, None)
             for p in (GL.GL_TEXTURE_MAG_FILTER, GL.GL_TEXTURE_MIN_FILTER):
                 GL.glTexParameteri(GL.GL_TEXTURE_2D, p, GL.GL_LINEAR)
@@ -300,13 +303,13 @@ class _Textures:
         return self.frame.index(frame) if frame in self.frame else None
 
     def upload(self, frame: int, arr, keep: int) -> int:
-        """Put ``arr`` (h x w x 3 uint8) into the texture not holding frame ``keep``."""
+        """Put ``arr`` (h x w x 4 uint8, RGBA) into the texture not holding frame ``keep``."""
         GL = self.GL
         slot = 1 if self.frame[0] == keep else 0
         t0 = time.perf_counter()
         GL.glBindTexture(GL.GL_TEXTURE_2D, self.ids[slot])
-        GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
-        GL.glTexSubImage2D(GL.GL_TEXTURE_2D, 0, 0, 0, self.w, self.h, GL.GL_RGB,
+        GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 4)
+        GL.glTexSubImage2D(GL.GL_TEXTURE_2D, 0, 0, 0, self.w, self.h, GL.GL_RGBA,
                            GL.GL_UNSIGNED_BYTE, arr.ctypes.data_as(ctypes.c_void_p))
         GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
         self.upload_s.append(time.perf_counter() - t0)

@@ -19,6 +19,9 @@ from pathlib import Path
 import pyglet
 
 pyglet.options["shadow_window"] = False  # before psychopy.visual: no GL context at import time
+# No glGetError after every GL call (pyglet's default; PsychoPy switches it off in its modules,
+# but only after pyglet.gl is loaded, too late): a fifth of a simulated session's CPU time.
+pyglet.options["debug_gl"] = False
 
 from psychopy import core, event, visual  # noqa: E402
 
@@ -52,6 +55,25 @@ def grade_ticks(lo: int, hi: int, most: int = 13) -> list[int]:
     step = -(-(n - 1) // (most - 1))
     ticks = list(range(lo, hi, step))
     return ticks + [hi] if ticks[-1] != hi else ticks
+
+
+def grade_slider(win, ticks: list[int], label_height: float):
+    """The grade slider and its tick labels, drawn apart: (slider, [TextStim per tick]).
+
+    PsychoPy's Slider draws its labels as TextBox2 objects, about 2.5 ms each a frame in
+    software OpenGL (30-50 ms for 13 labels, every flip of the grade screens); TextStims in the
+    places PsychoPy lays the labels out (read from a labelled slider once) look the same and
+    cost 0.2 ms each.
+    """
+    kw = dict(ticks=ticks, granularity=1, size=(1.2, 0.04), pos=(0, -0.05), units="height",
+              style="rating", font=defaults.FONT, labelHeight=label_height,
+              color=defaults.TEXT_COLOUR, markerColor="Orange")
+    layout = visual.Slider(win, labels=[str(v) for v in ticks], autoLog=False, **kw).labelParams
+    labels = [visual.TextStim(win, str(v), font=defaults.FONT, height=label_height,
+                              pos=(pos[0], pos[1] - pad[1]), anchorVert="top", units="height",
+                              color=defaults.TEXT_COLOUR, autoLog=False)
+              for v, pos, pad in zip(ticks, layout["pos"], layout["padding"])]
+    return visual.Slider(win, labels=None, **kw), labels
 
 
 class Abort(Exception):
@@ -192,11 +214,7 @@ class Display:
                                      color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
         self.grade_min, self.grade_max = (int(v) for v in grades)
         ticks = grade_ticks(self.grade_min, self.grade_max)
-        self.slider = visual.Slider(win, ticks=ticks, labels=[str(v) for v in ticks],
-                                    granularity=1, size=(1.2, 0.04), pos=(0, -0.05),
-                                    units="height", style="rating", font=defaults.FONT,
-                                    labelHeight=h * 0.8, color=defaults.TEXT_COLOUR,
-                                    markerColor="Orange")
+        self.slider, self._tick_labels = grade_slider(win, ticks, h * 0.8)
         anchor = dict(font=defaults.FONT, height=h * 0.8, color=defaults.TEXT_COLOUR,
                       units="height")
         lo, hi = anchors if anchors is not None else (texts["anchor_low"], texts["anchor_high"])
@@ -419,7 +437,8 @@ class Display:
         clicks = Clicks(self.mouse, {"ok": self._ok})
         try:
             while True:
-                stims = [self._text, self._hint, sw, s, self._anchor_lo, self._anchor_hi]
+                stims = [self._text, self._hint, sw, s, *self._tick_labels, self._anchor_lo,
+                         self._anchor_hi]
                 t = self.frame(*(stims + ([self._ok] if value is not None else [])))
                 hit = clicks.update()
                 if value is None:

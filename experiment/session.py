@@ -275,6 +275,7 @@ def _open_window(cfg: SessionConfig, sset: StimulusSet):
     """
     import pyglet
     pyglet.options["shadow_window"] = False
+    pyglet.options["debug_gl"] = False      # as PsychoPy means it to be (see experiment.screens)
     from psychopy import logging, visual
     logging.console.setLevel(logging.ERROR)
     # checkTiming=False: PsychoPy's start-up refresh check fails without vsync (Xvfb); the frame
