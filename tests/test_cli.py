@@ -25,6 +25,19 @@ def test_every_command_has_help():
     assert r.returncode == 0 and "logs" in r.stdout
 
 
+def test_the_command_line_loads_no_library_before_the_command_runs():
+    """Building the parser (every command's options) loads no NumPy, pandas, SciPy, PsychoPy,
+    moderngl or PyAV: each `vrc` process, `vrc logs info` of a whole game included (issue 25:
+    under 1.5 s), pays only for what its own command needs."""
+    code = ("import sys; from vrc.cli import build_parser; build_parser(); "
+            "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    loaded = set(r.stdout.split())
+    assert not loaded & {"numpy", "pandas", "scipy", "psychopy", "pyglet", "moderngl", "av",
+                         "matplotlib", "statsmodels"}, loaded
+
+
 def test_logs_info_json_keys(data_logs):
     r = _vrc("logs", "info", "--json", *map(str, sorted(data_logs.glob("*.rcg.gz"))[:2]))
     assert r.returncode == 0, r.stderr

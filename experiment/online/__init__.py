@@ -7,8 +7,18 @@ The page itself is in ``web/`` (plain JS). Importing this package needs no Psych
 """
 from __future__ import annotations
 
-from experiment.online.records import COLUMNS, FRAMES_COLUMNS, DataSink, PostError
-from experiment.online.server import make_server, serve
-from experiment.online.site import build_site
+import importlib
+
+# loaded on first use: `from experiment.online import defaults` (the command line's options)
+# must not load the server and NumPy
+_LAZY = {"COLUMNS": "records", "FRAMES_COLUMNS": "records", "DataSink": "records",
+         "PostError": "records", "make_server": "server", "serve": "server",
+         "build_site": "site"}
 
 __all__ = ["COLUMNS", "FRAMES_COLUMNS", "DataSink", "PostError", "make_server", "serve", "build_site"]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

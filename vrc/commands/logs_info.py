@@ -1,9 +1,6 @@
 """``vrc logs info FILE...``: what is in a game log."""
 import json
 
-from stimuli.rcg import read_game
-from stimuli.summary import format_summary, game_summary
-
 GROUP = "logs"
 NAME = "info"
 HELP = "version, teams, score, cycles, players, goals and kicks of game logs"
@@ -23,6 +20,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from stimuli.rcg import read_game
+    from stimuli.summary import format_summary, game_summary
+
     for i, f in enumerate(args.files):
         s = game_summary(read_game(f, lenient=args.lenient))
         if args.json:

@@ -1,10 +1,6 @@
 """``vrc logs table FILE...``: the standings of a set of games (the paper's Table 1)."""
 import sys
 
-from stimuli.errors import StimuliError
-from stimuli.rcg import read_games
-from stimuli.standings import standings, unranked_reason
-
 GROUP = "logs"
 NAME = "table"
 HELP = "standings of a set of games: wins, draws, losses, goals, points, rank"
@@ -21,6 +17,10 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from stimuli.errors import StimuliError
+    from stimuli.rcg import read_games
+    from stimuli.standings import standings, unranked_reason
+
     games = read_games(args.files, lenient=args.lenient)
     table = standings(games)
     for dup, first in table.attrs.get("duplicates", []):

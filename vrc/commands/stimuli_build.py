@@ -33,7 +33,7 @@ examples:
 
 def add_arguments(parser) -> None:
     from stimuli.render import defaults as D
-    from stimuli.stimset.study import ANTIALIAS, FPS_RANGE
+    from formats.study import ANTIALIAS, FPS_RANGE
 
     parser.add_argument("logs", nargs="+", metavar="LOG", help="game logs (.rcg, .rcg.gz)")
     parser.add_argument("--out", required=True, metavar="DIR", help="the stimulus set's folder")

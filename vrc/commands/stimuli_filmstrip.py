@@ -20,7 +20,7 @@ With --detail LEVELS (comma-separated, 0 ... 1) one sheet per graded-detail leve
 
 
 def add_arguments(parser) -> None:
-    from stimuli.animation.conditions import CONDITIONS
+    from formats.conditions import PAPER_CONDITIONS as CONDITIONS
     from stimuli.render import defaults as D
 
     parser.add_argument("log", metavar="LOG", help="a game log (.rcg, .rcg.gz)")

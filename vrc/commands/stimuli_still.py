@@ -14,7 +14,7 @@ examples:
 
 
 def _conditions() -> tuple[str, ...]:
-    from stimuli.animation.conditions import CONDITIONS   # the one list of them
+    from formats.conditions import PAPER_CONDITIONS as CONDITIONS   # the one list of them
     return CONDITIONS
 
 
@@ -40,7 +40,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from stimuli.files import save_png
-    from stimuli.render import still
+    from stimuli.render.still import still
     from stimuli.stimset import parse_resolution
 
     res = parse_resolution(args.resolution)

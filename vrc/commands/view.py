@@ -47,7 +47,7 @@ def _size(text: str):
 
 
 def _conditions() -> tuple[str, ...]:
-    from stimuli.animation.conditions import CONDITIONS   # the one list of them
+    from formats.conditions import PAPER_CONDITIONS as CONDITIONS   # the one list of them
     return CONDITIONS
 
 
