@@ -68,6 +68,10 @@ TEXT_HEIGHT: float = 0.035
 #: the CPU allows and starve the video decoder; a flip sooner than 1/MAX_FLIP_HZ after the last
 #: one waits for the rest. Far above real refresh rates, so vsync'ed displays are not affected.
 MAX_FLIP_HZ: float | None = 250.0
+#: A simulated participant's screens (not the clip) flip when its next key or click is due,
+#: not at MAX_FLIP_HZ in between (nothing on them changes), but at least this often: the
+#: frames of waiting cost most of a simulated session's CPU under Xvfb.
+SIM_IDLE_FLIP_S: float = 0.1
 #: A flip log of at least this share of a clip's frames counts as a clean presentation (the
 #: tests assert it under Xvfb; on real hardware the frame log shows every drop).
 MIN_FRAME_SHARE: float = 0.90

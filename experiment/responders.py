@@ -144,6 +144,11 @@ class SimulatedParticipant:
         return float(m.rt_median_s * np.exp(self._rng.normal(0, m.rt_log_sd))) / self.speed
 
     # --- acting on the window ------------------------------------------------------------------
+    def next_action_at(self) -> float | None:
+        """When the next planned key or mouse action is due (core.getTime clock); None when
+        none is planned (a clip, a screen waiting to be answered again)."""
+        return self._due if self._queue else None
+
     def poll(self, display) -> None:
         from experiment import inject
         from psychopy import core

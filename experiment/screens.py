@@ -254,6 +254,8 @@ class Display:
             s.draw()
         self.responder.poll(self)
         due = max(self._last_flip + self._min_flip_s, not_before or 0.0)
+        if not_before is None and self.screen.onset is not None:
+            due = max(due, self._idle_until())
         wait = due - core.getTime()
         if wait > 0:
             time.sleep(wait)
@@ -265,6 +267,17 @@ class Display:
             self.keys = [(k, kt) for k, kt in self.keys if k != "escape"]
             self.confirm_quit()
         return t
+
+    def _idle_until(self) -> float:
+        """A simulated participant's screen, once on: the next flip when its next action is
+        due (at most :data:`defaults.SIM_IDLE_FLIP_S` away). Its answers and their times are
+        the same; the flips in between showed the same picture. 0.0: no wait (a person, a
+        clip, nothing planned)."""
+        next_at = getattr(self.responder, "next_action_at", None)
+        due = next_at() if next_at is not None and self.screen.kind != "clip" else None
+        # (woken a little before: the action comes with the poll of the frame after this flip)
+        return 0.0 if due is None else min(due - 2 * self._min_flip_s,
+                                           self._last_flip + defaults.SIM_IDLE_FLIP_S)
 
     def wait_s(self, seconds: float) -> float:
         """Scaled waiting time (``--speed`` shortens fixed waits in tests)."""
