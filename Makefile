@@ -10,12 +10,16 @@ setup:
 demo: setup
 	$(VENV)/bin/vrc demo
 
-# One pytest-xdist worker per core; worksteal: each worker starts on its own half of the tests
-# (so module fixtures run once) and takes tests from the other when its half is done.
+# Two pytest-xdist workers per core (TEST_WORKERS): about half of the suite's time is waiting
+# (sessions paced to their clips and simulated answers, servers, browsers), which a second
+# worker per core fills (2 cores: 934 s with one worker a core, 681 s with two). worksteal:
+# each worker starts on its own share of the tests (so module fixtures run once) and takes
+# tests from the others when its share is done.
 # VRC_TEST_CPU=FILE make test: each test's CPU seconds into FILE, the 25 largest printed at the end.
+TEST_WORKERS ?= $(shell echo $$(( 2 * $$(nproc) )))
 test: export VRC_SETUP_TESTS = 1
 test: setup
-	$(VENV)/bin/python -m pytest -q -n auto --dist worksteal --durations=25
+	$(VENV)/bin/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal --durations=25
 
 bench: setup
 	$(VENV)/bin/vrc bench all

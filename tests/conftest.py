@@ -1,7 +1,7 @@
 """Shared fixtures: where the real logs are, a real X display (Xvfb) for window tests, and one
 folder per test run where the stimulus sets that many tests use are built once.
 
-Safe under pytest-xdist (``make test`` runs one worker per core): every worker is its own
+Safe under pytest-xdist (``make test`` runs two workers per core): every worker is its own
 process with its own Xvfb, whose display number Xvfb itself chooses.
 """
 from __future__ import annotations
