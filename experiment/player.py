@@ -282,6 +282,7 @@ class _Textures:
                 GL.glTexParameteri(GL.GL_TEXTURE_2D, p, GL.GL_CLAMP_TO_EDGE)
         GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
         self.upload_s: list[float] = []
+        self.covered = False             # the last draw filled the window (see _Stim.covers)
         self.fbos = [GL.GLuint(0), GL.GLuint(0)]
         try:
             prev = GL.GLint(0)
@@ -334,6 +335,8 @@ class _Textures:
         s = min(fw / self.w, fh / self.h)
         dw, dh = int(round(self.w * s)), int(round(self.h * s))
         x0, y0 = vp[0] + (fw - dw) // 2, vp[1] + (fh - dh) // 2
+        win_w, win_h = (int(v) for v in self.win.size)
+        self.covered = (x0, y0, dw, dh) == (0, 0, win_w, win_h)
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self.fbos[slot])
         # texture row 0 is the image's top row: flipped onto the window's top
         GL.glBlitFramebuffer(0, 0, self.w, self.h, x0, y0 + dh, x0 + dw, y0,
@@ -391,6 +394,11 @@ class _Stim:
 
     def draw(self) -> None:
         self.tex.draw(self.slot)
+
+    @property
+    def covers(self) -> bool:
+        """Whether the last draw filled the whole window (nothing of the frame before shows)."""
+        return self.tex.covered
 
 
 @dataclass

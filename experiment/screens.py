@@ -245,10 +245,13 @@ class Display:
         event.clearEvents()
         return self.screen
 
-    def frame(self, *stims, escape: bool = True, not_before: float | None = None) -> float:
+    def frame(self, *stims, escape: bool = True, not_before: float | None = None,
+              clear: bool = True) -> float:
         """Draw, let the responder act, flip; read keys into ``self.keys``; handle Esc.
 
         ``not_before`` (core.getTime clock): flip no sooner (the clip player's pacing).
+        ``clear=False``: the next frame covers every pixel (a clip filling the window), so
+        the back buffer is not cleared after the flip.
         """
         for s in stims:
             s.draw()
@@ -259,7 +262,7 @@ class Display:
         wait = due - core.getTime()
         if wait > 0:
             time.sleep(wait)
-        t = self._last_flip = self.win.flip()
+        t = self._last_flip = self.win.flip(clearBuffer=clear)
         if self.screen.onset is None:
             self.screen.onset = t
         self.keys = event.getKeys(timeStamped=True)
@@ -373,8 +376,12 @@ class Display:
             self.player = self._new_player()
         self.begin("clip", trial=trial, viewing=viewing)
         try:
-            return self.player.play(lambda stim, nb: self.frame(stim, not_before=nb))
+            # a clip filling the window covers every pixel: no clear after its flips (0.3 ms
+            # a 1280x720 flip in software OpenGL), one after the clip for the next screen
+            return self.player.play(lambda stim, nb: self.frame(stim, not_before=nb,
+                                                                clear=not stim.covers))
         finally:
+            self.win.clearBuffer()
             self.last_player = self.player       # its decode/upload timings, for the caller
             self.player.close()
             self.player = None

@@ -83,7 +83,7 @@ def test_mutations_end_cleanly(shared_logs, tmp_path):
         kind, data = _mutate(logs[name], rng)
         gz = rng.random() < 0.3
         p = tmp_path / (f"m{i}_{name}_{kind}.rcg" + (".gz" if gz else ""))
-        p.write_bytes(gzip.compress(data) if gz else data)
+        p.write_bytes(gzip.compress(data, compresslevel=1) if gz else data)
         try:
             g = read_game(p, cache=False)
             _check_valid(g)

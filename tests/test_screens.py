@@ -40,6 +40,12 @@ def test_clip_frames_shown_and_replay(window, clip40):
         # steady flips were taken for vsync at 125 Hz), plus any held late
         assert all(frames.count(i) == flips_per_frame(i, hz, 20)
                    + sum(f.late for f in log if f.frame == i) for i in range(40)), (hz, frames)
+        # the clip fills the window, so its flips leave the back buffer uncleared; the next
+        # screen starts on a cleared one all the same (no frame of the clip behind its text)
+        import numpy as np
+        back = np.asarray(window.getMovieFrame(buffer="back"))
+        window.movieFrames.clear()
+        assert (back == back[0, 0]).all(), "the clip's last frame is left behind the next screen"
     disp.unload_clip()
     disp2 = Display(window, load_texts("de"), HumanResponder(), {"A": "#1f5fd0", "B": "#d02a1f"},
                     speed=4.0)
