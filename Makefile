@@ -15,9 +15,12 @@ demo: setup
 # worker per core fills (2 cores: 934 s with one worker a core, 681 s with two). worksteal:
 # each worker starts on its own share of the tests (so module fixtures run once) and takes
 # tests from the others when its share is done.
+# One OpenBLAS thread per process (vrc sets the same for its own commands): the workers and
+# the processes they start already fill the cores, and idle BLAS threads spin.
 # VRC_TEST_CPU=FILE make test: each test's CPU seconds into FILE, the 25 largest printed at the end.
 TEST_WORKERS ?= $(shell echo $$(( 2 * $$(nproc) )))
 test: export VRC_SETUP_TESTS = 1
+test: export OPENBLAS_NUM_THREADS ?= 1
 test: setup
 	$(VENV)/bin/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal --durations=25
 

@@ -56,9 +56,17 @@ if [ -f package-lock.json ]; then
   fi
 fi
 
+# The project's own modules as bytecode: every `vrc` process (the tests start a few hundred)
+# would otherwise compile them again where PYTHONDONTWRITEBYTECODE is set; up-to-date files
+# are skipped, and a stale file is only ignored (Python checks each source's time and size).
+compile_sources() {
+  "$VENV/bin/python" -m compileall -q -j 0 vrc formats stimuli experiment analysis >/dev/null || true
+}
+
 stamp="$VENV/.vrc-installed"
 want=$(sha256sum pyproject.toml | cut -c1-16)
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  compile_sources
   exit 0
 fi
 if [ ! -x "$VENV/bin/python" ]; then
@@ -69,3 +77,4 @@ echo "setup: installing Python packages (first time: a few minutes)"
 "$VENV/bin/python" -m pip install -q --upgrade pip
 "$VENV/bin/python" -m pip install -q -e ".[session,test]"
 echo "$want" > "$stamp"
+compile_sources

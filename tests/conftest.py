@@ -169,28 +169,31 @@ def tmpfs():
 
 
 # -- CPU time per test (VRC_TEST_CPU=FILE): wall times say little on a loaded machine --------
-def _cpu_s() -> float:
+def _cpu_s() -> tuple[float, float]:
+    """(this process, the children it waited for) in CPU seconds."""
     import resource
     s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+    return s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
 
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     """With VRC_TEST_CPU=FILE, each test's CPU seconds (set-up, call and teardown; this process
-    and the children it waited for: builds, sessions) are appended to FILE."""
+    and the children it waited for: builds, sessions) are appended to FILE, with the
+    children's share in a third column."""
     out = os.environ.get("VRC_TEST_CPU")
-    t0 = _cpu_s() if out else 0.0
+    t0 = _cpu_s() if out else (0.0, 0.0)
     yield
     if out:
+        own, children = (b - a for a, b in zip(t0, _cpu_s()))
         with open(out, "a") as fh:           # one short line: an atomic append
-            fh.write(f"{_cpu_s() - t0:.2f}\t{item.nodeid}\n")
+            fh.write(f"{own + children:.2f}\t{item.nodeid}\t{children:.2f}\n")
 
 
 def pytest_terminal_summary(terminalreporter):
     out = os.environ.get("VRC_TEST_CPU")
     if out and not os.environ.get("PYTEST_XDIST_WORKER") and os.path.exists(out):
-        rows = sorted((line.split("\t", 1) for line in open(out).read().splitlines()),
+        rows = sorted((line.split("\t")[:2] for line in open(out).read().splitlines()),
                       key=lambda r: -float(r[0]))
         terminalreporter.write_sep("=", f"CPU seconds per test (of {sum(float(r[0]) for r in rows):.0f})")
         for cpu, nodeid in rows[:25]:

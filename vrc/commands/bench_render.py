@@ -124,6 +124,7 @@ def run(args) -> int:
     """``vrc bench render``: the render alone, end to end per job count, and the stages."""
     import multiprocessing as mp
     import os
+    from concurrent.futures import ProcessPoolExecutor
 
     if getattr(args, "compare", None):
         return _compare(args)
@@ -144,8 +145,10 @@ def run(args) -> int:
         tasks = [(log, start, cycles, conds, w, h, args.antialias, args.preset,
                   args.camera, "encode" if mode == "end-to-end" else mode, args.output,
                   jobs) for i in range(jobs)]
-        with ctx.Pool(jobs) as pool:
-            res = pool.map(_clip, tasks)
+        # an executor, not a Pool: a worker that dies ends the bench with an error (a Pool
+        # waits for the lost task forever; seen once in a run of --jobs 2)
+        with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+            res = list(pool.map(_clip, tasks))
         if mode == "stages":
             _print_stages(res[0][5], res[0][0], len(conds))
             continue
