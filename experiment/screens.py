@@ -62,18 +62,23 @@ def grade_slider(win, ticks: list[int], label_height: float):
 
     PsychoPy's Slider draws its labels as TextBox2 objects, about 2.5 ms each a frame in
     software OpenGL (30-50 ms for 13 labels, every flip of the grade screens); TextStims in the
-    places PsychoPy lays the labels out (read from a labelled slider once) look the same and
-    cost 0.2 ms each.
+    places PsychoPy lays the labels out look the same and cost 0.2 ms each. The places come
+    from the Slider's own layout (``_getLabelParams``, what a labelled Slider runs before it
+    makes its TextBox2 labels), not from a labelled Slider: making those 13 TextBox2 labels
+    took 0.7 CPU s at every session's start (their glyphs).
     """
     kw = dict(ticks=ticks, granularity=1, size=(1.2, 0.04), pos=(0, -0.05), units="height",
               style="rating", font=defaults.FONT, labelHeight=label_height,
               color=defaults.TEXT_COLOUR, markerColor="Orange")
-    layout = visual.Slider(win, labels=[str(v) for v in ticks], autoLog=False, **kw).labelParams
+    slider = visual.Slider(win, labels=None, **kw)
+    slider.labels = [str(v) for v in ticks]
+    slider._getLabelParams()
+    layout, slider.labels = slider.labelParams, None
     labels = [visual.TextStim(win, str(v), font=defaults.FONT, height=label_height,
                               pos=(pos[0], pos[1] - pad[1]), anchorVert="top", units="height",
                               color=defaults.TEXT_COLOUR, autoLog=False)
               for v, pos, pad in zip(ticks, layout["pos"], layout["padding"])]
-    return visual.Slider(win, labels=None, **kw), labels
+    return slider, labels
 
 
 class Abort(Exception):

@@ -2,7 +2,8 @@
 folder per test run where the stimulus sets that many tests use are built once.
 
 Safe under pytest-xdist (``make test`` runs two workers per core): every worker is its own
-process with its own Xvfb, whose display number Xvfb itself chooses.
+process with its own Xvfb, whose display number Xvfb itself chooses. The sessions and analyses
+that tests start as ``vrc`` processes are forked from per-worker servers (tests/forkserver.py).
 """
 from __future__ import annotations
 
@@ -172,8 +173,10 @@ def tmpfs():
 def _cpu_s() -> tuple[float, float]:
     """(this process, the children it waited for) in CPU seconds."""
     import resource
+
+    import forkserver                   # the commands its servers forked are children too
     s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
+    return s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime + forkserver.CHILD_CPU[0]
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import forkserver
 from stimuli.stimset import CONDITIONS, build_stimulus_set, verify_stimulus_set
 from stimuli.errors import StimuliError
 
@@ -306,7 +307,7 @@ def test_a_level_the_set_lacks_is_refused_in_one_line(levelled, tmp_path):
     m["settings"]["study"]["procedure"]["levels"] = [0.0, 0.25]
     (out / "manifest.json").write_text(json.dumps(m, indent=1))
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}   # refused before a window
-    res = subprocess.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(out),
+    res = forkserver.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(out),
                           "--participant", "P1", "--data", str(tmp_path / "data"),
                           "--simulate"], capture_output=True, text=True, cwd=ROOT, env=env,
                          timeout=120)

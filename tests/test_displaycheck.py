@@ -2,12 +2,12 @@
 a real run (PsychoPy window under Xvfb, real H.264 clips of tests/stimset_fixture.py)."""
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+import forkserver
 from experiment.displaycheck import ClipCheck, format_report, verdict, DisplayCheck
 from experiment.player import refresh_from_rate
 from stimset_fixture import make_synthetic_set
@@ -48,7 +48,7 @@ def stim(tmp_path_factory):
 
 
 def _check(stim, *extra):
-    return subprocess.run([sys.executable, "-m", "vrc", "session", "check-display", "--stimuli",
+    return forkserver.run([sys.executable, "-m", "vrc", "session", "check-display", "--stimuli",
                            str(stim), "--window-size", "480x270", *extra], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+import forkserver
 from experiment import defaults as lab
 from experiment.design import make_trials
 from experiment.online.browser import chromium
@@ -322,11 +323,11 @@ def test_a_killed_server_loses_no_confirmed_trial_and_analyze_reads_it(study, tm
     # simulated lab observers (`vrc simulate`, the lab's trials.csv)
     data = tmp_path / "data"
     shutil.copytree(srv.data, data)
-    sim_lab = subprocess.run(VRC + ["simulate", str(data), "--participants", "4", "--stimuli",
+    sim_lab = forkserver.run(VRC + ["simulate", str(data), "--participants", "4", "--stimuli",
                                     str(study["set"])], cwd=ROOT, capture_output=True, text=True,
                              timeout=120)
     assert sim_lab.returncode == 0, sim_lab.stderr
-    out = subprocess.run(VRC + ["analyze", str(data), "--stimuli", str(study["set"]),
+    out = forkserver.run(VRC + ["analyze", str(data), "--stimuli", str(study["set"]),
                                 "--out", str(tmp_path / "report")], cwd=ROOT, capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -18,6 +18,7 @@ from types import SimpleNamespace
 
 import pytest
 
+import forkserver
 from experiment import defaults as lab
 from experiment.design import participant_seed
 from experiment.online.browser import chromium
@@ -117,7 +118,7 @@ def _check_rows(rows: list[dict], want: list[dict]) -> None:
 
 
 def _analyze(data: Path, sset: Path, out: Path) -> dict:
-    res = subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli", str(sset),
+    res = forkserver.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli", str(sset),
                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     return json.loads((out / "results.json").read_text())

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import forkserver
 from experiment.errors import SessionError
 from experiment.player import (ClipPlayer, check_rate, first_flip, flips_per_frame,
                                frame_at_flip, refresh_from_rate, summarize)
@@ -260,7 +261,6 @@ def test_session_honours_the_manifest_fps(tmp_path, xdisplay):
     import csv
     import hashlib
     import json
-    import subprocess
     import sys
     from pathlib import Path
 
@@ -273,7 +273,7 @@ def test_session_honours_the_manifest_fps(tmp_path, xdisplay):
         c.update(fps=7, duration_s=2.0, sha256=hashlib.sha256(data).hexdigest())
     (stim / "manifest.json").write_text(json.dumps(man, indent=2))
     root = Path(__file__).resolve().parents[1]
-    r = subprocess.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(stim),
+    r = forkserver.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(stim),
                         "--participant", "F7", "--data", str(tmp_path / "data"), "--windowed",
                         "--window-size", "480x270", "--simulate", "--practice", "0"],
                        cwd=root, capture_output=True, text=True, timeout=300)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import forkserver
 from analysis.errors import AnalysisError
 from analysis.load import load_trials, read_teams_csv
 from analysis.simulate import simulate_sessions
@@ -31,7 +32,7 @@ def data(tmp_path, teams) -> Path:
 
 
 def _analyze(data, teams, out):
-    return subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--teams",
+    return forkserver.run([sys.executable, "-m", "vrc", "analyze", str(data), "--teams",
                            str(teams), "--out", str(out)], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
 
@@ -137,7 +138,7 @@ def _set(d: Path, created: str = "2026-01-01T00:00:00+00:00") -> Path:
 
 
 def _analyze_set(data, stim, out, *extra):
-    return subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli",
+    return forkserver.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli",
                            str(stim), "--out", str(out), *extra], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
 
@@ -200,7 +201,7 @@ def test_exclude_skips_a_damaged_file_unread(data, teams, tmp_path):
     (data / "sim03" / "session.json").write_text("{damaged")
     line = _one_line(_analyze(data, teams, tmp_path / "r0"))
     assert str(p) in line and "line" in line
-    res = subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--teams",
+    res = forkserver.run([sys.executable, "-m", "vrc", "analyze", str(data), "--teams",
                           str(teams), "--out", str(tmp_path / "report"), "--exclude", "sim03"],
                          cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 
+import forkserver
 from formats.files import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,7 +31,7 @@ ONE_LOG = LOGS / "g01_Chaser_6-vs-Zoner_32.rcg.gz"           # 2 teams: 2 sequen
 
 
 def _vrc(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "vrc", *map(str, args)], cwd=ROOT,
+    return forkserver.run([sys.executable, "-m", "vrc", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
 
 

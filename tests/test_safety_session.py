@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+import forkserver
 from experiment import defaults
 from experiment.design import make_trials
 from experiment.errors import SessionError
@@ -44,7 +45,7 @@ def _cmd(stim, data, participant, *extra):
 
 
 def _run(*args, timeout=300):
-    return subprocess.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return forkserver.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
 def _rows(folder: Path) -> list[dict]:
@@ -55,7 +56,7 @@ def _rows(folder: Path) -> list[dict]:
 
 
 def _start(stim, data, participant, *extra):
-    return subprocess.Popen(_cmd(stim, data, participant, *extra), cwd=ROOT,
+    return forkserver.popen(_cmd(stim, data, participant, *extra), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

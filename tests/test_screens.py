@@ -82,6 +82,27 @@ def test_injected_events_reach_slider_and_keys(window):
     assert event.getKeys() == ["b", "return"]
 
 
+def test_grade_labels_sit_where_psychopys_labelled_slider_puts_its_labels(window):
+    """The TextStim tick labels of the grade slider: at the places of a labelled Slider's own
+    (TextBox2) labels, below the line; the slider itself draws none."""
+    import numpy as np
+    from psychopy import visual
+
+    from experiment import defaults
+    from experiment.screens import grade_slider, grade_ticks
+    ticks = grade_ticks(0, 12)
+    slider, labels = grade_slider(window, ticks, 0.03)
+    ref = visual.Slider(window, labels=[str(v) for v in ticks], ticks=ticks, granularity=1,
+                        size=(1.2, 0.04), pos=(0, -0.05), units="height", style="rating",
+                        font=defaults.FONT, labelHeight=0.03)
+    assert slider.labels is None and not slider.labelObjs
+    assert [lb.text for lb in labels] == [str(v) for v in ticks] == [t.text for t in ref.labelObjs]
+    want = [(p[0], p[1] - pad[1]) for p, pad in zip(ref.labelParams["pos"],
+                                                   ref.labelParams["padding"])]
+    assert np.allclose([lb.pos for lb in labels], want)
+    assert len({float(lb.pos[1]) for lb in labels}) == 1 and labels[0].pos[1] < slider.pos[1]
+
+
 def test_texts_complete_in_every_language():
     import string
 

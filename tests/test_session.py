@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import forkserver
 from experiment import defaults
 from experiment.design import Trial, make_trials
 from experiment.responders import SimulatedParticipant
@@ -51,7 +52,7 @@ def _cmd(stim, data, participant, *extra):
 
 
 def _run(*args, timeout=400):
-    return subprocess.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return forkserver.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
 def _rows(folder):
@@ -160,7 +161,7 @@ def test_sigkill_and_resume(full_set, tmp_path, xdisplay):
     rng = np.random.default_rng()
     kill_after = int(rng.integers(2, 49))          # a random trial of the 50
     folder = tmp_path / "K1"
-    proc = subprocess.Popen(_cmd(full_set, tmp_path, "K1", "--practice", "2"), cwd=ROOT,
+    proc = forkserver.popen(_cmd(full_set, tmp_path, "K1", "--practice", "2"), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     try:
@@ -257,7 +258,7 @@ def test_refusals(small_set, tmp_path, xdisplay):
 def _start_session(stim, data, participant, rows):
     """A simulated session in a child process, once ``rows`` trials are saved."""
     folder = data / participant
-    proc = subprocess.Popen(_cmd(stim, data, participant, "--practice", "0"), cwd=ROOT,
+    proc = forkserver.popen(_cmd(stim, data, participant, "--practice", "0"), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not (
@@ -358,7 +359,7 @@ def test_continue_line_repeats_every_option(small_set, tmp_path, xdisplay):
     folder = data / "K1"
     raw = (folder / "trials.csv").read_text()
     assert "\n'=S1," not in raw and ",'=S1," in raw     # the free-text label escaped (OWASP)
-    res = subprocess.run([sys.executable, "-m", "vrc", *words[1:]],
+    res = forkserver.run([sys.executable, "-m", "vrc", *words[1:]],
                          cwd=ROOT, capture_output=True, text=True, timeout=400)
     assert res.returncode == 0, res.stderr[-3000:]
     rows = _rows(folder)
@@ -373,7 +374,7 @@ def test_sigterm_during_the_start_up_check(small_set, tmp_path, xdisplay):
     """SIGTERM while the clips are hashed (before the window): one line, exit 3, no folder
     (issue 27: a silent exit 143)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(_cmd(small_set, tmp_path, "ST1", "--practice", "0"), cwd=ROOT,
+    proc = forkserver.popen(_cmd(small_set, tmp_path, "ST1", "--practice", "0"), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         first = proc.stdout.readline()

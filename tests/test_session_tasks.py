@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+import forkserver
 from experiment.procedures import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,8 +69,19 @@ STAIRCASE = ('[procedure]\nkind = "staircase"\naxis = "detail"\nlevels = [0.0, 0
 
 @pytest.fixture(scope="module")
 def set_2ifc(tmp_path_factory):
-    """2ifc + staircase over detail 0, 0.5 against the reference 1.0 (clips at 0, 0.5, 1)."""
-    return _build(tmp_path_factory.mktemp("t2ifc"), "set", TASK_2IFC, STAIRCASE)
+    """2ifc + staircase over detail 0, 0.5 against the reference 1.0 (clips at 0, 0.5, 1):
+    built once per test run (the xdist workers share it), each module gets its own copy."""
+    import shutil
+
+    from stimset_fixture import built_once
+
+    def build(dest: Path) -> None:
+        dest.mkdir(parents=True)
+        _build(dest, "set", TASK_2IFC, STAIRCASE)
+
+    dst = tmp_path_factory.mktemp("t2ifc") / "set"
+    shutil.copytree(built_once("tasks-2ifc", build) / "set", dst)
+    return dst
 
 
 def _with_study(src: Path, dst: Path, task: str, procedure: str) -> Path:
@@ -95,7 +107,7 @@ def _cmd(stim, data, participant, *extra):
 
 
 def _run(*args, timeout=300):
-    return subprocess.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True,
+    return forkserver.run(_cmd(*args), cwd=ROOT, capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -151,7 +163,7 @@ def test_yesno_constant_session(set_2ifc, tmp_path, xdisplay):
 
 
 def _kill_and_resume(stim, data, pid, kill_after_rows):
-    proc = subprocess.Popen(_cmd(stim, data, pid, "--observer", OBSERVER), cwd=ROOT,
+    proc = forkserver.popen(_cmd(stim, data, pid, "--observer", OBSERVER), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     trials = data / pid / "trials.csv"
     deadline = time.time() + 240

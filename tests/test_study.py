@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import forkserver
 from stimuli.errors import StimuliError
 from stimuli.stimset import build as B
 from stimuli.stimset import manifest as M
@@ -453,7 +454,7 @@ def test_three_condition_session_and_analysis(three_set, tmp_path, xdisplay):
 
     _, out = three_set
     data = tmp_path / "sessions"
-    res = subprocess.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(out),
+    res = forkserver.run([sys.executable, "-m", "vrc", "session", "run", "--stimuli", str(out),
                           "--participant", "SIM1", "--data", str(data), "--windowed",
                           "--window-size", "480x270", "--simulate", "--speed", "20"],
                          cwd=ROOT, capture_output=True, text=True, timeout=900)
@@ -476,12 +477,12 @@ def test_three_condition_session_and_analysis(three_set, tmp_path, xdisplay):
     assert (info["settings"]["grade_min"], info["settings"]["grade_max"]) == (1, 7)
     assert info["n_main"] == 36
     # more simulated observers of the same study, then the analysis: one-way ANOVA, df 2
-    sim = subprocess.run([sys.executable, "-m", "vrc", "simulate", str(data), "--participants",
+    sim = forkserver.run([sys.executable, "-m", "vrc", "simulate", str(data), "--participants",
                           "5", "--stimuli", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert sim.returncode == 0, sim.stderr[-2000:]
     with open(data / "sim01" / "trials.csv", newline="") as fh:
         assert {r["condition"] for r in csv.DictReader(fh)} == {"none_wide", "both7", "top_both"}
-    rep = subprocess.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli", str(out),
+    rep = forkserver.run([sys.executable, "-m", "vrc", "analyze", str(data), "--stimuli", str(out),
                           "--out", str(tmp_path / "report")], cwd=ROOT, capture_output=True,
                          text=True, timeout=600)
     assert rep.returncode == 0, rep.stderr[-3000:]
