@@ -8,14 +8,16 @@ on two cores. A server per kind imports those once (per xdist worker) and forks 
 command; the child is the command, a real process of its own (its own pid, X connection,
 window, signals; SIGKILL kills it alone), running ``vrc`` exactly as ``python -m vrc`` does:
 ``runpy`` with its argv, its cwd, its environment, its stdin/stdout/stderr (passed over a Unix
-socket), fresh random seeds, and PsychoPy's clock restarted. Nothing of pyglet's window or of X
-is imported before the fork (the child opens its own display), and none of the project's modules
-(the command imports them itself, after its environment is in place).
+socket), fresh random seeds, and PsychoPy's clock restarted. A server runs with the environment
+of the commands it serves: a command whose environment differs in anything that the imports
+before the fork may read (all but the display, ``LP_NUM_THREADS`` and ``VRC_*``) gets a server
+of its own. Nothing of pyglet's window or of X is imported before the fork (the child opens its
+own display), and none of the project's modules (the command imports them itself, after its
+environment is in place).
 
 :func:`run` and :func:`popen` take the arguments of :func:`subprocess.run` and
 :class:`subprocess.Popen` that the tests use and give the same results. A command of another kind,
-an environment that differs from the server's in more than the display and ``VRC_*`` settings, or
-``VRC_TEST_FORKSERVER=0`` run as a plain subprocess instead.
+one with ``input``, or any under ``VRC_TEST_FORKSERVER=0`` runs as a plain subprocess instead.
 """
 from __future__ import annotations
 
@@ -50,8 +52,9 @@ PRELOAD = {
                  "matplotlib.backends.backend_agg", "markdown_it", "psignifit"),
 }
 #: Environment variables a command may set differently from the server's: nothing imported
-#: before the fork reads them.
-_VOLATILE = ("DISPLAY", "XAUTHORITY", "PYTEST_CURRENT_TEST")
+#: before the fork reads them (LP_NUM_THREADS: Mesa's, read when the child makes its context;
+#: the tests' in-process renders set it in the worker).
+_VOLATILE = ("DISPLAY", "XAUTHORITY", "PYTEST_CURRENT_TEST", "LP_NUM_THREADS")
 
 
 def kind_of(argv) -> str | None:
@@ -174,16 +177,19 @@ def _become(request: dict, fds: list[int]) -> None:
 
 
 # -- the client -----------------------------------------------------------------------------
-_SERVERS: dict[str, tuple[subprocess.Popen, str, dict]] = {}
+_SERVERS: dict[tuple, tuple[subprocess.Popen, str]] = {}
 
 
-def _server(kind: str) -> tuple[str, dict]:
-    """The socket of this process's server of ``kind`` (started on first use)."""
-    if kind in _SERVERS and _SERVERS[kind][0].poll() is None:
-        return _SERVERS[kind][1], _SERVERS[kind][2]
+def _server(kind: str, env: dict | None = None) -> str:
+    """The socket of this process's server of ``kind`` for the environment ``env`` (default:
+    this process's), started on first use: a command whose environment differs in more than
+    :data:`_VOLATILE` and ``VRC_*`` gets a server started with its environment."""
+    env = {k: v for k, v in (os.environ if env is None else env).items() if k not in _VOLATILE}
+    key = (kind, tuple(sorted(_effective(env).items())))
+    if key in _SERVERS and _SERVERS[key][0].poll() is None:
+        return _SERVERS[key][1]
     folder = tempfile.mkdtemp(prefix="vrc-forkserver-")
     path = os.path.join(folder, f"{kind}.sock")
-    env = {k: v for k, v in os.environ.items() if k not in _VOLATILE}
     log = open(os.path.join(folder, "server.log"), "wb")
     proc = subprocess.Popen([sys.executable, __file__, "--serve", path, kind], cwd=ROOT, env=env,
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log)
@@ -192,13 +198,13 @@ def _server(kind: str) -> tuple[str, dict]:
         proc.kill()
         raise RuntimeError(f"the {kind} fork server did not start (see {log.name}): "
                            f"{Path(log.name).read_text(errors='replace')[-2000:]}")
-    _SERVERS[kind] = (proc, path, _effective(env))
-    return path, _SERVERS[kind][2]
+    _SERVERS[key] = (proc, path)
+    return path
 
 
 @atexit.register
 def _stop_servers() -> None:
-    for proc, _path, _env in _SERVERS.values():
+    for proc, _path in _SERVERS.values():
         proc.terminate()
 
 
@@ -215,7 +221,7 @@ class ForkedProcess:
         self.returncode = None
         self.stdin = None
         self._text = text
-        path, _ = _server(kind)
+        path = _server(kind, env)
         mine: list[int] = []                 # our ends of the pipes and /dev/null, closed here
 
         def child_fd(spec, default: int, out_fd=None):
@@ -344,9 +350,7 @@ def _use_server(args, kw) -> str | None:
     kind = kind_of(args)
     if kind is None or os.environ.get("VRC_TEST_FORKSERVER", "1") == "0" or "input" in kw:
         return None
-    env = kw.get("env")
-    _path, served = _server(kind)
-    return kind if _effective(os.environ if env is None else env) == served else None
+    return kind
 
 
 def popen(args, **kw):

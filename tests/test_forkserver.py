@@ -44,12 +44,20 @@ def test_a_forked_command_is_a_process_of_its_own(tmp_path):
     assert forkserver.CHILD_CPU[0] >= cpu                # its CPU is counted for VRC_TEST_CPU
 
 
-def test_what_a_server_cannot_serve_is_a_plain_subprocess(tmp_path):
+def test_another_environment_gets_a_server_of_its_own_and_other_commands_run_plain(tmp_path):
     seed = str(int(os.environ.get("PYTHONHASHSEED") or 0) + 1)
     other_env = dict(os.environ, PYTHONHASHSEED=seed)  # read at the interpreter's start
-    proc = forkserver.popen(_analyze("--help"), stdout=subprocess.DEVNULL, env=other_env)
-    assert isinstance(proc, subprocess.Popen)
-    assert proc.wait(timeout=120) == 0
+    code = "import sys; print(sys.flags.hash_randomization, hash('vrc'))"
+    want = subprocess.run([sys.executable, "-c", code], env=other_env, capture_output=True,
+                          text=True).stdout
+    script = tmp_path / "vrc"                   # `python -m vrc` from this folder: its hash
+    script.mkdir()
+    (script / "__main__.py").write_text(code + "\n")
+    servers = len(forkserver._SERVERS)
+    out = forkserver.run([sys.executable, "-m", "vrc", "analyze"], cwd=tmp_path, env=other_env,
+                         capture_output=True, text=True, timeout=120)
+    assert len(forkserver._SERVERS) == servers + 1
+    assert out.returncode == 0 and out.stdout == want, out.stderr[-2000:]
     build = [sys.executable, "-m", "vrc", "stimuli", "build", "--help"]
     assert forkserver.kind_of(build) is None
     plain = forkserver.popen(build, stdout=subprocess.DEVNULL)
