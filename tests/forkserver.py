@@ -204,8 +204,15 @@ def _server(kind: str, env: dict | None = None) -> str:
 
 @atexit.register
 def _stop_servers() -> None:
-    for proc, _path in _SERVERS.values():
+    import shutil
+    for proc, path in _SERVERS.values():
         proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        proc.stdout.close()
+        shutil.rmtree(os.path.dirname(path), ignore_errors=True)
 
 
 #: CPU seconds of the commands that finished (the server's children, not this process's).
