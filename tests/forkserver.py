@@ -77,6 +77,16 @@ def _effective(env: dict) -> dict:
 
 
 # -- the server -----------------------------------------------------------------------------
+def _recv_exact(conn: socket.socket, n: int) -> bytes:
+    data = b""
+    while len(data) < n:
+        chunk = conn.recv(n - len(data))
+        if not chunk:
+            raise EOFError("the other end went away")
+        data += chunk
+    return data
+
+
 def _recv_request(conn: socket.socket) -> tuple[dict, list[int]]:
     fds = array.array("i")
     head, anc, _flags, _addr = conn.recvmsg(4, socket.CMSG_SPACE(3 * fds.itemsize))
@@ -84,13 +94,7 @@ def _recv_request(conn: socket.socket) -> tuple[dict, list[int]]:
         if level == socket.SOL_SOCKET and kind == socket.SCM_RIGHTS:
             fds.frombytes(data[:len(data) - len(data) % fds.itemsize])
     (size,) = struct.unpack("!I", head)
-    body = b""
-    while len(body) < size:
-        chunk = conn.recv(size - len(body))
-        if not chunk:
-            raise EOFError("the client went away")
-        body += chunk
-    return json.loads(body), list(fds)
+    return json.loads(_recv_exact(conn, size)), list(fds)
 
 
 def _serve(path: str, kind: str) -> tuple[dict, list[int]]:
@@ -185,14 +189,15 @@ def _server(kind: str, env: dict | None = None) -> str:
     this process's), started on first use: a command whose environment differs in more than
     :data:`_VOLATILE` and ``VRC_*`` gets a server started with its environment."""
     env = {k: v for k, v in (os.environ if env is None else env).items() if k not in _VOLATILE}
-    key = (kind, tuple(sorted(_effective(env).items())))
+    key = (kind, tuple(sorted(_effective(env).items())))      # env: the server's (no display)
     if key in _SERVERS and _SERVERS[key][0].poll() is None:
         return _SERVERS[key][1]
     folder = tempfile.mkdtemp(prefix="vrc-forkserver-")
     path = os.path.join(folder, f"{kind}.sock")
-    log = open(os.path.join(folder, "server.log"), "wb")
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", path, kind], cwd=ROOT, env=env,
-                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log)
+    with open(os.path.join(folder, "server.log"), "wb") as log:
+        proc = subprocess.Popen([sys.executable, __file__, "--serve", path, kind], cwd=ROOT,
+                                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=log)
     line = proc.stdout.readline()
     if line.strip() != b"ready":
         proc.kill()
@@ -262,22 +267,13 @@ class ForkedProcess:
         self._conn.sendall(body)
         for fd in mine:
             os.close(fd)
-        (self.pid,) = struct.unpack("!i", self._recv_exact(4))
+        (self.pid,) = struct.unpack("!i", _recv_exact(self._conn, 4))
         self._buf = b""
 
     def _wrap(self, fd):
         if fd is None:
             return None
         return open(fd, "r" if self._text else "rb", closefd=True)
-
-    def _recv_exact(self, n: int) -> bytes:
-        data = b""
-        while len(data) < n:
-            chunk = self._conn.recv(n - len(data))
-            if not chunk:
-                raise RuntimeError("the fork server went away")
-            data += chunk
-        return data
 
     def _finish(self, timeout):
         """Read the exit status (None: still running after ``timeout`` s)."""

@@ -36,8 +36,4 @@ def __dir__():
     return sorted(set(globals()) | set(_MODULE_OF))
 
 
-__all__ = ["build_stimulus_set", "verify_stimulus_set", "ClipJob", "goal_width_of",
-           "default_jobs", "FORMAT", "FORMAT_VERSION", "MANIFEST", "read_manifest",
-           "code_fingerprint", "software_versions", "CONDITIONS", "X264_PRESETS",
-           "parse_resolution", "resolve_study", "Condition", "Study", "STUDY_FILE", "check_study",
-           "load_study", "loads_study", "paper_study", "study_of_manifest", "study_toml"]
+__all__ = list(_MODULE_OF)
