@@ -7,6 +7,7 @@ export VENV
 setup:
 	@bash scripts/setup.sh
 
+demo: export PYTHONDONTWRITEBYTECODE =
 demo: setup
 	$(VENV)/bin/vrc demo
 
@@ -17,8 +18,12 @@ demo: setup
 # tests from the others when its share is done.
 # One OpenBLAS thread per process (vrc sets the same for its own commands): the workers and
 # the processes they start already fill the cores, and idle BLAS threads spin.
+# Bytecode cached (PYTHONDONTWRITEBYTECODE empty): where the environment sets it, as some
+# containers do, every worker rewrites the tests' asserts and every `vrc` process compiles the
+# project again (7.7 -> 3.8 CPU s for each worker's collection alone).
 # VRC_TEST_CPU=FILE make test: each test's CPU seconds into FILE, the 25 largest printed at the end.
 TEST_WORKERS ?= $(shell echo $$(( 2 * $$(nproc) )))
+test: export PYTHONDONTWRITEBYTECODE =
 test: export VRC_SETUP_TESTS = 1
 test: export OPENBLAS_NUM_THREADS ?= 1
 test: setup

@@ -108,13 +108,18 @@ def refresh_from_rate(measured: float | None, nominal_hz: float = defaults.REFRE
 
 
 def measure_refresh(win, nominal_hz: float = defaults.REFRESH_HZ) -> Refresh:
-    """Measure the window's refresh rate twice (``win.getActualFrameRate``); decide the pacing."""
+    """Measure the window's refresh rate twice (``win.getActualFrameRate``); decide the pacing.
+
+    Once only where the first finds no stable rate or the renderer is software OpenGL: the
+    second measurement could not change the decision (:func:`refresh_from_rate`)."""
     def rate():
         return win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10,
                                       threshold=1)
+    renderer = gl_renderer()
+    software = bool(renderer) and any(k in renderer.lower() for k in SOFTWARE_RENDERERS)
     first = rate()
-    return refresh_from_rate(first, nominal_hz, None if first is None else rate(),
-                             renderer=gl_renderer())
+    again = None if first is None or software else rate()
+    return refresh_from_rate(first, nominal_hz, again, renderer=renderer)
 
 
 def gl_renderer() -> str | None:

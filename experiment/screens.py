@@ -144,6 +144,54 @@ class Button:
         self.label.draw()
 
 
+class Lines:
+    """A text stimulus that keeps one PsychoPy TextStim per text it has shown.
+
+    A TextStim lays its text out again (pyglet) at every change, about 3.6 ms under Xvfb, in
+    the first frame of a screen; the screens change among a few texts, so each is laid out once
+    (the last :data:`KEEP` kept). ``text`` and ``pos`` as on a TextStim; the other arguments are
+    the TextStim's, the same for every text.
+    """
+
+    KEEP = 32
+
+    def __init__(self, win, **kw):
+        self._win, self._kw = win, kw
+        self._stims: dict[str, visual.TextStim] = {}
+        self._pos = tuple(kw.pop("pos", (0.0, 0.0)))
+        self.text = ""
+
+    @property
+    def text(self) -> str:
+        return self._current
+
+    @text.setter
+    def text(self, value) -> None:
+        self._current = str(value)
+        stim = self._stims.pop(self._current, None)
+        if stim is not None:
+            self._stims[self._current] = stim   # the most recently shown last
+
+    @property
+    def pos(self) -> tuple[float, float]:
+        return self._pos
+
+    @pos.setter
+    def pos(self, value) -> None:
+        self._pos = (float(value[0]), float(value[1]))
+
+    def draw(self) -> None:
+        stim = self._stims.get(self._current)
+        if stim is None:
+            stim = visual.TextStim(self._win, self._current, pos=self._pos, **self._kw)
+            if len(self._stims) >= self.KEEP:
+                self._stims.pop(next(iter(self._stims)))
+            self._stims[self._current] = stim
+        if tuple(stim.pos) != self._pos:
+            stim.pos = self._pos
+        stim.draw()
+
+
 class Clicks:
     """Turns the mouse state, frame by frame, into button clicks.
 
@@ -213,10 +261,10 @@ class Display:
         self._min_flip_s = 1.0 / defaults.MAX_FLIP_HZ if defaults.MAX_FLIP_HZ else 0.0
         self._last_flip = 0.0
         h = defaults.TEXT_HEIGHT
-        self._text = visual.TextStim(win, "", font=defaults.FONT, height=h, wrapWidth=1.3,
-                                     color=defaults.TEXT_COLOUR, units="height")
-        self._hint = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8, pos=(0, -0.42),
-                                     color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
+        self._text = Lines(win, font=defaults.FONT, height=h, wrapWidth=1.3,
+                           color=defaults.TEXT_COLOUR, units="height")
+        self._hint = Lines(win, font=defaults.FONT, height=h * 0.8, pos=(0, -0.42),
+                           color=defaults.TEXT_COLOUR, units="height", wrapWidth=1.5)
         self.grade_min, self.grade_max = (int(v) for v in grades)
         ticks = grade_ticks(self.grade_min, self.grade_max)
         self.slider, self._tick_labels = grade_slider(win, ticks, h * 0.8)
@@ -233,9 +281,10 @@ class Display:
                                                 (0.4, 0.1), grey, h * 0.9),
                                 "continue": Button(win, texts["continue_button"], (0.25, -0.12),
                                                    (0.4, 0.1), grey, h * 0.9)}
+        self._option_buttons: dict[tuple, dict[str, Button]] = {}
         self._ok = Button(win, texts["ok_button"], (0, -0.28), (0.3, 0.09), grey, h * 0.9)
-        self._progress = visual.TextStim(win, "", font=defaults.FONT, height=h * 0.8,
-                                         pos=(0, -0.1), color=defaults.TEXT_COLOUR, units="height")
+        self._progress = Lines(win, font=defaults.FONT, height=h * 0.8,
+                               pos=(0, -0.1), color=defaults.TEXT_COLOUR, units="height")
         self._swatches = {t: visual.Rect(win, width=0.05, height=0.05, units="height",
                                          fillColor=colours[t], lineColor=(1, 1, 1))
                           for t in ("A", "B")}
@@ -507,9 +556,13 @@ class Display:
         n = len(options)
         width = min(0.4, 1.5 / n - 0.04)
         grey = (-0.2, -0.2, -0.2)
-        buttons = {value: Button(self.win, label, (((k - (n - 1) / 2) * (width + 0.04)), -0.08),
-                                 (width, 0.14 if n <= 3 else 0.1), grey, defaults.TEXT_HEIGHT)
-                   for k, (value, label, _keys) in enumerate(options)}
+        made = tuple((value, label) for value, label, _keys in options)
+        buttons = self._option_buttons.get(made)    # the same options: the same buttons (laid
+        if buttons is None:                         # out once, see Lines)
+            buttons = self._option_buttons[made] = {
+                value: Button(self.win, label, (((k - (n - 1) / 2) * (width + 0.04)), -0.08),
+                              (width, 0.14 if n <= 3 else 0.1), grey, defaults.TEXT_HEIGHT)
+                for k, (value, label, _keys) in enumerate(options)}
         keymap = {key: value for value, _label, keys in options for key in keys}
         self.begin(kind, trial=trial, buttons={v: b.pos for v, b in buttons.items()},
                    keys={v: keys[0] for v, _l, keys in options}, **info)

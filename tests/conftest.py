@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -20,11 +21,16 @@ SHARED = Path(os.environ.get("VRC_SHARED", ROOT.parent / "shared"))
 SHARED_LOGS = SHARED / "logs"
 
 
-# Modules with tests of a minute or more (sessions in real windows, browsers, mutation sweeps),
-# longest first, with their rough share of a run (seconds on 2 idle cores).
-SLOW_MODULES = {"test_session.py": 240, "test_online_browser.py": 120, "test_safety_session.py": 120,
-                "test_rcg_mutation.py": 90, "test_study.py": 90, "test_rcg_safety.py": 60,
-                "test_player.py": 60, "test_rcg.py": 45}
+# Modules with tests of a minute or more (sessions in real windows, browsers, psychometric fits,
+# builds, mutation sweeps), with the wall time of their tests summed (seconds; `make test` on 2
+# cores with 4 workers, 2026-12-24: VRC_TEST_CPU's start and end columns).
+SLOW_MODULES = {"test_session_tasks.py": 221, "test_session.py": 210, "test_analysis_tasks.py": 110,
+                "test_online_browser.py": 103, "test_online_tasks.py": 99,
+                "test_safety_build.py": 96, "test_safety_session.py": 91, "test_player.py": 75,
+                "test_build.py": 74, "test_study.py": 68, "test_safety_analysis.py": 66,
+                "test_analysis_psychometric.py": 60, "test_online_server.py": 59,
+                "test_demo.py": 54, "test_rcg_mutation.py": 44, "test_viewer.py": 44,
+                "test_render.py": 43, "test_rcg.py": 39}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -183,14 +189,17 @@ def _cpu_s() -> tuple[float, float]:
 def pytest_runtest_protocol(item, nextitem):
     """With VRC_TEST_CPU=FILE, each test's CPU seconds (set-up, call and teardown; this process
     and the children it waited for: builds, sessions) are appended to FILE, with the
-    children's share in a third column."""
+    children's share in a third column, then the xdist worker and the test's start and end
+    (Unix time: which tests ran side by side, and when the cores idled)."""
     out = os.environ.get("VRC_TEST_CPU")
-    t0 = _cpu_s() if out else (0.0, 0.0)
+    t0, w0 = (_cpu_s(), time.time()) if out else ((0.0, 0.0), 0.0)
     yield
     if out:
         own, children = (b - a for a, b in zip(t0, _cpu_s()))
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "-")
         with open(out, "a") as fh:           # one short line: an atomic append
-            fh.write(f"{own + children:.2f}\t{item.nodeid}\t{children:.2f}\n")
+            fh.write(f"{own + children:.2f}\t{item.nodeid}\t{children:.2f}\t{worker}\t"
+                     f"{w0:.2f}\t{time.time():.2f}\n")
 
 
 def pytest_terminal_summary(terminalreporter):

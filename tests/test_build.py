@@ -168,12 +168,20 @@ def test_bad_input_stops_with_a_clear_message(tmp_path):
 @pytest.mark.gl
 def test_dask_executor_gives_the_same_clips(built, tmp_path):
     from distributed import LocalCluster
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
-        address = "dask://" + cluster.scheduler_address.split("://", 1)[1]
-        out = tmp_path / "dask"
-        m = build_stimulus_set(LOGS, out, cycles=20, resolution=(320, 180), progress=False,
-                               executor=address, conditions=("none",))
+    env = dict(os.environ)
+    try:
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            address = "dask://" + cluster.scheduler_address.split("://", 1)[1]
+            out = tmp_path / "dask"
+            m = build_stimulus_set(LOGS, out, cycles=20, resolution=(320, 180), progress=False,
+                                   executor=address, conditions=("none",))
+    finally:    # distributed's nanny leaves its workers' settings (PYTHONHASHSEED,
+        # OMP_NUM_THREADS, MALLOC_TRIM_THRESHOLD_, ...) in this process's environment, where
+        # the commands that later tests start would inherit them (and get fork servers of
+        # their own, tests/forkserver.py)
+        os.environ.clear()
+        os.environ.update(env)
     assert verify_stimulus_set(out) == []
     assert len(m["clips"]) == 12
     local = {c["file"]: c for c in built[1]["clips"]}

@@ -154,9 +154,20 @@ def test_a_software_renderer_is_paced_by_the_player(win):
     from experiment.player import SOFTWARE_RENDERERS, gl_renderer, measure_refresh
     name = gl_renderer()
     assert isinstance(name, str) and name
-    r = measure_refresh(win, 60)
+    calls = []
+    real = win.getActualFrameRate
+
+    def counted(**kw):
+        calls.append(kw)
+        return real(**kw)
+    win.getActualFrameRate = counted
+    try:
+        r = measure_refresh(win, 60)
+    finally:
+        del win.getActualFrameRate
     if any(k in name.lower() for k in SOFTWARE_RENDERERS):
         assert r.paced and r.hz == 60 and f"software OpenGL ({name})" in r.reason
+        assert len(calls) == 1          # a second measurement could not change the pacing
 
 
 def test_every_frame_for_its_flips_and_replay(win, clips, monkeypatch):

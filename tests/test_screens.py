@@ -120,3 +120,39 @@ def test_texts_complete_in_every_language():
             assert got == want, (lang, key, got)
     assert colour_name("#0072B2", texts["en"]) == "blue" and colour_name("#E69F00", texts["de"]) == "orange"
     assert colour_name("#d02a1f", texts["de"]) == "rot"
+
+
+def test_lines_draw_what_a_textstim_draws(window, monkeypatch):
+    """Lines (one TextStim per text, each laid out once) puts on screen exactly the pixels of
+    one TextStim whose text and position change, screen after screen."""
+    import numpy as np
+    from psychopy import visual
+    from experiment import defaults
+    from experiment.screens import Lines
+    kw = dict(font=defaults.FONT, height=defaults.TEXT_HEIGHT, wrapWidth=1.3,
+              color=defaults.TEXT_COLOUR, units="height")
+    lines, plain = Lines(window, **kw), visual.TextStim(window, "", **kw)
+
+    def shot(stim):
+        stim.draw()
+        img = np.asarray(window.getMovieFrame(buffer="back"))
+        window.movieFrames.clear()
+        window.flip()
+        return img
+
+    screens = [("How skilful is team A?", (0, 0.2)), ("Ready? Press space.", (0, 0)),
+               ("How skilful is team A?", (0, 0.25)), ("", (0, 0)), ("Ready? Press space.", (0.1, 0))]
+    for text, pos in screens:
+        lines.text, lines.pos = text, pos
+        plain.text, plain.pos = text, pos
+        a, b = shot(lines), shot(plain)
+        assert lines.text == text and (a == b).all(), text
+        assert (a != a[0, 0]).any() == bool(text)        # a text shows, the empty one does not
+    assert len(lines._stims) == 3                          # each text laid out once
+    monkeypatch.setattr(Lines, "KEEP", 2)
+    few = Lines(window, **kw)
+    for text in ("one", "two", "three", "one"):
+        few.text = text
+        few.draw()
+    assert list(few._stims) == ["three", "one"]             # the least recently shown went
+    window.flip()

@@ -134,26 +134,32 @@ class _ShowChunks:
             return
         batch = (self.lines, self.line_numbers, self.modes, self.scores)
         self.lines, self.line_numbers, self.modes, self.scores = [], [], [], []
-        try:
-            self.parts.append(self._convert(*batch))
-            return
-        except LogError as exc:
-            if len(batch[0]) == 1 and not self.lenient:
-                if batch[1][0] == self.last_line:
-                    raise LogError(self.path, "the last line is cut (the log is truncated); use "
-                                   "--lenient to read everything before it", line=exc.line) from None
-                raise
-        for k in range(len(batch[0])):  # one line at a time: find (and maybe drop) the bad ones
+        self._convert_or_split(batch)
+
+    def _convert_or_split(self, batch):
+        """Convert ``batch``; where it fails, the lines before the line its error names (in
+        one conversion: an earlier bad line is found the same way), that line alone, and the
+        lines after it. The first bad line (or, ``lenient``, every bad line) is found in a few
+        conversions of the chunk instead of one conversion per line, and its message is that
+        of the line alone."""
+        while batch[0]:
             try:
-                self.parts.append(self._convert(*(b[k:k + 1] for b in batch)))
+                self.parts.append(self._convert(*batch))
+                return
             except LogError as exc:
-                if not self.lenient:
-                    if batch[1][k] == self.last_line:
+                if len(batch[0]) == 1:
+                    if self.lenient:
+                        self.skipped += 1
+                        return
+                    if batch[1][0] == self.last_line:
                         raise LogError(self.path, "the last line is cut (the log is truncated); "
                                        "use --lenient to read everything before it",
                                        line=exc.line) from None
                     raise
-                self.skipped += 1
+                k = batch[1].index(exc.line) if exc.line in batch[1] else 0
+            self._convert_or_split(tuple(b[:k] for b in batch))
+            self._convert_or_split(tuple(b[k:k + 1] for b in batch))
+            batch = tuple(b[k + 1:] for b in batch)
 
     def _convert(self, lines, numbers, modes, scores) -> dict:
         """One chunk of show lines as frame arrays.
