@@ -76,6 +76,11 @@ SOFTWARE_RENDERERS: tuple[str, ...] = ("llvmpipe", "softpipe", "swrast", "softwa
                                        "swiftshader")
 
 
+def is_software_renderer(renderer: str | None) -> bool:
+    """Whether a GL_RENDERER string names a software rasteriser (:data:`SOFTWARE_RENDERERS`)."""
+    return bool(renderer) and any(k in renderer.lower() for k in SOFTWARE_RENDERERS)
+
+
 def refresh_from_rate(measured: float | None, nominal_hz: float = defaults.REFRESH_HZ,
                       again: float | None = None, renderer: str | None = None) -> Refresh:
     """The pacing that follows from a measured frame rate (see :class:`Refresh`).
@@ -89,7 +94,7 @@ def refresh_from_rate(measured: float | None, nominal_hz: float = defaults.REFRE
     lo, hi = defaults.VSYNC_RANGE_HZ
     if not nominal_hz > 0:
         raise SessionError(f"--refresh-hz must be > 0, got {nominal_hz}")
-    if renderer and any(k in renderer.lower() for k in SOFTWARE_RENDERERS):
+    if is_software_renderer(renderer):
         return Refresh(None if measured is None else float(measured), float(nominal_hz), True,
                        f"software OpenGL ({renderer}) has no vsync: flips paced by the player to "
                        f"a nominal {nominal_hz:g} Hz (--refresh-hz)")
@@ -116,9 +121,8 @@ def measure_refresh(win, nominal_hz: float = defaults.REFRESH_HZ) -> Refresh:
         return win.getActualFrameRate(nIdentical=10, nMaxFrames=60, nWarmUpFrames=10,
                                       threshold=1)
     renderer = gl_renderer()
-    software = bool(renderer) and any(k in renderer.lower() for k in SOFTWARE_RENDERERS)
     first = rate()
-    again = None if first is None or software else rate()
+    again = None if first is None or is_software_renderer(renderer) else rate()
     return refresh_from_rate(first, nominal_hz, again, renderer=renderer)
 
 

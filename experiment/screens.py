@@ -556,9 +556,10 @@ class Display:
         n = len(options)
         width = min(0.4, 1.5 / n - 0.04)
         grey = (-0.2, -0.2, -0.2)
+        # the same options: the same buttons, their labels laid out once (see Lines)
         made = tuple((value, label) for value, label, _keys in options)
-        buttons = self._option_buttons.get(made)    # the same options: the same buttons (laid
-        if buttons is None:                         # out once, see Lines)
+        buttons = self._option_buttons.get(made)
+        if buttons is None:
             buttons = self._option_buttons[made] = {
                 value: Button(self.win, label, (((k - (n - 1) / 2) * (width + 0.04)), -0.08),
                               (width, 0.14 if n <= 3 else 0.1), grey, defaults.TEXT_HEIGHT)

@@ -151,7 +151,7 @@ def test_schedule_arithmetic():
 def test_a_software_renderer_is_paced_by_the_player(win):
     """The window's GL_RENDERER is read; under Xvfb (Mesa's llvmpipe) the flips are never
     taken for vsync, however steady they are."""
-    from experiment.player import SOFTWARE_RENDERERS, gl_renderer, measure_refresh
+    from experiment.player import gl_renderer, is_software_renderer, measure_refresh
     name = gl_renderer()
     assert isinstance(name, str) and name
     calls = []
@@ -165,7 +165,7 @@ def test_a_software_renderer_is_paced_by_the_player(win):
         r = measure_refresh(win, 60)
     finally:
         del win.getActualFrameRate
-    if any(k in name.lower() for k in SOFTWARE_RENDERERS):
+    if is_software_renderer(name):
         assert r.paced and r.hz == 60 and f"software OpenGL ({name})" in r.reason
         assert len(calls) == 1          # a second measurement could not change the pacing
 
